@@ -3,9 +3,10 @@
 For every fittable model, one population of ``P = 100`` parameter sets (uniform in the search
 space of the default bounds) at ``N = 50,000`` random direction pairs, 3 channels:
 
-* ``drjit``: ``Model.fr`` with ``gonio.backend.drjit_ops()`` on Dr.Jit LLVM float32, the
-  ``P x N`` lanes gathering parameters by ``i // N`` and directions by ``i % N``, the three
-  channels written to memory (``dr.eval``);
+* ``drjit``: ``DrJitCost.population_fr``, i.e. ``Model.fr`` with ``gonio.backend.drjit_ops()``
+  on Dr.Jit LLVM float32: the table's geometry is computed once per sample, the ``P x N`` lanes
+  gather parameters by ``i // N`` and geometry by ``i % N``, and the three channels are
+  written to memory (``dr.eval``);
 * ``fused``: the fitting kernel (``gonio.fit.engine.DrJitCost``): the same plus the M2 transform
   and a per-individual block sum, so only ``P x 3`` numbers come back;
 * ``numpy``: ``Model.evaluate_population`` in float64 (chunks of 10 individuals), the
@@ -28,11 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from gonio.backend import drjit_ops, has_llvm
+from gonio.backend import has_llvm
 from gonio.fit.bounds import make_bounds
 from gonio.fit.engine import DrJitCost
 from gonio.metrics import Target
-from gonio.models import MODELS, Geometry
+from gonio.models import MODELS
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -69,36 +70,23 @@ def bench_model(name: str, P: int, N: int, repeat: int, rng: np.random.Generator
         for k in range(0, P, 10):
             model.evaluate_population(X[k : k + 10], wi, wo)
 
-    cold, best = _best(run_numpy, max(1, repeat // 2))
+    cold, best = _best(run_numpy, repeat)
     out["numpy_s"] = best
     out["numpy_rate"] = ch / best
     if not has_llvm():
         out["drjit_rate"] = None
         return out
     import drjit as dr
-    from drjit.llvm import Float, UInt32
 
-    ops = drjit_ops()
-    i = dr.arange(UInt32, P * N)
-    p = i // N
-    s = i - p * N
-    dr.eval(p, s)
-    wi_d = [Float(np.ascontiguousarray(wi[:, k])) for k in range(3)]
-    wo_d = [Float(np.ascontiguousarray(wo[:, k])) for k in range(3)]
+    fm = model.evaluate(wi, wo, model.unpack(X[0]))
+    cost = DrJitCost(model, Target.build("m2", fm, wi[:, 2]), wi, wo)
 
     def run_drjit() -> None:
-        cols = [dr.gather(Float, Float(np.ascontiguousarray(X[:, k])), p) for k in range(b.n)]
-        g = Geometry.from_components(
-            ops, [dr.gather(Float, a, s) for a in wi_d], [dr.gather(Float, a, s) for a in wo_d]
-        )
-        r, gg, bb = model.fr(ops, g, model.group_flat(cols))
-        dr.eval(r, gg, bb)
+        dr.eval(*cost.population_fr(X))
         dr.sync_thread()  # LLVM kernels run asynchronously: wait for the result
 
     cold, best = _best(run_drjit, repeat)
     out.update(drjit_cold_s=cold, drjit_s=best, drjit_rate=ch / best)
-    fm = model.evaluate(wi, wo, model.unpack(X[0]))
-    cost = DrJitCost(model, Target.build("m2", fm, wi[:, 2]), wi, wo)
     cold, best = _best(lambda: cost(X), repeat)
     out.update(fused_cold_s=cold, fused_s=best, fused_rate=ch / best)
     out["speedup_vs_numpy"] = out["drjit_rate"] / out["numpy_rate"]

@@ -41,6 +41,33 @@ def test_fast_path_equals_reference(model_name: str, metric: str, rng) -> None:
 
 
 @needs_llvm
+@pytest.mark.parametrize("model_name", FITTABLE)
+def test_population_fr_equals_reference_lane_for_lane(model_name: str, rng) -> None:
+    """The per-sample geometry gathered into P x N lanes gives numpy's fr (float32 accuracy)."""
+    import drjit as dr
+
+    model = get_model(model_name)
+    f32 = lambda a: a.astype(np.float32).astype(np.float64)  # noqa: E731 -- same inputs for both
+    wi, wo, _ = capture_geometry(points=40)
+    wi, wo = f32(wi), f32(wo)
+    below = rng.random(len(wi)) < 0.05  # some samples below the horizon must come back 0
+    wo[below, 2] *= -1
+    X = f32(_population(model, rng))
+    if model_name == "lafortune":  # float32 error of ratio^alpha grows as alpha * 2^-24
+        X[:, -1] = np.minimum(X[:, -1], 100.0)
+    target = Target.build("m1", np.ones((len(wi), 3)), np.abs(wi[:, 2]))
+    fast = DrJitCost(model, target, wi, wo).population_fr(X)
+    dr.eval(*fast)
+    fast = np.stack([np.asarray(c).reshape(len(X), len(wi)) for c in fast], axis=-1)
+    ref = model.evaluate_population(X, wi, wo)
+    assert np.all(fast[:, below] == 0) and np.all(ref[:, below] == 0)
+    big = ref > 1e-20
+    rel = np.abs(fast - ref)[big] / ref[big]
+    assert np.quantile(rel, 0.999) < 1e-5
+    assert rel.max() < 1e-4
+
+
+@needs_llvm
 def test_fast_costs_are_deterministic_and_reuse_one_kernel(rng) -> None:
     import drjit as dr
 

@@ -9,6 +9,11 @@
   samples, so only ``P x 3`` sums come back to numpy. float32 by default (``float64`` is
   available for local polishing).
 
+Geometry once per sample: the :class:`~gonio.models.Geometry` of the table (half vectors, cosines,
+the V-groove attenuation) depends on the directions only, so it is computed once on the ``N``
+samples and gathered into the lanes; the lanes compute only the parameter-dependent terms, as
+the numpy path does by broadcasting ``(1, N)`` geometry against ``(P, 1)`` parameters.
+
 Kernel reuse: the kernel depends only on the model, the metric, ``N`` and ``P`` (literals);
 parameter values and samples are memory arrays, so one compiled kernel serves every generation
 (``DrJitCost.kernel_launches_compiled`` counts compilations; tests check it stays flat).
@@ -17,6 +22,7 @@ parameter values and samples are memory arrays, so one compiled kernel serves ev
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -112,12 +118,13 @@ class DrJitCost:
         wi = np.asarray(wi, dtype=np.float64)
         wo = np.asarray(wo, dtype=np.float64)
         F = self.Float
-        self._wi = [F(np.ascontiguousarray(wi[:, k])) for k in range(3)]
-        self._wo = [F(np.ascontiguousarray(wo[:, k])) for k in range(3)]
+        wi_d = [F(np.ascontiguousarray(wi[:, k])) for k in range(3)]
+        wo_d = [F(np.ascontiguousarray(wo[:, k])) for k in range(3)]
         self._mt = [F(np.ascontiguousarray(target.measured_t[:, c])) for c in range(3)]
         self._w = F(np.ascontiguousarray(target.weight))
         self._root_w = F(np.ascontiguousarray(np.sqrt(target.weight)))
-        dr.eval(*self._wi, *self._wo, *self._mt, self._w, self._root_w)
+        self._samples = Geometry.from_components(self.ops, wi_d, wo_d)
+        dr.eval(*self._mt, self._w, self._root_w, *_leaves(self._samples))
         self._index: dict[int, tuple[Any, Any]] = {}
 
     def _lanes(self, P: int) -> tuple[Any, Any]:
@@ -130,6 +137,34 @@ class DrJitCost:
             dr.eval(p, s)
             self._index[P] = (p, s)
         return self._index[P]
+
+    def _geometry(self, s: Any) -> Geometry:
+        """The samples' geometry gathered into the lanes (unused fields cost nothing)."""
+        dr = self.dr
+
+        def gather(v: Any) -> Any:
+            return tuple(gather(c) for c in v) if isinstance(v, tuple) else dr.gather(type(v), v, s)
+
+        g = self._samples
+        return Geometry(**{f.name: gather(getattr(g, f.name)) for f in fields(g)})
+
+    def _columns(self, X: Array, p: Any) -> dict[str, Any]:
+        """The population's parameters gathered into the lanes, grouped by name."""
+        dr, F = self.dr, self.Float
+        cols = [dr.gather(F, F(np.ascontiguousarray(X[:, k])), p) for k in range(X.shape[1])]
+        return self.model.group_flat(cols)
+
+    def population_fr(self, X: ArrayLike) -> tuple[Any, Any, Any]:
+        """fr of a population on ``P x N`` lanes, per channel (lazy Dr.Jit arrays)."""
+        X = self._check(X)
+        p, s = self._lanes(X.shape[0])
+        return self.model.fr(self.ops, self._geometry(s), self._columns(X, p))
+
+    def _check(self, X: ArrayLike) -> Array:
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        if X.shape[0] * self.n >= 2**32:
+            raise GonioError(f"population x samples = {X.shape[0] * self.n} lanes is too large")
+        return X
 
     def residuals(self, X: ArrayLike) -> Array:
         """Weighted transformed differences ``sqrt(w_n) (t(fe) - t(fm))``, ``(P, N, 3)``."""
@@ -145,26 +180,17 @@ class DrJitCost:
         return out
 
     def _trace(self, X: ArrayLike) -> tuple[list[Any], Any]:
-        dr, F, ops = self.dr, self.Float, self.ops
-        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        P = X.shape[0]
-        if P * self.n >= 2**32:
-            raise GonioError(f"population x samples = {P * self.n} lanes is too large")
-        p, s = self._lanes(P)
-        cols = [dr.gather(F, F(np.ascontiguousarray(X[:, k])), p) for k in range(X.shape[1])]
-        q = self.model.group_flat(cols)
-        wi = [dr.gather(F, a, s) for a in self._wi]
-        wo = [dr.gather(F, a, s) for a in self._wo]
+        ops = self.ops
+        X = self._check(X)
+        p, s = self._lanes(X.shape[0])
+        q = self._columns(X, p)
+        g = self._geometry(s)
         lobe = self._cached_lobe(X)
         if lobe is not None:  # same nonlinear parameters as the last projection: reuse its lobe
-            upper = (wi[2] > 0.0) & (wo[2] > 0.0)
-            fr = [ops.where(upper, c, 0.0) for c in self.model.combine(ops, lobe, q)]
-            g_cos_i = wi[2]
+            fr = [ops.where(g.upper, c, 0.0) for c in self.model.combine(ops, lobe, q)]
         else:
-            g = Geometry.from_components(ops, wi, wo)
             fr = self.model.fr(ops, g, q)
-            g_cos_i = g.cos_i
-        return self._residuals(fr, g_cos_i, s), s
+        return self._residuals(fr, g.cos_i, s), s
 
     def _cached_lobe(self, X: Array) -> Any:
         key = getattr(self, "_lobe_key", None)
@@ -203,7 +229,7 @@ class DrJitCost:
         One kernel evaluates the model's lobe on ``P x N`` lanes; nine block sums reduce it.
         """
         dr, F, ops = self.dr, self.Float, self.ops
-        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        X = self._check(X)
         P = X.shape[0]
         p, s = self._lanes(P)
         key = id(omega)
@@ -213,11 +239,8 @@ class DrJitCost:
             self._omega_fm = [F(np.ascontiguousarray(omega[:, c] * fm[:, c])) for c in range(3)]
             dr.eval(*self._omega, *self._omega_fm)
             self._omega_key = key
-        cols = [dr.gather(F, F(np.ascontiguousarray(X[:, k])), p) for k in range(X.shape[1])]
-        q = self.model.group_flat(cols)
-        g = Geometry.from_components(
-            ops, [dr.gather(F, a, s) for a in self._wi], [dr.gather(F, a, s) for a in self._wo]
-        )
+        q = self._columns(X, p)
+        g = self._geometry(s)
         lobe = ops.where(g.upper, self.model.lobe(ops, g, q), 0.0)
         terms = []
         for c in range(3):
@@ -234,6 +257,15 @@ class DrJitCost:
         dr.eval(*out)
         arr = np.stack([np.asarray(o.numpy(), dtype=np.float64) for o in out], axis=-1)
         return arr.reshape(P, 3, 3)
+
+
+def _leaves(g: Geometry) -> list[Any]:
+    """Every array of a geometry (tuples flattened)."""
+    out: list[Any] = []
+    for f in fields(g):
+        v = getattr(g, f.name)
+        out.extend(v if isinstance(v, tuple) else [v])
+    return out
 
 
 def make_cost(

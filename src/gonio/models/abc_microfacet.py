@@ -31,7 +31,7 @@ from typing import Any
 
 from ..backend import Ops
 from .base import Geometry, Model, Parameter
-from .terms import abc_distribution, attenuation_over_cosines, fresnel_dielectric
+from .terms import abc_distribution, fresnel_dielectric
 
 
 class ABCMicrofacet(Model):
@@ -55,8 +55,7 @@ class ABCMicrofacet(Model):
         """``S(A=1) F G / (pi (n.l)(n.v))`` of Eq. 11; fr = kd/pi + A * lobe."""
         shape = abc_distribution(ops, g.one_minus_cos_h, 1.0, q["B"], q["C"])
         fresnel = fresnel_dielectric(ops, g.cos_d, q["eta"])
-        atten = attenuation_over_cosines(ops, g.cos_h, g.cos_o, g.cos_i, g.cos_d)
-        return shape * fresnel * atten * (1.0 / ops.pi)
+        return shape * fresnel * g.attenuation * (1.0 / ops.pi)
 
     def sampling_roughness(self, params: Mapping[str, Any]) -> float:
         # S falls to half its peak where B (1 - cos th) = 2^(1/C) - 1; GGX's D halves at

@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..backend import NUMPY, Ops
 from ..errors import ModelError
+from .terms import attenuation_over_cosines
 
 __all__ = ["CHANNELS", "Geometry", "Model", "Parameter"]
 
@@ -63,6 +64,11 @@ class Geometry:
     need it resolved near 1e-7, where float32 ``1 - hz`` has lost every digit.
 
     ``wi`` points to the light (the paper's l), ``wo`` to the viewer (v), local frame z = n.
+
+    Every field depends on the directions only, never on model parameters, so the fast fitting
+    path computes a table's geometry once per sample and gathers it into the population lanes
+    (:class:`gonio.fit.engine.DrJitCost`). Parameter-free terms of the models (the V-groove
+    attenuation) therefore live here.
     """
 
     wi: tuple[Any, Any, Any]
@@ -74,6 +80,7 @@ class Geometry:
     sin2_h: Any  # 1 - (n.h)^2 = hx^2 + hy^2, without cancellation
     one_minus_cos_h: Any  # 1 - n.h = sin2_h / (1 + n.h), stable in float32 near the peak
     cos_d: Any  # v.h = l.h
+    attenuation: Any  # G / ((n.l)(n.v)) of Eq. 5: parameter-free, shared by the micro-facet models
     upper: Any  # both directions above the horizon
 
     @classmethod
@@ -86,6 +93,7 @@ class Geometry:
         hx, hy, hz = hx * inv, hy * inv, hz * inv
         sin2_h = ops.minimum(hx * hx + hy * hy, 1.0)
         cos_h = ops.clip(hz, 0.0, 1.0)
+        cos_d = ops.clip(ox * hx + oy * hy + oz * hz, 0.0, 1.0)
         return cls(
             wi=(ix, iy, iz),
             wo=(ox, oy, oz),
@@ -95,7 +103,8 @@ class Geometry:
             cos_h=cos_h,
             sin2_h=sin2_h,
             one_minus_cos_h=sin2_h / (1.0 + cos_h),
-            cos_d=ops.clip(ox * hx + oy * hy + oz * hz, 0.0, 1.0),
+            cos_d=cos_d,
+            attenuation=attenuation_over_cosines(ops, cos_h, oz, iz, cos_d),
             upper=(iz > 0.0) & (oz > 0.0),
         )
 

@@ -22,7 +22,7 @@ from typing import Any
 
 from ..backend import Ops
 from .base import Geometry, Model, Parameter
-from .terms import attenuation_over_cosines, beckmann_distribution, fresnel_dielectric
+from .terms import beckmann_distribution, fresnel_dielectric
 
 _KD = Parameter("kd", "1", True, 0.0, 1.0, False, "diffuse albedo")
 _KS = Parameter("ks", "1", True, 0.0, 2.0, False, "specular scale")
@@ -46,7 +46,7 @@ class CookTorrance(Model):
         """``D F G / (4 (n.l)(n.v))``; fr = kd/pi + ks * lobe."""
         d = beckmann_distribution(ops, g.cos_h, g.sin2_h, q["m"])
         f = 1.0 if self.constant_fresnel else fresnel_dielectric(ops, g.cos_d, q["eta"])
-        return 0.25 * d * f * attenuation_over_cosines(ops, g.cos_h, g.cos_o, g.cos_i, g.cos_d)
+        return 0.25 * d * f * g.attenuation
 
     def sampling_roughness(self, params: Mapping[str, Any]) -> float:
         return float(min(max(float(params["m"]), 0.01), 1.0))
