@@ -100,14 +100,23 @@ def test_material_provenance_records_the_run(table, tmp_path) -> None:
     assert prov["history"]["best"][-1] >= res.fun * (1 - 1e-5)  # float32 GA vs float64 final
 
 
-@pytest.mark.parametrize("metric", ["m1", "m2"])
-def test_cost_reusing_the_projection_lobe_equals_a_full_evaluation(table, metric: str) -> None:
-    """After project_unit, cost_unit reuses the projection's lobe (fast path): same costs."""
-    prob = FitProblem(table, "abc", metric)
+@pytest.mark.parametrize("engine", ["numpy", "auto"])
+@pytest.mark.parametrize("metric", ["m1", "rmse", "m2", "cbrt"])
+def test_cost_of_the_projected_population_equals_a_full_evaluation(
+    table, metric: str, engine: str
+) -> None:
+    """M1/RMSE: the projected costs come from the projection's sums (closed form, no kernel);
+    other metrics: one more evaluation. Either way they are the float64 reference costs."""
+    prob = FitProblem(table, "abc", metric, engine=engine)
     U = prob.project_unit(np.random.default_rng(8).random((40, prob.n)))
-    fast = prob.cost_unit(U)  # cached lobe
     X = prob._projected[1]
-    fresh = FitProblem(table, "abc", metric).cost(X)  # full model evaluation, no cache
-    np.testing.assert_allclose(fast, fresh, rtol=2e-6)
-    reference = np.array([prob.cost64(x) for x in X])  # float64 numpy
-    np.testing.assert_allclose(fast, reference, rtol=1e-4)
+    assert (prob._projected[2] is not None) == (metric in ("m1", "rmse"))
+    nfev = prob.nfev
+    fast = prob.cost_unit(U)
+    assert prob.nfev == nfev + len(U)
+    reference = np.array([prob.cost64(x) for x in X])  # float64 numpy, full evaluation
+    exact = engine == "numpy" or metric in ("m1", "rmse")  # float64 sums of the lobe
+    np.testing.assert_allclose(fast, reference, rtol=2e-6 if exact else 1e-4)
+    if engine == "numpy":
+        np.testing.assert_allclose(fast, reference, rtol=1e-9)
+    np.testing.assert_allclose(prob.cost_unit(U.copy()), fast, rtol=1e-4)  # not the cached one

@@ -19,7 +19,7 @@ def fit_command(
     optimizer: str = typer.Option(
         "ga",
         "--optimizer",
-        help="ga, hybrid (GA + float64 least-squares polish), hybrid-nm, nelder-mead.",
+        help="ga, hybrid (GA + float64 Levenberg-Marquardt polish), hybrid-nm, nelder-mead.",
     ),
     seed: int = typer.Option(1, "--seed", help="Random seed (same seed, same result)."),
     bounds: str | None = typer.Option(

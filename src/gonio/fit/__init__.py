@@ -6,8 +6,8 @@ Optimisers
 ----------
 ``ga``           the paper's genetic algorithm (:mod:`gonio.fit.ga`) on the float32 fast engine.
 ``hybrid``       GA (shorter: it only has to find the basin) then a float64 polish: bounded
-                 least squares on IRLS-weighted residuals with batched finite-difference
-                 Jacobians (:mod:`gonio.fit.hybrid`); L-BFGS-B for Err.
+                 Levenberg-Marquardt with geodesic acceleration on the metric's total, batched
+                 finite-difference Jacobians (:mod:`gonio.fit.hybrid`); L-BFGS-B for Err.
 ``hybrid-nm``    GA then a Nelder-Mead polish in float64.
 ``nelder-mead``  scipy Nelder-Mead from ``x0`` (default: centre of the search box), with
                  ``starts`` random restarts (:mod:`gonio.fit.nelder_mead`).
@@ -75,7 +75,7 @@ __all__ = [
 ]
 
 OPTIMIZERS = ("ga", "hybrid", "hybrid-nm", "nelder-mead")
-GA_DEFAULTS = {"ga": (400, 50, 1e-6), "hybrid": (150, 25, 1e-5)}  # max, stall generations, tol
+GA_DEFAULTS = {"ga": (400, 50, 1e-6), "hybrid": (150, 10, 1e-4)}  # max, stall generations, tol
 _ALIASES = {
     "nm": "nelder-mead",
     "nelder_mead": "nelder-mead",
@@ -136,7 +136,7 @@ def fit(
     stream continues, so the result is still a function of ``seed``), the best is kept.
     ``engine``: ``auto`` (Dr.Jit LLVM float32 when available), ``drjit`` or
     ``numpy``. GA stopping defaults (:data:`GA_DEFAULTS`): ``ga`` 400 generations, stall 50,
-    tol 1e-6 (the paper's GA alone); the hybrids stop their GA phase earlier (150, 25, 1e-5):
+    tol 1e-6 (the paper's GA alone); the hybrids stop their GA phase earlier (150, 10, 1e-4):
     it only has to find the basin, the float64 polish does the rest.
     """
     opt = _optimizer_name(optimizer)
@@ -267,7 +267,7 @@ def _fit(
             u_run, f_run = out["u"], float(out["f"])
             info: dict[str, Any] = {"ga_cost": f_run, "nit": out["nit"]}
             if opt in ("hybrid", "hybrid-nm"):
-                method = "lbfgsb" if opt == "hybrid" else "nelder-mead"
+                method = "lm" if opt == "hybrid" else "nelder-mead"
                 pol = polish(problem, u_run, method)
                 u_run = pol["u"]
                 info["polish"] = {
@@ -297,7 +297,7 @@ def _fit(
         history, message, success = out["history"], out["message"], out["success"]
         nit = nit_total
         if opt in ("hybrid", "hybrid-nm"):
-            message += f"; polished with {'lbfgsb' if opt == 'hybrid' else 'nelder-mead'}"
+            message += f"; polished with {'lm' if opt == 'hybrid' else 'nelder-mead'}"
             extra["polish"] = {
                 **runs[[r["cost"] for r in runs].index(best[0])]["polish"],
                 "ga_cost": runs[[r["cost"] for r in runs].index(best[0])]["ga_cost"],

@@ -2,26 +2,30 @@
 
 * :class:`NumpyCost` -- the float64 reference: ``Model.evaluate_population`` then
   :meth:`gonio.metrics.Target.cost` (chunked over the population to bound memory).
-* :class:`DrJitCost` -- the fast path: one Dr.Jit LLVM kernel over ``P x N`` lanes (lane ``i``
-  is individual ``p = i // N`` at sample ``s = i % N``; parameters and samples are gathered)
-  evaluates ``Model.fr`` with :func:`gonio.backend.drjit_ops`, **fused** with the metric's
-  per-sample transform and weighting, then a per-individual ``dr.block_sum`` over the ``N``
-  samples, so only ``P x 3`` sums come back to numpy. float32 by default (``float64`` is
-  available for local polishing).
+* :class:`DrJitCost` -- the fast path, Dr.Jit LLVM (float32 by default, ``float64`` for
+  polishing), every formula run through :func:`gonio.backend.drjit_ops`:
+
+  - **costs and sums** (:meth:`DrJitCost.sums`, :meth:`DrJitCost.lobe_sums`): one kernel whose
+    lanes are (individual, chunk of samples); each lane loads its individual's parameters once
+    and loops over its samples, evaluating ``Model.fr`` **fused** with the metric's transform
+    and weight and accumulating in float64. Only ``P x 3`` sums come back to numpy;
+  - **per-sample values** (:meth:`DrJitCost.population_fr`, :meth:`DrJitCost.residuals`):
+    ``P x N`` lanes, lane ``i`` is individual ``p = i // N`` at sample ``s = i % N``.
 
 Geometry once per sample: the :class:`~gonio.models.Geometry` of the table (half vectors, cosines,
 the V-groove attenuation) depends on the directions only, so it is computed once on the ``N``
 samples and gathered into the lanes; the lanes compute only the parameter-dependent terms, as
 the numpy path does by broadcasting ``(1, N)`` geometry against ``(P, 1)`` parameters.
 
-Kernel reuse: the kernel depends only on the model, the metric, ``N`` and ``P`` (literals);
+Kernel reuse: a kernel depends only on the model, the metric, ``N`` and ``P`` (literals);
 parameter values and samples are memory arrays, so one compiled kernel serves every generation
-(``DrJitCost.kernel_launches_compiled`` counts compilations; tests check it stays flat).
-``block_sum`` in evaluated mode reduces each block in a fixed order: costs are deterministic.
+(tests check that no kernel is recompiled). Each lane sums its samples in a fixed order and the
+chunks are added in a fixed order (no atomics): costs are deterministic, bit for bit.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import fields
 from typing import Any
 
@@ -37,6 +41,9 @@ __all__ = ["DrJitCost", "NumpyCost", "make_cost"]
 
 Array = NDArray[np.float64]
 _CHUNK_LANES = 4_000_000  # numpy path: population rows x samples per chunk
+_LOOP_LANES = 2048  # Dr.Jit sums: lanes (individual x sample chunk) per kernel, at least
+_MIN_CHUNK = 32  # ... and samples per chunk, at least
+SampleTerms = Callable[[Geometry, dict[str, Any], Any], list[Any]]
 
 
 class NumpyCost:
@@ -110,6 +117,7 @@ class DrJitCost:
         self.dr = dr
         self.ops = drjit_ops()
         self.Float = llvm.Float if dtype == "float32" else llvm.Float64
+        self.Float64 = llvm.Float64
         self.UInt = llvm.UInt32
         self.engine = f"drjit-{dtype}"
         self.model = model
@@ -168,55 +176,68 @@ class DrJitCost:
 
     def residuals(self, X: ArrayLike) -> Array:
         """Weighted transformed differences ``sqrt(w_n) (t(fe) - t(fm))``, ``(P, N, 3)``."""
-        dr = self.dr
-        diffs, s = self._trace(X)
-        root_w = dr.gather(self.Float, self._root_w, s)
-        diffs = [d * root_w for d in diffs]
+        dr, F = self.dr, self.Float
+        X = self._check(X)
+        P = X.shape[0]
+        p, s = self._lanes(P)
+        g = self._geometry(s)
+        fr = self.model.fr(self.ops, g, self._columns(X, p))
+        root_w = dr.gather(F, self._root_w, s)
+        diffs = [d * root_w for d in self._differences(fr, g.cos_i, s)]
         dr.eval(*diffs)
-        P = np.atleast_2d(X).shape[0]
         out = np.empty((P, self.n, 3))
         for c, d in enumerate(diffs):
             out[:, :, c] = d.numpy().reshape(P, self.n)
         return out
 
-    def _trace(self, X: ArrayLike) -> tuple[list[Any], Any]:
-        ops = self.ops
-        X = self._check(X)
-        p, s = self._lanes(X.shape[0])
-        q = self._columns(X, p)
-        g = self._geometry(s)
-        lobe = self._cached_lobe(X)
-        if lobe is not None:  # same nonlinear parameters as the last projection: reuse its lobe
-            fr = [ops.where(g.upper, c, 0.0) for c in self.model.combine(ops, lobe, q)]
-        else:
-            fr = self.model.fr(ops, g, q)
-        return self._residuals(fr, g.cos_i, s), s
-
-    def _cached_lobe(self, X: Array) -> Any:
-        key = getattr(self, "_lobe_key", None)
-        if key is None or key[0].shape[0] != X.shape[0]:
-            return None
-        cols = key[1]
-        return self._lobe if np.array_equal(X[:, cols], key[0]) else None
-
-    def _residuals(self, fr: list[Any], cos_i: Any, s: Any) -> list[Any]:
-        dr, F, ops = self.dr, self.Float, self.ops
+    def _differences(self, fr: Sequence[Any], cos_i: Any, s: Any) -> list[Any]:
+        """``t(fe) - t(fm)`` per channel at sample index ``s``."""
+        dr, F = self.dr, self.Float
         metric = self.target.metric
         return [
-            metric.transform(ops, fr[c], cos_i) - dr.gather(F, self._mt[c], s) for c in range(3)
+            metric.transform(self.ops, fr[c], cos_i) - dr.gather(F, self._mt[c], s)
+            for c in range(3)
         ]
+
+    def _sample_sums(self, X: Array, n_terms: int, terms: SampleTerms) -> Array:
+        """``sum_n terms(g_n, q, n)`` per individual, ``(P, n_terms)`` float64, in one kernel.
+
+        Lane ``(k, p)`` (``p`` fastest) holds individual ``p``'s parameters and loops over the
+        ``k``-th chunk of the samples in order, accumulating in float64; the chunks' partial sums
+        are then added in numpy in order. No per-sample arrays are written and no atomics are
+        used, so the sums are deterministic.
+        """
+        dr = self.dr
+        P = X.shape[0]
+        K = min(max(1, -(-_LOOP_LANES // P)), max(1, self.n // _MIN_CHUNK))
+        C = -(-self.n // K)
+        lane = dr.arange(self.UInt, P * K)
+        k = lane // P
+        q = self._columns(X, lane - k * P)
+        first = k * C
+        end = dr.minimum(first + C, self.n)
+
+        def body(j: Any, *acc: Any) -> tuple[Any, ...]:
+            values = terms(self._geometry(j), q, j)
+            return (j + 1, *[a + self.Float64(v) for a, v in zip(acc, values, strict=True)])
+
+        zero = [dr.zeros(self.Float64, P * K) for _ in range(n_terms)]
+        out = dr.while_loop((first, *zero), lambda j, *acc: j < end, body)[1:]
+        dr.eval(*out)
+        parts = np.stack([np.asarray(o.numpy(), dtype=np.float64) for o in out], axis=-1)
+        return parts.reshape(K, P, n_terms).sum(axis=0)
 
     def sums(self, X: ArrayLike) -> Array:
         """Weighted residual means per individual and channel, ``(P, 3)``."""
-        dr = self.dr
-        diffs, s = self._trace(X)
-        w = dr.gather(self.Float, self._w, s)
+        dr, F, ops = self.dr, self.Float, self.ops
         metric = self.target.metric
-        res = [metric.residual(self.ops, d) * w for d in diffs]
-        dr.eval(*res)  # one fused kernel for the three channels
-        out = [dr.block_sum(r, self.n) for r in res]  # fixed-order block reductions
-        dr.eval(*out)
-        return np.stack([np.asarray(o.numpy(), dtype=np.float64) for o in out], axis=-1)
+
+        def terms(g: Geometry, q: dict[str, Any], j: Any) -> list[Any]:
+            w = dr.gather(F, self._w, j)
+            diffs = self._differences(self.model.fr(ops, g, q), g.cos_i, j)
+            return [metric.residual(ops, d) * w for d in diffs]
+
+        return self._sample_sums(self._check(X), 3, terms)
 
     def __call__(self, X: ArrayLike) -> Array:
         metric = self.target.metric
@@ -226,37 +247,26 @@ class DrJitCost:
     def lobe_sums(self, X: ArrayLike, omega: Array) -> Array:
         """Per individual and channel ``(sum w L, sum w L^2, sum w L fm)``: ``(P, 3, 3)``.
 
-        One kernel evaluates the model's lobe on ``P x N`` lanes; nine block sums reduce it.
+        One kernel (:meth:`_sample_sums`); the weights and the products are float64.
         """
-        dr, F, ops = self.dr, self.Float, self.ops
-        X = self._check(X)
-        P = X.shape[0]
-        p, s = self._lanes(P)
-        key = id(omega)
-        if getattr(self, "_omega_key", None) != key:
-            self._omega = [F(np.ascontiguousarray(omega[:, c])) for c in range(3)]
+        dr, ops, F64 = self.dr, self.ops, self.Float64
+        if getattr(self, "_omega_key", None) is not omega:
             fm = self.target.measured
-            self._omega_fm = [F(np.ascontiguousarray(omega[:, c] * fm[:, c])) for c in range(3)]
+            self._omega = [F64(np.ascontiguousarray(omega[:, c])) for c in range(3)]
+            self._omega_fm = [F64(np.ascontiguousarray(omega[:, c] * fm[:, c])) for c in range(3)]
             dr.eval(*self._omega, *self._omega_fm)
-            self._omega_key = key
-        q = self._columns(X, p)
-        g = self._geometry(s)
-        lobe = ops.where(g.upper, self.model.lobe(ops, g, q), 0.0)
-        terms = []
-        for c in range(3):
-            w = dr.gather(F, self._omega[c], s)
-            terms += [w * lobe, w * lobe * lobe, dr.gather(F, self._omega_fm[c], s) * lobe]
-        dr.eval(lobe, *terms)
-        # kept for the cost of the projected population (only the linear scales change)
-        lin = set(self.model.linear or ())
-        flat = self.model.flat_parameters()
-        nonlinear = [k for k, par in enumerate(flat) if par.name not in lin]
-        self._lobe = lobe
-        self._lobe_key = (X[:, nonlinear].copy(), nonlinear)
-        out = [dr.block_sum(t, self.n) for t in terms]
-        dr.eval(*out)
-        arr = np.stack([np.asarray(o.numpy(), dtype=np.float64) for o in out], axis=-1)
-        return arr.reshape(P, 3, 3)
+            self._omega_key = omega
+
+        def terms(g: Geometry, q: dict[str, Any], j: Any) -> list[Any]:
+            lobe = F64(ops.where(g.upper, self.model.lobe(ops, g, q), 0.0))
+            out = []
+            for c in range(3):
+                w_lobe = dr.gather(F64, self._omega[c], j) * lobe
+                out += [w_lobe, w_lobe * lobe, dr.gather(F64, self._omega_fm[c], j) * lobe]
+            return out
+
+        X = self._check(X)
+        return self._sample_sums(X, 9, terms).reshape(X.shape[0], 3, 3)
 
 
 def _leaves(g: Geometry) -> list[Any]:

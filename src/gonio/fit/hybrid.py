@@ -1,17 +1,18 @@
 """Hybrid: the GA finds the basin, a float64 local method polishes the minimum.
 
-The default polish is **L-BFGS-B** within the bounds (unit cube of the search space) with the
-gradient by central finite differences computed in *one* vectorised cost call (the ``2 n + 1``
-shifted vectors form a small population on the float64 engine), so one gradient costs one kernel
-launch. For the RMS metrics (M1, M2, RMSE, cbrt) it minimises the smooth surrogate
-``sum_c a_c s_c(x)`` of the per-channel residual means, reweighted a few times (IRLS, see
-:meth:`gonio.metrics.Metric.surrogate_weights`): ``sqrt`` has a kink at a zero residual that
-stalls quasi-Newton steps on noise-free data. Each round's surrogate is normalised to 1 at its
-start so L-BFGS-B's tolerances are relative. Nelder-Mead is available (``hybrid-nm``).
-The choice of default comes from
-``benchmarks/bench_fit.py``: on the paper-sized ABC and Lafortune problems L-BFGS-B reaches a
-lower cost than Nelder-Mead in a fraction of the time (NM needs thousands of sequential
-evaluations for 9-11 parameters).
+The default polish (``lm``) is a bounded **Levenberg-Marquardt** on the metric's total for the
+RMS metrics (M1, M2, RMSE, cbrt): one float64 call per iteration gives the residuals and their
+forward-difference Jacobian (the ``n + 1`` shifted vectors form a small population), the
+Gauss-Newton model weights each channel by ``dT/ds_c`` (so the ``sqrt`` of the RMS metrics and
+its kink at a zero residual need no special care), and a few tens of milliseconds suffice on a
+paper-sized table. Err, which is not a sum of squares, is polished with **L-BFGS-B** within the
+bounds, the gradient by central differences in one vectorised call. Nelder-Mead is available
+(``hybrid-nm``).
+
+Measured (``benchmarks/bench_fit.py``): on the paper-sized ABC table the earlier default (scipy's
+trust-region least squares, reweighted in rounds) took 0.4-0.6 s to polish; Levenberg-Marquardt
+reaches the same or a lower cost in a small fraction of that. Nelder-Mead needs thousands of
+sequential evaluations for 9-11 parameters.
 """
 
 from __future__ import annotations
@@ -21,16 +22,16 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares, minimize
+from scipy.optimize import minimize
 
 from .nelder_mead import polish_nelder_mead
 from .problem import FitProblem
 from .result import scipy_outcome
 
-__all__ = ["POLISHERS", "polish", "polish_lbfgsb"]
+__all__ = ["POLISHERS", "polish", "polish_lbfgsb", "polish_levenberg_marquardt"]
 
 Array = NDArray[np.float64]
-POLISHERS = ("lbfgsb", "nelder-mead")
+POLISHERS = ("lm", "nelder-mead")
 
 
 def polish_lbfgsb(
@@ -67,94 +68,162 @@ def polish_lbfgsb(
     return scipy_outcome(res, res.x, count[0])
 
 
-def polish_least_squares(
-    residuals: Callable[[Array], Array], u0: Array, h: float = 1e-7, max_nfev: int = 100
+def polish_levenberg_marquardt(
+    problem: FitProblem,
+    u0: Array,
+    h: float = 1e-7,
+    max_iterations: int = 60,
+    ftol: float = 1e-8,
 ) -> dict[str, Any]:
-    """Bounded trust-region least squares (scipy ``trf``) on ``residuals(U) -> (P, m)``.
+    """Bounded Levenberg-Marquardt on the metric's total, for the RMS metrics.
 
-    Residuals at trial points are one-individual calls; the Jacobian is a forward difference
-    (stepping inward at an upper bound) computed as one ``n``-individual batched call.
-    """
-    n = u0.size
-    eye = np.eye(n)
-    count = [0]
-    last: dict[str, Any] = {}
-
-    def fun(u: Array) -> Array:
-        r = residuals(u[None, :])[0]
-        count[0] += 1
-        last.update(key=u.tobytes(), r=r)
-        return r
-
-    def jac(u: Array) -> Array:
-        r0 = last["r"] if last.get("key") == u.tobytes() else fun(u)
-        sign = np.where(u + h <= 1.0, 1.0, -1.0)
-        R = residuals(u[None, :] + h * sign[:, None] * eye)
-        count[0] += n
-        return (R - r0).T / (h * sign)
-
-    res = least_squares(
-        fun,
-        np.clip(u0, 0.0, 1.0),
-        jac=jac,
-        bounds=(0.0, 1.0),
-        method="trf",
-        x_scale="jac",
-        ftol=1e-12,
-        xtol=1e-12,
-        gtol=1e-12,
-        max_nfev=max_nfev,
-    )
-    return {
-        "u": np.clip(res.x, 0.0, 1.0),
-        "nfev": count[0],
-        "nit": int(res.nfev),
-        "message": str(res.message),
-    }
-
-
-def polish(
-    problem: FitProblem, u0: Array, method: str = "lbfgsb", rounds: int = 5
-) -> dict[str, Any]:
-    """Polish ``u0`` with ``method`` (one of :data:`POLISHERS`); never returns a worse point.
-
-    ``lbfgsb``: for the RMS metrics, bounded least squares on the IRLS-weighted residuals
-    (``sum_c a_c s_c = ||r||^2`` with ``r = sqrt(a_c w_n) (t(fe) - t(fm))``), several rounds;
-    for Err, L-BFGS-B on the metric itself.
+    The total is ``T = combine_c(scale_c sqrt(s_c))`` with ``s_c = ||r_c||^2`` the channel's
+    weighted residual mean (``r = sqrt(w_n) (t(fe) - t(fm))``). Each iteration makes **one**
+    float64 call: the residuals at ``u`` and at ``u + h e_k`` (forward differences, inward at an
+    upper bound), a population of ``n + 1``; the Gauss-Newton model of ``T`` is
+    ``sum_c a_c ||r_c + J_c du||^2`` with ``a_c = dT/ds_c`` at ``u``
+    (:meth:`~gonio.metrics.Metric.surrogate_weights`), whose stationary points are those of
+    ``T``. The step solves ``(H + lam diag H) du = -g`` over the coordinates not held at a bound
+    (:func:`_box_step`) and is kept only if ``T`` decreases; ``lam`` adapts. It stops when an
+    iteration lowers ``T`` by less than ``ftol`` (relative): on the ABC fits what remains is a
+    creep along the nearly degenerate ``A``-``eta`` valley worth ~1e-8 of the cost.
     """
     bounds, metric, scale = problem.bounds, problem.metric, problem.target.scale
+    n = u0.size
+    eye = np.eye(n)
+
+    def evaluate(u: Array) -> tuple[float, Array, Array, Array]:
+        step = np.where(u + h <= 1.0, h, -h)
+        U = np.vstack([u[None, :], u[None, :] + step[:, None] * eye])
+        R = problem.residuals_precise(bounds.from_unit(U))  # (n + 1, N, 3)
+        s = np.einsum("nc,nc->c", R[0], R[0])
+        J = (R[1:] - R[0][None]) / step[:, None, None]  # (n, N, 3)
+        return _total(metric, s, scale), R[0], J, s
+
+    def accelerate(
+        u: Array, u_new: Array, r: Array, J: Array, s: Array, damped: Array, free: Any
+    ) -> Array:
+        """Geodesic acceleration (Transtrum & Sethna 2012): ``v + a / 2`` with ``J a = -r_vv``
+        (the residuals' second derivative along the step ``v``, one extra evaluation); kept
+        only while ``|a| <= 1.5 |v|``. It lets the steps follow curved valleys."""
+        v = u_new - u
+        t = 0.1
+        r_t = problem.residuals_precise(bounds.from_unit((u + t * v)[None, :]))[0]
+        r_vv = 2.0 / t * ((r_t - r) / t - np.einsum("k,knc->nc", v, J))
+        a_c = metric.surrogate_weights(s, scale)
+        g_vv = 2.0 * np.einsum("knc,nc,c->k", J, r_vv, a_c)
+        acc = np.zeros(n)
+        try:
+            acc[free] = np.linalg.solve(damped[np.ix_(free, free)], -g_vv[free])
+        except np.linalg.LinAlgError:
+            return u_new
+        if not np.linalg.norm(acc) <= 1.5 * np.linalg.norm(v):
+            return u_new
+        return np.clip(u_new + 0.5 * acc, 0.0, 1.0)
+
+    u = np.clip(np.asarray(u0, dtype=np.float64), 0.0, 1.0)
+    f, r, J, s = evaluate(u)
+    f0 = f
+    lam, nfev, nit, message = 1e-4, n + 1, 0, "reached max_iterations"
+    for nit in range(1, max_iterations + 1):  # noqa: B007 -- nit is reported
+        H, g = _newton_model(metric, scale, J, r, s)
+        free = ~(((u <= 0.0) & (g > 0)) | ((u >= 1.0) & (g < 0)))  # held at a bound
+        improved = False
+        while lam < 1e12:
+            damped = H + lam * np.diag(np.diag(H) + 1e-30)
+            u_new = _box_step(damped, g, u, free)
+            if np.max(np.abs(u_new - u)) < 1e-14:
+                break
+            u_new = accelerate(u, u_new, r, J, s, damped, free)
+            f_new, r_new, J_new, s_new = evaluate(u_new)
+            nfev += n + 2
+            if f_new < f:
+                gain = (f - f_new) / max(f, 1e-300)
+                u, f, r, J, s = u_new, f_new, r_new, J_new, s_new
+                lam = max(lam / 10.0, 1e-12)
+                improved = True
+                break
+            lam *= 4.0
+        if not improved:
+            message = "converged: no step lowers the cost"
+            break
+        if gain < ftol:
+            message = f"converged: relative decrease < {ftol:g}"
+            break
+        if f <= 1e-12 * f0:  # noise-free data: the residuals are zero to float64 precision
+            message = "converged: cost 1e-12 of the start"
+            break
+    return {"u": u, "f": f, "nfev": nfev, "nit": nit, "message": message}
+
+
+def _box_step(M: Array, g: Array, u: Array, free: NDArray[np.bool_]) -> Array:
+    """``u + du`` with ``M du = -g`` on the free coordinates, inside ``[0, 1]^n``.
+
+    Of the coordinates the step would take out of the box, the one that leaves first along it
+    is put on its bound and the others are solved again given it (at most ``n`` passes).
+    """
+    free = free.copy()
+    du = np.zeros(u.size)
+    for _ in range(u.size):
+        fixed = ~free
+        rhs = -g[free] - M[np.ix_(free, fixed)] @ du[fixed]
+        try:
+            du[free] = np.linalg.solve(M[np.ix_(free, free)], rhs)
+        except np.linalg.LinAlgError:
+            du[free] = 0.0
+            break
+        target = u + du
+        out = free & ((target < 0.0) | (target > 1.0))
+        if not out.any():
+            break
+        edge = np.clip(target, 0.0, 1.0) - u
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fraction = np.where(out, edge / du, np.inf)
+        k = int(np.argmin(fraction))
+        du[k] = edge[k]
+        free[k] = False
+    return np.clip(u + du, 0.0, 1.0)
+
+
+def _newton_model(metric: Any, scale: Array, J: Array, r: Array, s: Array) -> tuple[Array, Array]:
+    """Gradient ``g = sum_c a_c 2 J_c^T r_c`` and Gauss-Newton Hessian ``H = sum_c a_c 2 J_c^T
+    J_c`` of the total at ``u``, with ``a_c = dT/ds_c``.
+
+    (Adding the curvature of ``sqrt``, ``T'' ds_c ds_c^T``, was measured: no fewer iterations on
+    the noisy paper-sized fits, and it slows noise-free fits, where ``T`` is a cone at zero.)
+    """
+    a = metric.surrogate_weights(s, scale)
+    n = J.shape[0]
+    Js = (J * np.sqrt(a)).reshape(n, -1)
+    H = 2.0 * (Js @ Js.T)
+    ds = 2.0 * np.einsum("knc,nc->kc", J, r)  # (n, 3)
+    g = ds @ a
+    return H, g
+
+
+def _total(metric: Any, sums: Array, scale: Array) -> float:
+    with np.errstate(invalid="ignore"):
+        return float(metric.total(metric.finish(sums[None], scale))[0])
+
+
+def polish(problem: FitProblem, u0: Array, method: str = "lm") -> dict[str, Any]:
+    """Polish ``u0`` with ``method`` (one of :data:`POLISHERS`); never returns a worse point.
+
+    ``lm``: Levenberg-Marquardt (:func:`polish_levenberg_marquardt`) for the RMS metrics (M1,
+    M2, RMSE, cbrt); L-BFGS-B on the metric itself for Err, which is not a sum of squares.
+    """
+    bounds = problem.bounds
 
     def cost(U: Array) -> Array:
         return problem.cost_precise(bounds.from_unit(U))
 
     u = np.clip(np.asarray(u0, dtype=np.float64), 0.0, 1.0)
     f = float(cost(u[None, :])[0])
-    if method != "lbfgsb":
+    if method == "nelder-mead":
         res = polish_nelder_mead(cost, u)
-        return res if res["f"] <= f else {**res, "u": u, "f": f}
-    nfev, nit, message = 1, 0, ""
-    for _ in range(rounds):
-        s0 = problem.sums_precise(bounds.from_unit(u[None, :]))[0]
-        a = metric.surrogate_weights(s0, scale)
-        if a is None:
-            res = polish_lbfgsb(cost, u)
-        else:
-            root = np.sqrt(a / (float(np.dot(a, s0)) or 1.0))
-
-            def resid(U: Array, root: Array = root) -> Array:
-                r = problem.residuals_precise(bounds.from_unit(U))
-                r *= root
-                return r.reshape(r.shape[0], -1)
-
-            res = polish_least_squares(resid, u)
-        nfev += res["nfev"] + 2
-        nit += res["nit"]
-        message = res["message"]
-        f_new = float(cost(res["u"][None, :])[0])
-        if not f_new < f:
-            break
-        gain = (f - f_new) / max(f, 1e-300)
-        u, f = res["u"], f_new
-        if a is None or gain < 1e-6:
-            break
-    return {"u": u, "f": f, "nfev": nfev, "nit": nit, "message": message}
+    elif problem.metric.power == 2:
+        res = polish_levenberg_marquardt(problem, u)
+    else:
+        res = polish_lbfgsb(cost, u)
+    res = {**res, "nfev": res["nfev"] + 1}
+    return res if res["f"] <= f else {**res, "u": u, "f": f}

@@ -69,7 +69,7 @@ class FitProblem:
         self._ref = NumpyCost(self.model, self.target, self.wi, self.wo)
         self._f64: DrJitCost | NumpyCost | None = None
         self._omega: Array | None = None
-        self._projected: tuple[Array, Array] | None = None
+        self._projected: tuple[Array, Array, Array | None] | None = None
         self.nfev = 0
 
     # ------------------------------------------------------------------ sizes and names
@@ -96,7 +96,10 @@ class FitProblem:
         """Costs of unit-cube search vectors ``(P, n)``."""
         last = self._projected
         if last is not None and last[0] is U:  # the population just projected: its exact X
-            return self.cost(last[1])
+            if last[2] is None:
+                return self.cost(last[1])
+            self.nfev += last[1].shape[0]
+            return last[2]
         return self.cost(self.bounds.from_unit(np.atleast_2d(U)))
 
     def _precise(self) -> DrJitCost | NumpyCost:
@@ -140,35 +143,44 @@ class FitProblem:
     def project_unit(self, U: ArrayLike) -> Array:
         """Unit-cube vectors with each channel's linear scales replaced by their optimum.
 
-        See :mod:`gonio.fit.separable`; the nonlinear coordinates are left as they are.
+        See :mod:`gonio.fit.separable`; the nonlinear coordinates are left as they are. For the
+        metrics where the projection is exact (M1, RMSE) the projected population's costs come
+        from the same sums and :meth:`cost_unit` returns them without another kernel.
         """
-        from .separable import INV_PI, linearisation_weights, solve_box_2x2
+        from .separable import INV_PI, is_exact, quadratic_form, solve_box_2x2
 
         if self._omega is None:
-            self._omega = linearisation_weights(self.target)
-            fm = self.target.measured
-            self._s00 = self._omega.sum(axis=0) * INV_PI**2
-            self._r0 = (self._omega * fm).sum(axis=0) * INV_PI
+            self._prepare_projection()
         X = self.bounds.from_unit(np.atleast_2d(U))
         sums = self._fast.lobe_sums(X, self._omega)  # (P, 3, 3)
         lo, hi = self.bounds.lower, self.bounds.upper
         d_idx, s_idx = self._linear_columns
+        coefficients = (self._s00[None], sums[..., 0] * INV_PI, sums[..., 1])
+        coefficients += (self._r0[None], sums[..., 2])
         d, s = solve_box_2x2(
-            self._s00[None],
-            sums[..., 0] * INV_PI,
-            sums[..., 1],
-            self._r0[None],
-            sums[..., 2],
-            lo[d_idx][None],
-            hi[d_idx][None],
-            lo[s_idx][None],
-            hi[s_idx][None],
+            *coefficients, lo[d_idx][None], hi[d_idx][None], lo[s_idx][None], hi[s_idx][None]
         )
         X = X.copy()
         X[:, d_idx], X[:, s_idx] = d, s
         U_projected = self.bounds.to_unit(X)
-        self._projected = (U_projected, X)
+        costs = None
+        if is_exact(self.metric):
+            channel = np.maximum(quadratic_form(d, s, *coefficients) + self._fm_sq[None], 0.0)
+            with np.errstate(invalid="ignore"):
+                costs = self.metric.total(self.metric.finish(channel, self.target.scale))
+        self._projected = (U_projected, X, costs)
         return U_projected
+
+    def _prepare_projection(self) -> None:
+        """The sample-only sums of the projection (diffuse terms over the upper samples)."""
+        from .separable import INV_PI, linearisation_weights
+
+        self._omega = linearisation_weights(self.target)
+        fm = self.target.measured
+        upper = ((self.wi[:, 2] > 0) & (self.wo[:, 2] > 0))[:, None]  # where fr is not forced 0
+        self._s00 = (self._omega * upper).sum(axis=0) * INV_PI**2
+        self._r0 = (self._omega * upper * fm).sum(axis=0) * INV_PI
+        self._fm_sq = (self._omega * fm * fm).sum(axis=0)
 
     @property
     def _linear_columns(self) -> tuple[list[int], list[int]]:

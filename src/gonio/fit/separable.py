@@ -15,6 +15,12 @@ the box, else the best of the four edges' clipped 1-D minimisers (the objective 
 The GA (:func:`gonio.fit.ga.run_ga` with ``project=``) then searches only ``theta``; each
 individual's scales are overwritten with their solution before it is scored (Lamarckian), so
 children inherit them. The cost each individual gets is still the exact metric.
+
+When ``t`` is linear and the metric squares (M1, RMSE: :func:`is_exact`) the linearised
+objective *is* the metric, so the projected individual's per-channel residual mean follows from
+the same sums, ``q(d, s) + sum_n w_n t'^2 fm_n^2`` (:func:`quadratic_form`), with no second pass
+over the samples. The sums are accumulated in float64, so the cancellation in the expansion
+costs nothing measurable (tests compare it with the direct evaluation).
 """
 
 from __future__ import annotations
@@ -25,17 +31,31 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..backend import NUMPY
-from ..metrics import Target
+from ..metrics import Metric, Target
 
-__all__ = ["linearisation_weights", "solve_box_2x2"]
+__all__ = ["is_exact", "linearisation_weights", "quadratic_form", "solve_box_2x2"]
 
 Array = NDArray[np.float64]
 
 
+_LINEAR_SLOPE = {"cos": lambda cos: cos, "identity": lambda cos: np.ones_like(cos)}
+
+
+def is_exact(metric: Metric) -> bool:
+    """True when the transform is linear and the metric squares: the projection is exact."""
+    return metric.power == 2 and metric.kind in _LINEAR_SLOPE
+
+
 def linearisation_weights(target: Target) -> Array:
-    """``w_n t'(fm_n)^2`` per sample and channel ``(N, 3)`` (central differences of ``t``)."""
+    """``w_n t'(fm_n)^2`` per sample and channel ``(N, 3)``.
+
+    Exact for the linear transforms; central differences of ``t`` otherwise.
+    """
     fm = target.measured
     cos = target.cos_i[:, None]
+    slope_of = _LINEAR_SLOPE.get(target.metric.kind)
+    if slope_of is not None:
+        return target.weight[:, None] * np.broadcast_to(slope_of(cos), fm.shape) ** 2
     h = 1e-6 * np.maximum(np.abs(fm), 1e-6)
     t = target.metric.transform
     slope = (t(NUMPY, fm + h, cos) - t(NUMPY, np.maximum(fm - h, 0.0), cos)) / (
@@ -62,7 +82,7 @@ def solve_box_2x2(
     tiny = 1e-300
 
     def q(d: Array, s: Array) -> Array:
-        return s00 * d * d + 2 * s01 * d * s + s11 * s * s - 2 * r0 * d - 2 * r1 * s
+        return quadratic_form(d, s, s00, s01, s11, r0, r1)
 
     candidates: list[tuple[Array, Array]] = []
     for d_fix in (d_lo, d_hi):  # edges d = bound: best s
@@ -89,6 +109,13 @@ def solve_box_2x2(
     d_best = np.where(inside, d_in, d_best)
     s_best = np.where(inside, s_in, s_best)
     return np.asarray(d_best, dtype=np.float64), np.asarray(s_best, dtype=np.float64)
+
+
+def quadratic_form(
+    d: Array, s: Array, s00: Array, s01: Array, s11: Array, r0: Array, r1: Array
+) -> Array:
+    """``s00 d^2 + 2 s01 d s + s11 s^2 - 2 r0 d - 2 r1 s``, elementwise."""
+    return s00 * d * d + 2 * s01 * d * s + s11 * s * s - 2 * r0 * d - 2 * r1 * s
 
 
 INV_PI = 1.0 / math.pi
