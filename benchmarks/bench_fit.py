@@ -11,8 +11,10 @@ Problems (model x metric x data):
 
 for ABC and Lafortune under M1 and M2, default bounds. Optimisers:
 
-* gonio ``ga`` (paper's GA, population 100), gonio ``hybrid`` (GA + float64 least-squares
-  polish), gonio ``nelder-mead`` (from the centre of the box; deterministic, run once);
+* gonio ``ga`` (paper's GA, population 100), gonio ``hybrid`` (GA + float64
+  Levenberg-Marquardt polish; under M2 its GA ranks by M2 linearised at the data, and only the
+  polished M2 enters its trace), gonio ``paper-ga`` (no variable projection), gonio
+  ``nelder-mead`` (from the centre of the box; deterministic, run once);
 * peers on the **same** vectorised float32 cost over the same unit cube of the search space:
   scipy ``differential_evolution`` (``vectorized=True``, ``polish=False``), pymoo ``GA``
   (population 100, whole population per call), ``cma`` (CMA-ES, ``ask``/``tell``, population
@@ -159,6 +161,8 @@ def _run_gonio(name: str, table: SampleTable, model: str, metric: str, seed: int
     trace: list[tuple[float, float]] = []
 
     def progress(info: dict) -> None:
+        if info["phase"] == "ga-linearised":  # not the metric itself: not a cost to compare
+            return
         if not trace or info["best"] < trace[-1][1]:
             trace.append((time.perf_counter() - t0, float(info["best"])))
 

@@ -120,3 +120,25 @@ def test_cost_of_the_projected_population_equals_a_full_evaluation(
     if engine == "numpy":
         np.testing.assert_allclose(fast, reference, rtol=1e-9)
     np.testing.assert_allclose(prob.cost_unit(U.copy()), fast, rtol=1e-4)  # not the cached one
+
+
+def test_linearised_costs_are_m2_linearised_at_the_data(table) -> None:
+    """The hybrid's GA phase scores M2 by sum_c sqrt(sum_n w t'(fm)^2 (fe - fm)^2)."""
+    prob = FitProblem(table, "abc", "m2")
+    prob.linearised = True
+    U = prob.project_unit(np.random.default_rng(3).random((8, prob.n)))
+    got = prob.cost_unit(U)
+    model, t = get_model("abc"), prob.target
+    fe = model.evaluate_population(prob._projected[1], prob.wi, prob.wo)  # (P, N, 3)
+    slope = prob.target.cos_i[:, None] / (1.0 + t.measured * prob.target.cos_i[:, None])
+    sums = np.einsum("n,pnc->pc", t.weight, (slope * (fe - t.measured)) ** 2)
+    np.testing.assert_allclose(got, np.sqrt(sums).sum(axis=1) * 1.0, rtol=1e-4)
+    assert not np.allclose(got, prob.cost(prob._projected[1]), rtol=1e-3)  # not M2 itself
+
+
+def test_hybrid_under_m2_polishes_the_metric_itself(table) -> None:
+    hybrid = fit(table, "abc", "m2", "hybrid", seed=2)
+    ga = fit(table, "abc", "m2", "ga", seed=2)
+    assert "linearised" in hybrid.material.provenance["ga_metric"]
+    assert hybrid.fun <= ga.fun * (1 + 1e-9)
+    assert "ga_metric" not in fit(table, "abc", "m1", "hybrid", seed=2).material.provenance

@@ -8,6 +8,9 @@ Optimisers
 ``hybrid``       GA (shorter: it only has to find the basin) then a float64 polish: bounded
                  Levenberg-Marquardt with geodesic acceleration on the metric's total, batched
                  finite-difference Jacobians (:mod:`gonio.fit.hybrid`); L-BFGS-B for Err.
+                 Under M2 (and cbrt) the hybrid's GA ranks by the metric linearised at the
+                 data, which the variable projection gives with no second kernel; the polish
+                 then minimises the metric itself (provenance ``ga_metric`` says so).
 ``hybrid-nm``    GA then a Nelder-Mead polish in float64.
 ``nelder-mead``  scipy Nelder-Mead from ``x0`` (default: centre of the search box), with
                  ``starts`` random restarts (:mod:`gonio.fit.nelder_mead`).
@@ -62,6 +65,7 @@ from .hybrid import polish
 from .nelder_mead import run_nelder_mead
 from .problem import FitProblem
 from .result import FitResult
+from .separable import is_exact
 
 __all__ = [
     "GA_DEFAULTS",
@@ -137,7 +141,8 @@ def fit(
     ``engine``: ``auto`` (Dr.Jit LLVM float32 when available), ``drjit`` or
     ``numpy``. GA stopping defaults (:data:`GA_DEFAULTS`): ``ga`` 400 generations, stall 50,
     tol 1e-6 (the paper's GA alone); the hybrids stop their GA phase earlier (150, 10, 1e-4):
-    it only has to find the basin, the float64 polish does the rest.
+    it only has to find the basin, the float64 polish does the rest (measured on
+    ``benchmarks/bench_fit.py``: stall 5-8 sometimes ends in another basin, 25 only costs time).
     """
     opt = _optimizer_name(optimizer)
     d_max, d_stall, d_tol = GA_DEFAULTS["hybrid" if opt.startswith("hybrid") else "ga"]
@@ -239,11 +244,21 @@ def _fit(
             tol=tol,
         )
 
+        # The hybrids' GA only has to find the basin: for the RMS metrics whose projection is
+        # not exact (M2, cbrt) it ranks by the metric linearised at the data, which the
+        # projection's sums give for free; the polish then minimises the metric itself.
+        linearised = (
+            opt.startswith("hybrid")
+            and bool(separable and problem.separable)
+            and problem.metric.power == 2
+        )
+        phase = "ga-linearised" if linearised and not is_exact(problem.metric) else "ga"
+
         def ga_progress(state: GAState) -> None:
             if progress is not None:
                 progress(
                     {
-                        "phase": "ga",
+                        "phase": phase,
                         "iteration": state.generation,
                         "best": state.best,
                         "stall": state.stall,
@@ -255,6 +270,7 @@ def _fit(
         best: tuple[float, Any] | None = None
         nit_total, runs = 0, []
         for _ in range(max(1, restarts)):
+            problem.linearised = linearised
             out = run_ga(
                 problem.cost_unit,
                 problem.n,
@@ -264,7 +280,11 @@ def _fit(
                 progress=ga_progress,
                 project=problem.project_unit if separable and problem.separable else None,
             )
-            u_run, f_run = out["u"], float(out["f"])
+            problem.linearised = False
+            u_run = out["u"]
+            f_run = float(out["f"])
+            if phase == "ga-linearised":  # report the metric itself
+                f_run = problem.cost64(bounds_from_unit(problem, u_run))
             info: dict[str, Any] = {"ga_cost": f_run, "nit": out["nit"]}
             if opt in ("hybrid", "hybrid-nm"):
                 method = "lm" if opt == "hybrid" else "nelder-mead"
@@ -302,6 +322,8 @@ def _fit(
                 **runs[[r["cost"] for r in runs].index(best[0])]["polish"],
                 "ga_cost": runs[[r["cost"] for r in runs].index(best[0])]["ga_cost"],
             }
+        if phase == "ga-linearised":
+            extra["ga_metric"] = f"{problem.metric.name} linearised at the data (GA phase)"
         if restarts > 1:
             extra["restarts"] = runs
             message += f"; best of {restarts} GA runs"
@@ -328,6 +350,7 @@ def _fit(
             "nit": int(nit),
             "time_s": elapsed,
             "history": {k: [float(v) for v in history.get(k, [])] for k in ("best", "mean")},
+            **({"ga_metric": extra["ga_metric"]} if "ga_metric" in extra else {}),
             "gonio_version": __version__,
         },
     )

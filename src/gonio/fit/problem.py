@@ -70,6 +70,8 @@ class FitProblem:
         self._f64: DrJitCost | NumpyCost | None = None
         self._omega: Array | None = None
         self._projected: tuple[Array, Array, Array | None] | None = None
+        #: score projected populations by the metric linearised at the data (hybrid GA phase)
+        self.linearised = False
         self.nfev = 0
 
     # ------------------------------------------------------------------ sizes and names
@@ -145,7 +147,9 @@ class FitProblem:
 
         See :mod:`gonio.fit.separable`; the nonlinear coordinates are left as they are. For the
         metrics where the projection is exact (M1, RMSE) the projected population's costs come
-        from the same sums and :meth:`cost_unit` returns them without another kernel.
+        from the same sums and :meth:`cost_unit` returns them without another kernel; with
+        :attr:`linearised` set, so do the costs of the other RMS metrics, linearised at the data
+        (``sum_n w_n t'(fm_n)^2 (fe_n - fm_n)^2`` in place of ``sum_n w_n (t(fe_n) - t(fm_n))^2``).
         """
         from .separable import INV_PI, is_exact, quadratic_form, solve_box_2x2
 
@@ -164,7 +168,7 @@ class FitProblem:
         X[:, d_idx], X[:, s_idx] = d, s
         U_projected = self.bounds.to_unit(X)
         costs = None
-        if is_exact(self.metric):
+        if is_exact(self.metric) or (self.linearised and self.metric.power == 2):
             channel = np.maximum(quadratic_form(d, s, *coefficients) + self._fm_sq[None], 0.0)
             with np.errstate(invalid="ignore"):
                 costs = self.metric.total(self.metric.finish(channel, self.target.scale))
