@@ -101,7 +101,7 @@ def polish_levenberg_marquardt(
         return _total(metric, s, scale), R[0], J, s
 
     def accelerate(
-        u: Array, u_new: Array, r: Array, J: Array, s: Array, damped: Array, free: Any
+        u: Array, u_new: Array, r: Array, J: Array, a: Array, damped: Array, free: Any
     ) -> Array:
         """Geodesic acceleration (Transtrum & Sethna 2012): ``v + a / 2`` with ``J a = -r_vv``
         (the residuals' second derivative along the step ``v``, one extra evaluation); kept
@@ -110,8 +110,7 @@ def polish_levenberg_marquardt(
         t = 0.1
         r_t = problem.residuals_precise(bounds.from_unit((u + t * v)[None, :]))[0]
         r_vv = 2.0 / t * ((r_t - r) / t - np.einsum("k,knc->nc", v, J))
-        a_c = metric.surrogate_weights(s, scale)
-        g_vv = 2.0 * np.einsum("knc,nc,c->k", J, r_vv, a_c)
+        g_vv = 2.0 * np.einsum("knc,nc,c->k", J, r_vv, a)
         acc = np.zeros(n)
         try:
             acc[free] = np.linalg.solve(damped[np.ix_(free, free)], -g_vv[free])
@@ -126,7 +125,8 @@ def polish_levenberg_marquardt(
     f0 = f
     lam, nfev, nit, message = 1e-4, n + 1, 0, "reached max_iterations"
     for nit in range(1, max_iterations + 1):  # noqa: B007 -- nit is reported
-        H, g = _newton_model(metric, scale, J, r, s)
+        a = metric.surrogate_weights(s, scale)  # dT/ds_c at u
+        H, g = _newton_model(J, r, a)
         free = ~(((u <= 0.0) & (g > 0)) | ((u >= 1.0) & (g < 0)))  # held at a bound
         improved = False
         while lam < 1e12:
@@ -134,7 +134,7 @@ def polish_levenberg_marquardt(
             u_new = _box_step(damped, g, u, free)
             if np.max(np.abs(u_new - u)) < 1e-14:
                 break
-            u_new = accelerate(u, u_new, r, J, s, damped, free)
+            u_new = accelerate(u, u_new, r, J, a, damped, free)
             f_new, r_new, J_new, s_new = evaluate(u_new)
             nfev += n + 2
             if f_new < f:
@@ -185,14 +185,13 @@ def _box_step(M: Array, g: Array, u: Array, free: NDArray[np.bool_]) -> Array:
     return np.clip(u + du, 0.0, 1.0)
 
 
-def _newton_model(metric: Any, scale: Array, J: Array, r: Array, s: Array) -> tuple[Array, Array]:
+def _newton_model(J: Array, r: Array, a: Array) -> tuple[Array, Array]:
     """Gradient ``g = sum_c a_c 2 J_c^T r_c`` and Gauss-Newton Hessian ``H = sum_c a_c 2 J_c^T
     J_c`` of the total at ``u``, with ``a_c = dT/ds_c``.
 
     (Adding the curvature of ``sqrt``, ``T'' ds_c ds_c^T``, was measured: no fewer iterations on
     the noisy paper-sized fits, and it slows noise-free fits, where ``T`` is a cone at zero.)
     """
-    a = metric.surrogate_weights(s, scale)
     n = J.shape[0]
     Js = (J * np.sqrt(a)).reshape(n, -1)
     H = 2.0 * (Js @ Js.T)

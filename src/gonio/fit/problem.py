@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import GonioError
 from ..metrics import Metric, Target, get_metric
-from ..models import Model, get_model
+from ..models import Geometry, Model, get_model
 from ..samples import SampleTable
 from .bounds import Bounds, make_bounds
 from .engine import DrJitCost, NumpyCost, make_cost
@@ -181,7 +181,7 @@ class FitProblem:
 
         self._omega = linearisation_weights(self.target)
         fm = self.target.measured
-        upper = ((self.wi[:, 2] > 0) & (self.wo[:, 2] > 0))[:, None]  # where fr is not forced 0
+        upper = Geometry.from_vectors(self.wi, self.wo).upper[:, None]  # where fr is not forced 0
         self._s00 = (self._omega * upper).sum(axis=0) * INV_PI**2
         self._r0 = (self._omega * upper * fm).sum(axis=0) * INV_PI
         self._fm_sq = (self._omega * fm * fm).sum(axis=0)
