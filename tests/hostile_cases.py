@@ -261,6 +261,16 @@ CASES: list[Case] = [
     Case("fit-restarts-0", ("fit", "t.csv", "--restarts", "0"), ("--restarts 0", ">= 1")),
     Case("fit-restarts-neg", ("fit", "t.csv", "--restarts", "-2"), ("--restarts -2",)),
     Case(
+        "fit-retry-at-bound-neg",
+        ("fit", "t.csv", "--retry-at-bound", "-1"),
+        ("--retry-at-bound -1", ">= 0"),
+    ),
+    Case(
+        "fit-footprint-without-columns",
+        ("fit", "t.csv", "--optimizer", "hybrid", "--footprint"),
+        ("footprint", "gonio measure"),
+    ),
+    Case(
         "fit-starts-neg",
         ("fit", "t.csv", "--optimizer", "nelder-mead", "--starts", "-1"),
         ("--starts -1",),

@@ -205,6 +205,7 @@ COUNT_MINIMA = {
     "population": 2,
     "starts": 1,
     "restarts": 1,
+    "retry_at_bound": 0,
     "points": 1,
     "spp": 1,
     "stride": 1,

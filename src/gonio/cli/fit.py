@@ -75,6 +75,17 @@ def fit_command(
         help="Solve the per-channel scales by variable projection (default), or search every "
         "parameter as the paper's GA does.",
     ),
+    footprint: bool | None = typer.Option(
+        None,
+        "--footprint/--no-footprint",
+        help="Correct gonio measure's samples for the pixels' footprint (Eq. FP.1; default: "
+        "on for the hybrid optimisers when the table has footprint_i/footprint_o).",
+    ),
+    retry_at_bound: int = typer.Option(
+        1,
+        "--retry-at-bound",
+        help="GA/hybrid: more runs when the optimum lies on a bound of a searched parameter.",
+    ),
     engine: str = typer.Option("auto", "--engine", help="auto, drjit (LLVM float32), numpy."),
     bootstrap: int = typer.Option(
         0,
@@ -111,7 +122,13 @@ def fit_command(
             f"{output}: a material is written as .json, not {output.suffix or '(none)'!r}"
         )
     check_outputs(table_files(table), [output])
-    check_counts(seed=seed, population=population, starts=starts, restarts=restarts)
+    check_counts(
+        seed=seed,
+        population=population,
+        starts=starts,
+        restarts=restarts,
+        retry_at_bound=retry_at_bound,
+    )
     if bootstrap:
         from ..fit.uncertainty import check_bootstrap_args
 
@@ -154,6 +171,8 @@ def fit_command(
             starts=starts,
             restarts=restarts,
             separable=separable,
+            footprint=footprint,
+            retry_at_bound=retry_at_bound,
         )
     if bootstrap:
         from ..fit.diagnostics import bootstrap_fit

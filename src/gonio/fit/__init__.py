@@ -66,6 +66,7 @@ from ..models import Model
 from ..samples import SampleTable
 from .bounds import Bounds, make_bounds, parse_bounds_spec
 from .diagnostics import attach_uncertainty
+from .footprint import FOOTPRINT_COLUMNS, correct_table, footprint_bias, has_footprint
 from .ga import GAOptions, GAState, run_ga
 from .hybrid import polish
 from .nelder_mead import run_nelder_mead
@@ -130,8 +131,22 @@ def fit(
     restarts: int = 1,
     separable: bool | None = None,
     uncertainty: bool = True,
+    footprint: bool | None = None,
+    retry_at_bound: int = 1,
 ) -> FitResult:
     """Fit ``model`` to ``table`` by minimising ``metric``; see the module docstring.
+
+    ``footprint``: correct the samples of ``gonio measure`` for the pixels' footprint (Eq.
+    FP.1, :mod:`gonio.fit.footprint`): the fitted model's own average over each column's rows
+    and pixel width replaces its point value, by one correction of the data and one more
+    polish. Default (None): on for the hybrid optimisers when the table carries the footprint
+    (``footprint_i``, ``footprint_o``); the paper's pure GA and Nelder-Mead stay as published.
+
+    ``retry_at_bound``: when the best GA run ends with a searched (nonlinear) parameter on a
+    bound, run up to this many more GA runs (the random stream continues) and keep the best.
+    Measured: one of 40 rendered red-plastic capture sets ended at eta = 100 with a 18 % higher
+    M2 than the truth's basin, which the next run finds (``benchmarks/bench_coverage.py``,
+    ``tests/fit/test_footprint.py``). 0 turns it off.
 
     ``uncertainty``: record the delta-method covariance, 95 % intervals, ΔE00 per multi-angle
     geometry and the fit's warnings under the provenance's ``uncertainty`` and ``warnings``
@@ -189,6 +204,8 @@ def fit(
             restarts,
             True if separable is None else bool(separable),
             uncertainty=uncertainty,
+            footprint=footprint,
+            retry_at_bound=retry_at_bound,
         )
 
 
@@ -224,8 +241,11 @@ def _fit(
     restarts: int,
     separable: bool,
     uncertainty: bool = True,
+    footprint: bool | None = None,
+    retry_at_bound: int = 1,
 ) -> FitResult:
     opt = _optimizer_name(optimizer)
+    use_footprint = _footprint_wanted(footprint, table, opt)
     if population < 4:
         raise GonioError(f"population must be >= 4, got {population}")
     if max_generations < 1 or stall_generations < 1:
@@ -235,6 +255,9 @@ def _fit(
     for name, value in (("starts", starts), ("restarts", restarts)):
         if isinstance(value, bool) or int(value) != value or value < 1:
             raise GonioError(f"{name} must be an integer >= 1, got {value}")
+    retry = retry_at_bound
+    if isinstance(retry, bool) or int(retry) != retry or retry < 0:
+        raise GonioError(f"retry_at_bound must be an integer >= 0, got {retry_at_bound}")
     if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
         raise GonioError(f"seed must be an integer >= 0, got {seed}")
     t0 = time.perf_counter()
@@ -300,7 +323,8 @@ def _fit(
 
         best: tuple[float, Any] | None = None
         nit_total, runs = 0, []
-        for _ in range(max(1, restarts)):
+        wanted, retried = max(1, restarts), 0
+        while len(runs) < wanted:
             problem.linearised = linearised
             out = run_ga(
                 problem.cost_unit,
@@ -343,6 +367,9 @@ def _fit(
             nit_total += out["nit"]
             if best is None or f_final < best[0]:
                 best = (f_final, (u_run, out))
+            last = len(runs) == wanted and retried < retry_at_bound
+            if last and _on_nonlinear_bound(problem, best[1][0], separable):
+                wanted, retried = wanted + 1, retried + 1
         assert best is not None
         u, out = best[1]
         history, message, success = out["history"], out["message"], out["success"]
@@ -355,10 +382,16 @@ def _fit(
             }
         if phase == "ga-linearised":
             extra["ga_metric"] = f"{problem.metric.name} linearised at the data (GA phase)"
-        if restarts > 1:
+        if retried:
+            extra["retried_at_bound"] = retried
+            message += f"; {retried} more GA run(s): the optimum lay on a bound"
+        if len(runs) > 1:
             extra["restarts"] = runs
-            message += f"; best of {restarts} GA runs"
+            message += f"; best of {len(runs)} GA runs"
     x = problem.bounds.from_unit(u)
+    engine_used = problem.engine
+    if use_footprint:
+        problem, x, extra["footprint"] = _footprint_step(problem, table, x, opt)
     fun = problem.cost64(x)
     elapsed = time.perf_counter() - t0
     material = Material.from_vector(
@@ -376,13 +409,14 @@ def _fit(
             "n_samples": problem.n_samples,
             "bounds_set": problem.bounds.name,
             "bounds": problem.bounds.as_dict(),
-            "engine": problem.engine,
+            "engine": engine_used,
             "separable": bool(separable and problem.separable),
             "nfev": problem.nfev,
             "nit": int(nit),
             "time_s": elapsed,
             "history": {k: [float(v) for v in history.get(k, [])] for k in ("best", "mean")},
             **({"ga_metric": extra["ga_metric"]} if "ga_metric" in extra else {}),
+            **({"footprint": extra["footprint"]} if "footprint" in extra else {}),
             # what the channels mean in colour (camera RGB -> XYZ; the xyz white): gonio color
             **{k: table.meta[k] for k in ("characterisation", "white_xyz") if k in table.meta},
             "gonio_version": __version__,
@@ -406,10 +440,60 @@ def _fit(
         metric=problem.metric.name,
         model=problem.model.name,
         per_channel=problem.per_channel64(x),
-        engine=problem.engine,
+        engine=engine_used,
         n_samples=problem.n_samples,
         extra=extra,
     )
+
+
+def _on_nonlinear_bound(problem: FitProblem, u: np.ndarray, separable: bool) -> bool:
+    """Whether a searched parameter of unit vector ``u`` sits on its bound (the linear
+    scales the projection solves may: kd = 0 for a metal is an answer, not a failure)."""
+    b = problem.bounds
+    free = b.upper > b.lower
+    if separable and problem.separable:
+        d_idx, s_idx = problem._linear_columns
+        free[d_idx + s_idx] = False
+    u = np.asarray(u, dtype=np.float64)
+    return bool(np.any(free & ((u <= 1e-9) | (u >= 1.0 - 1e-9))))
+
+
+def _footprint_wanted(footprint: bool | None, table: SampleTable, opt: str) -> bool:
+    if footprint is None:
+        return opt in ("hybrid", "hybrid-nm") and has_footprint(table)
+    if footprint and not has_footprint(table):
+        raise GonioError(
+            "footprint correction asked for, but the table has no footprint columns "
+            f"({', '.join(FOOTPRINT_COLUMNS)}); only tables written by gonio measure have them"
+        )
+    return bool(footprint)
+
+
+def _footprint_step(
+    problem: FitProblem, table: SampleTable, x: np.ndarray, opt: str
+) -> tuple[FitProblem, np.ndarray, dict[str, Any]]:
+    """Eq. FP.1: take the fitted model's footprint bias off the data, polish again."""
+    model = problem.model
+    bias = footprint_bias(Material.from_vector(model, x, channels=table.channels), table)
+    fixed = FitProblem(
+        correct_table(table, bias),
+        model,
+        problem.metric,
+        bounds=problem.bounds,
+        theta_l=problem.subset,
+        engine="numpy",  # the polish is float64 numpy; the search engine is recorded as used
+    )
+    method = "nelder-mead" if opt == "hybrid-nm" else "lm"
+    pol = polish(fixed, fixed.bounds.to_unit(x), method)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.abs(bias) / np.maximum(np.abs(table.rgb), 1e-300)
+    record = {
+        "corrected": True,
+        "polish": method,
+        "median_rel_bias": float(np.median(rel)),
+        "max_rel_bias": float(np.max(rel)),
+    }
+    return fixed, fixed.bounds.from_unit(pol["u"]), record
 
 
 def bounds_from_unit(problem: FitProblem, u: np.ndarray) -> np.ndarray:

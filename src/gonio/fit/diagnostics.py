@@ -246,6 +246,10 @@ def bootstrap_fit(
 
     mat = result.material
     prov = mat.provenance
+    if prov.get("footprint", {}).get("corrected"):  # the data the fit saw (Eq. FP.1)
+        from .footprint import correct_table, footprint_bias
+
+        table = correct_table(table, footprint_bias(mat, table))
     problem = FitProblem(
         table,
         result.model,

@@ -236,6 +236,7 @@ def measure_images(
         mu_s, se_s = mu_s / c_s[:, None], se_s / c_s[:, None]
         mu_w, se_w = mu_w / c_w[:, None], se_w / c_w[:, None]
     wi, wo = s_acc.mean_vectors(geom)
+    fp_i, fp_o = s_acc.footprint()
     peak_w = float(np.nanmax(mu_w[:, 1])) if np.isfinite(mu_w[:, 1]).any() else 0.0
     with np.errstate(invalid="ignore"):
         keep = (
@@ -269,6 +270,8 @@ def measure_images(
         valid=valid,
         extra={
             "out_of_plane_deg": out_of_plane_deg(wi_c, wo_c),
+            "footprint_i": fp_i[cols],
+            "footprint_o": fp_o[cols],
             "se_R": se[:, 0],
             "se_G": se[:, 1],
             "se_B": se[:, 2],
@@ -322,6 +325,8 @@ class _Acc:
     dy_r: np.ndarray  # (W,) sum of (L_y - P_y)/r
     inv_d: np.ndarray  # (W,) sum of 1/|D|
     b_d: np.ndarray  # (W,) sum of b/|D|
+    wiy2: np.ndarray  # (W,) sum of wi_y^2 = (dy/r)^2 (the row footprint, see footprint())
+    woy2: np.ndarray  # (W,) sum of wo_y^2 = (b/|D|)^2
     mask: np.ndarray  # (rows, W) used pixels
     clip: np.ndarray  # (rows, W) clipped pixels
     clipped: int
@@ -337,6 +342,14 @@ class _Acc:
             mean = self.sum / n
             var = np.maximum(self.sumsq - self.sum * mean, 0.0) / np.maximum(n - 1, 1)
             return mean, np.sqrt(var / n)
+
+    def footprint(self) -> tuple[np.ndarray, np.ndarray]:
+        """Standard deviation over the column's used pixels of ``wi_y`` and ``wo_y`` (the
+        out-of-plane components, which change from row to row), ``(W,)`` each."""
+        n = np.maximum(self.count, 1).astype(np.float64)
+        var_i = self.wiy2 / n - (self.dy_r / n) ** 2
+        var_o = self.woy2 / n - (self.b_d / n) ** 2
+        return np.sqrt(np.maximum(var_i, 0.0)), np.sqrt(np.maximum(var_o, 0.0))
 
     def mean_vectors(self, geom: ColumnGeometry) -> tuple[np.ndarray, np.ndarray]:
         """Mask-weighted mean local ``wi``, ``wo`` per column, renormalised, ``(W, 3)``."""
@@ -373,6 +386,8 @@ def _accumulate(
         dy_r=np.zeros(w),
         inv_d=np.zeros(w),
         b_d=np.zeros(w),
+        wiy2=np.zeros(w),
+        woy2=np.zeros(w),
         mask=np.zeros((rows[1] - rows[0], w), bool),
         clip=np.zeros((rows[1] - rows[0], w), bool),
         clipped=0,
@@ -424,6 +439,8 @@ def _accumulate(
             dy_r=(inv_r * dy).sum(axis=0),
             inv_d=inv_d.sum(axis=0),
             b_d=(inv_d * b).sum(axis=0),
+            wiy2=(inv_r * dy * (dy / r)).sum(axis=0),
+            woy2=(inv_d * b * (inv_d * b)).sum(axis=0),
             raw_g=np.where(g_ok, g, f32(0)).sum(axis=0),
             raw_count=g_ok.sum(axis=0),
             clipped=int(clip.sum()),
@@ -434,7 +451,7 @@ def _accumulate(
     with ThreadPoolExecutor(max_workers=THREADS) as pool:  # numpy releases the GIL
         parts = list(pool.map(chunk, starts))
     for part in parts:  # fixed order: bit-identical sums whatever the thread timing
-        for key in ("sum", "sumsq", "count", "inv_r", "dy_r", "inv_d", "b_d"):
+        for key in ("sum", "sumsq", "count", "inv_r", "dy_r", "inv_d", "b_d", "wiy2", "woy2"):
             getattr(acc, key)[cols] += part[key]
         acc.raw_g += part["raw_g"]
         acc.raw_count += part["raw_count"]
