@@ -103,6 +103,21 @@ MERGED_CASES: list[Case] = [
         _rig("bad.toml", capture=CAPTURE.replace('"s.tiff"', '"nope.tiff"')),
     ),
     Case("calibrate-out-suffix", ("calibrate", "rig.toml", "-o", "c.txt"), ("c.txt", ".toml")),
+    Case(
+        "calibrate-checkerboard-not-found",
+        ("calibrate", "rig.toml", "-o", "c.toml", "--checkerboard", "s.tiff"),
+        ("s.tiff", "checkerboard of 9x6 inner corners not found"),
+    ),
+    Case(
+        "calibrate-checkerboard-missing",
+        ("calibrate", "rig.toml", "-o", "c.toml", "--checkerboard", "nope.tiff"),
+        ("nope.tiff",),
+    ),
+    Case(
+        "calibrate-pattern-bad",
+        ("calibrate", "rig.toml", "-o", "c.toml", "--checkerboard", "s.tiff", "--pattern", "9-6"),
+        ("--pattern '9-6'", "COLUMNSxROWS"),
+    ),
     # ---- gonio plan
     Case("plan-out-is-rig", ("plan", "rig.toml", "-o", "rig.toml"), ("rig.toml", OVERWRITE)),
     Case(

@@ -155,6 +155,15 @@ def calibrate_command(
         "light_distance; also radius, principal_point_x, vignetting, phi_l, and highlight: "
         "theta_l from a glossy sample's specular highlight, docs/rig.md).",
     ),
+    checkerboard: list[Path] | None = typer.Option(
+        None,
+        "--checkerboard",
+        help="Checkerboard photograph (repeat for several): lens distortion k1, k2, p1, p2 by "
+        "OpenCV's calibrateCamera, used for the white's calibration and written to the rig.",
+    ),
+    pattern: str = typer.Option(
+        "9x6", "--pattern", help="The checkerboard's inner corners, COLUMNSxROWS."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print the estimates as JSON."),
 ) -> None:
     """Estimate the rig quantities the white's photographs determine (docs/rig.md)."""
@@ -171,17 +180,41 @@ def calibrate_command(
     names = DEFAULT_FIT if fit is None else _fit_names(fit)
     if not names:
         raise GonioError(f"--fit {fit!r}: name one or more quantities, e.g. roll,distance")
+    corners = _pattern(pattern) if checkerboard else None
     rig_obj = load_rig(rig)
-    check_outputs([rig, *rig_inputs(rig_obj)], [out])
+    check_outputs([rig, *rig_inputs(rig_obj), *(checkerboard or [])], [out])
+    lens = None
+    if checkerboard and corners is not None:
+        from ..measure.lens import calibrate_checkerboard
+
+        lens = calibrate_checkerboard(checkerboard, corners)
+        rig_obj = rig_obj.with_changes(distortion=lens["distortion"])
     cal = calibrate_rig(rig_obj, names)
     text = rig_to_toml(cal.rig, out.parent.resolve())
     with atomic_write(out, "w") as fh:
         fh.write(text)
     if json_out:
-        print_json({"rig": str(out), **_calibration_json(cal)})
+        print_json(
+            {"rig": str(out), **({"checkerboard": lens} if lens else {}), **_calibration_json(cal)}
+        )
         return
+    if lens:
+        k1, k2, p1, p2 = lens["distortion"]
+        console.print(
+            f"lens distortion from {lens['images']} checkerboard photo(s): k1 {k1:+.4g}, "
+            f"k2 {k2:+.4g}, p1 {p1:+.3g}, p2 {p2:+.3g} (reprojection rms {lens['rms_px']:.3g} px)",
+            highlight=False,
+        )
     _print_calibration(cal)
     console.print(f"wrote {out}", highlight=False)
+
+
+def _pattern(text: str) -> tuple[int, int]:
+    """``--pattern 9x6`` as ``(9, 6)`` inner corners."""
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().isdigit() and int(p) >= 2 for p in parts):
+        raise GonioError(f"--pattern {text!r}: give the inner corners as COLUMNSxROWS, e.g. 9x6")
+    return int(parts[0]), int(parts[1])
 
 
 @guarded

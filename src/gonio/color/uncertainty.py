@@ -45,6 +45,7 @@ class ColorUncertainty:
     de00: Array
     level: float
     method: str
+    ridge_de00: Array | None = None  # largest ΔE00 of the accepted profile points (ridge=...)
 
     @property
     def lab(self) -> Array:
@@ -66,6 +67,8 @@ class ColorUncertainty:
                     "dE00": float(self.de00[k]),
                 }
             )
+            if self.ridge_de00 is not None:
+                out[-1]["dE00_ridge"] = float(self.ridge_de00[k])
         return out
 
     def as_dict(self) -> dict[str, Any]:
@@ -113,11 +116,16 @@ def color_uncertainty(
     h: float = 1e-6,
     space: Any | None = None,
     seed: int = 0,
+    ridge: ArrayLike | None = None,
 ) -> ColorUncertainty:
     """Delta-method CIELAB covariance and ΔE00 radius of ``material`` (see the module doc).
 
     ``cov_z``: covariance of the flat parameter vector in search coordinates ``(n, n)``;
-    ``log_mask``: which entries are ``log10`` there.
+    ``log_mask``: which entries are ``log10`` there. ``ridge``: parameter vectors (model units)
+    the data accept along the fit's weak directions (:func:`gonio.fit.uncertainty.
+    profile_points`: an exact ridge such as ABC's A-eta for a metal, a curving valley, a
+    parameter at its bound); the radius is then at least the largest ΔE00 between the fitted
+    colour and theirs, since the data cannot tell them apart.
     """
     cov_z = np.asarray(cov_z, dtype=np.float64)
     log_mask = np.asarray(log_mask, dtype=bool)
@@ -144,7 +152,13 @@ def color_uncertainty(
         J[:, :, free] = np.moveaxis(diff, 0, -1)
     lab_cov = np.einsum("gik,kl,gjl->gij", J, cov_z, J)
     radius = de00_radius(colors.lab, lab_cov, level, seed)
-    return ColorUncertainty(colors, lab_cov, radius, level, "delta")
+    ridge_de = None
+    if ridge is not None and np.asarray(ridge).size:
+        labs = _labs_at(material, np.atleast_2d(np.asarray(ridge, dtype=np.float64)), colors)
+        ridge_de = delta_e00(np.broadcast_to(colors.lab, labs.shape), labs).max(axis=0)
+        radius = np.maximum(radius, ridge_de)
+    method = "delta" if ridge_de is None else "delta+ridge"
+    return ColorUncertainty(colors, lab_cov, radius, level, method, ridge_de)
 
 
 def color_spread(

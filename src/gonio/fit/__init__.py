@@ -481,7 +481,7 @@ def _footprint_step(
         problem.metric,
         bounds=problem.bounds,
         theta_l=problem.subset,
-        engine="numpy",  # the polish is float64 numpy; the search engine is recorded as used
+        engine="auto" if problem.engine.startswith("drjit") else "numpy",
     )
     method = "nelder-mead" if opt == "hybrid-nm" else "lm"
     pol = polish(fixed, fixed.bounds.to_unit(x), method)

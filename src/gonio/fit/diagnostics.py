@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from ..errors import GonioError
 from ..models import Model
 from .problem import FitProblem
-from .uncertainty import AT_BOUND, ParameterUncertainty, parameter_covariance
+from .uncertainty import AT_BOUND, ParameterUncertainty, parameter_covariance, profile_points
 
 __all__ = [
     "RIDGE_SPAN",
@@ -195,15 +195,19 @@ def fit_warnings(
 
 
 # ---------------------------------------------------------------------- provenance
-def color_record(material: Any, unc: ParameterUncertainty, level: float = 0.95) -> dict[str, Any]:
-    """ΔE00 uncertainty per ASTM E2194 geometry (delta method, or the draws of a bootstrap);
+def color_record(
+    material: Any, unc: ParameterUncertainty, level: float = 0.95, ridge: Any = None
+) -> dict[str, Any]:
+    """ΔE00 uncertainty per ASTM E2194 geometry (delta method, widened along an unidentified
+    ridge by the colours of ``ridge``'s vectors, or the draws of a bootstrap);
     ``{"note": ...}`` when the channels cannot be turned into colour (camera RGB)."""
     from ..color.uncertainty import color_spread, color_uncertainty
 
     try:
         if unc.draws is not None:
             return color_spread(material, unc.draws, level=level).as_dict()
-        return color_uncertainty(material, unc.cov_z, unc.log_mask, level=level).as_dict()
+        cu = color_uncertainty(material, unc.cov_z, unc.log_mask, level=level, ridge=ridge)
+        return cu.as_dict()
     except GonioError as exc:
         return {"note": f"no colour uncertainty: {exc}"}
 
@@ -217,7 +221,7 @@ def uncertainty_record(
     except GonioError as exc:  # Err: not a sum of squares
         return {"method": None, "note": str(exc)}, fit_warnings(problem, x)
     record = unc.as_dict(level)
-    record["color"] = color_record(material, unc, level)
+    record["color"] = color_record(material, unc, level, profile_points(problem, unc, level))
     return record, fit_warnings(problem, x, unc)
 
 

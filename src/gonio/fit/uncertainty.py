@@ -279,8 +279,12 @@ def parameter_covariance(
         chi2_red = float((ratio * ratio).sum() / dof) if noise.startswith("stated") else 1.0
         k = {"auto": max(1.0, chi2_red), "stated": 1.0, "residual": chi2_red}[scale]
         cov[np.ix_(idx, idx)] = k * cov_free
+        # Rotnitzky & Jewell (1990): a working objective's rise 2 dT ~ sum lam_i chi2_1 with
+        # lam_i the eigenvalues of H^-1 M; their mean calibrates the profile (profile_points)
+        lam = np.linalg.eigvals(Hinv @ M).real
+        profile_scale = k * float(np.mean(lam[lam > 0])) if np.any(lam > 0) else 0.0
     else:
-        k = 1.0
+        k, profile_scale = 1.0, 0.0
     return ParameterUncertainty(
         names=tuple(b.names),
         x=x,
@@ -293,7 +297,7 @@ def parameter_covariance(
         at_bound=at_bound,
         identified=identified,
         null_directions=nulls,
-        info={"scaling": scale},
+        info={"scaling": scale, "profile_scale": profile_scale},
     )
 
 
@@ -314,6 +318,97 @@ def _pseudo_inverse(H: Array) -> tuple[Array, list[Array]]:
         v = V[:, j] / d_safe
         nulls.append(v / np.linalg.norm(v))
     return inv / np.outer(d_safe, d_safe), nulls
+
+
+def _scan_directions(problem: FitProblem, unc: ParameterUncertainty) -> list[tuple[Array, float]]:
+    """Unit directions in ``z`` worth scanning, each with its standard deviation (0 where the
+    covariance has none): the principal axes of the searched (nonlinear) block of ``cov_z``,
+    the no-curvature directions and the searched parameters held at a bound. With the variable
+    projection the linear scales are re-solved, so they are left out of the directions."""
+    b = problem.bounds
+    searched = b.upper > b.lower
+    if problem.separable:
+        d_idx, s_idx = problem._linear_columns
+        searched[d_idx + s_idx] = False
+    idx = np.flatnonzero(searched)
+    dirs: list[tuple[Array, float]] = []
+    block = unc.cov_z[np.ix_(idx, idx)]
+    if idx.size and np.any(np.diag(block) > 0):
+        lam, vecs = np.linalg.eigh(block)
+        for var, vec in zip(lam, vecs.T, strict=True):
+            v = np.zeros(b.n)
+            v[idx] = vec
+            dirs.append((v, float(np.sqrt(max(var, 0.0)))))
+    for v in unc.null_directions:
+        w = np.where(searched, v, 0.0)
+        if np.linalg.norm(w) > 1e-6:
+            dirs.append((w / np.linalg.norm(w), 0.0))
+    for k in np.flatnonzero(searched & unc.at_bound):
+        dirs.append((np.eye(b.n)[k], 0.0))
+    return dirs
+
+
+def profile_points(
+    problem: FitProblem, unc: ParameterUncertainty, level: float = 0.95, steps: int = 16
+) -> Array:
+    """Parameter vectors (model units, ``(K, n)``) the data still accept along the weak
+    directions of the fit (:func:`_scan_directions`): ``z + t v`` on a geometric grid from
+    ``|t| = sigma_v / 20`` (or 1e-4 of the range) out to the search bounds, each side's edge
+    then refined by bisection, the linear scales re-solved at every point (the variable
+    projection); kept where the metric's total rises by at most ``lam chi2_1(level)`` above
+    its lowest value (``lam``: the mean eigenvalue of the sandwich's ``k H^-1 M``, Rotnitzky &
+    Jewell 1990's calibration of a working objective; with ``1/se^2`` weights this is the
+    likelihood-ratio region). One-dimensional scans bound the profile region from below; they
+    see what the local covariance cannot: an exact ridge (ABC's A-eta for a metal), a valley
+    that curves or flattens away from the optimum, a parameter at its bound."""
+    from scipy.stats import chi2
+
+    b = problem.bounds
+    dirs = _scan_directions(problem, unc)
+    scale = float(unc.info.get("profile_scale", 0.0))
+    if not dirs or not scale > 0:
+        return np.zeros((0, b.n))
+    z0 = b.to_search(unc.x)
+
+    def evaluate(z: Array) -> tuple[Array, Array]:
+        X = b.from_search(z)
+        if problem.separable:
+            X = b.from_unit(problem.project_unit(b.to_unit(X)))
+        return X, problem.cost_precise(X)
+
+    rays = []  # (v, grid of t on one side)
+    for v, sd in dirs:
+        on = np.abs(v) > 1e-12
+        ends = np.sort(np.stack([(b.search_lower - z0)[on], (b.search_upper - z0)[on]]) / v[on], 0)
+        for end in (min(float(ends[0].max()), 0.0), max(float(ends[1].min()), 0.0)):
+            if end != 0.0:
+                first = min(sd / 20.0, abs(end)) if sd > 0 else 1e-4 * abs(end)
+                rays.append((v, np.sign(end) * np.geomspace(first, abs(end), steps)))
+    if not rays:
+        return np.zeros((0, b.n))
+    X, cost = evaluate(np.vstack([z0[None] + t[:, None] * v[None] for v, t in rays]))
+    at_fit = float(problem.cost_precise(unc.x[None])[0])
+    best = min(at_fit, float(np.nanmin(cost, initial=np.inf)))
+    limit = best + scale * float(chi2.ppf(level, 1))
+    ok = np.isfinite(cost) & (cost <= limit)
+    edges = []  # (v, accepted t, rejected t) at the first rejection of each ray
+    for k, (v, t) in enumerate(rays):
+        good = ok[k * steps : (k + 1) * steps]
+        stop = int(np.argmin(good)) if not good.all() else steps
+        edges.append((v, t[stop - 1] if stop else 0.0, t[stop] if stop < steps else None))
+    edges = [(v, a, r) for v, a, r in edges if r is not None]
+    kept = [X[ok]]
+    for _ in range(6):  # bisection of the acceptance edges, all rays at once
+        if not edges:
+            break
+        mid = np.array([0.5 * (a + r) for _, a, r in edges])
+        Xm, cm = evaluate(np.vstack([z0 + m * v for (v, _, _), m in zip(edges, mid, strict=True)]))
+        good = np.isfinite(cm) & (cm <= limit)
+        kept.append(Xm[good])
+        edges = [
+            (v, m, r) if g else (v, a, m) for (v, a, r), m, g in zip(edges, mid, good, strict=True)
+        ]
+    return np.vstack(kept)
 
 
 # ---------------------------------------------------------------------- bootstrap
