@@ -119,7 +119,14 @@ def test_highlight_agrees_with_the_shading_estimate(glossy_rig: Path) -> None:
         sh = cal.estimate(f"theta_l_deg[{k + 1}]")
         assert r["consistent"], r
         assert abs(sh.after - TRUE_THETA[k]) <= sh.expanded
-        assert cal.rig.captures[k].theta_l_deg == sh.after  # the rig keeps the shading value
+        hl = cal.estimate(f"theta_l_highlight_deg[{k + 1}]")
+        comb = cal.estimate(f"theta_l_combined_deg[{k + 1}]")
+        # inverse-variance mean: between the two, tighter than either, and it holds the truth
+        assert min(sh.after, hl.after) <= comb.after <= max(sh.after, hl.after)
+        assert comb.expanded < min(sh.expanded, hl.expanded)
+        assert abs(comb.after - TRUE_THETA[k]) <= comb.expanded, comb.as_dict()
+        assert r["theta_l_combined_deg"] == comb.after
+        assert cal.rig.captures[k].theta_l_deg == comb.after  # the rig takes the combination
     assert not any("highlight" in w for w in cal.report["warnings"])
 
 

@@ -233,13 +233,25 @@ def highlight_theta_l(rig: Rig, capture: Capture) -> HighlightEstimate:
     )
 
 
+def _combined(k: int, before: float, shading: Any, hl: Any) -> Any:
+    """Inverse-variance mean of the shading and highlight estimates of capture ``k``."""
+    from .calibrate import Estimate
+
+    w_s, w_h = 1.0 / shading.sigma**2, 1.0 / hl.sigma**2
+    value = (w_s * shading.after + w_h * hl.theta_l_deg) / (w_s + w_h)
+    stat = math.hypot(w_s * shading.sigma_stat, w_h * hl.sigma_stat) / (w_s + w_h)
+    return Estimate(f"theta_l_combined_deg[{k}]", "deg", before, value, (w_s + w_h) ** -0.5, stat)
+
+
 def add_highlight(cal: Any, stated: Rig, shading_theta: bool) -> Any:
     """``cal`` (a :class:`gonio.measure.calibrate.CalibrationResult`) with one estimate
     ``theta_l_highlight_deg[k]`` per capture, measured with the calibrated geometry. Without
     a shading estimate of ``theta_l`` (``shading_theta`` false) the highlight's value goes
-    into the calibrated rig; with one, the rig keeps the shading value and the report compares
-    the two (``report["highlight"]``; a warning where they differ by more than the U95 of
-    their difference)."""
+    into the calibrated rig. With one, the report compares the two (``report["highlight"]``);
+    where they agree within the U95 of their difference the rig gets their inverse-variance
+    mean ``theta_l_combined_deg[k]`` (independent photographs: the white's shading, the
+    sample's highlight), else it keeps the shading value and warns. The lamp distance fitted
+    with the shading value is kept (its correlation with theta_l is left out)."""
     from .calibrate import COVERAGE_K, Estimate
 
     caps, rows = [], []
@@ -271,7 +283,12 @@ def add_highlight(cal: Any, stated: Rig, shading_theta: bool) -> Any:
             u = COVERAGE_K * math.hypot(hl.sigma, sh.sigma)
             row.update(theta_l_shading_deg=sh.after, difference=diff, U95_difference=u)
             row["consistent"] = bool(abs(diff) <= u)
-            if not row["consistent"]:
+            if row["consistent"]:
+                comb = _combined(k, before.theta_l_deg, sh, hl)
+                cal.estimates.append(comb)
+                row.update(theta_l_combined_deg=comb.after, U95_combined=comb.expanded)
+                cap = replace(cap, theta_l_deg=comb.after)
+            else:
                 cal.report["warnings"].append(
                     f"{cap.label()}: theta_l from the highlight ({hl.theta_l_deg:.3f} deg) and "
                     f"from the white's shading ({sh.after:.3f} deg) differ by {diff:+.3f} deg, "
