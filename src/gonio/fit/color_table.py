@@ -11,7 +11,14 @@ the base fit's colour, so the penalty is unit free)::
 
 The outer search is over ``theta`` only (3 numbers for ABC): it starts from the engine's fit of
 the base model (:func:`gonio.fit.fit`, M2, hybrid) and is polished by ``scipy`` trust-region
-least squares on the projected residual (Golub & Pereyra's variable projection).
+least squares on the projected residual (Golub & Pereyra's variable projection), whose
+forward-difference Jacobian is one batched projection of the ``n + 1`` shifted shapes.
+
+Each projection solves the normal equations of CT.2 (Eq. CT.3, :mod:`gonio.fit.table_projection`:
+only the cell pairs that share a sample are summed; the unconstrained solution is kept when it
+is inside the bounds, an exact active-set solve otherwise) instead of BVLS on the stacked
+``(N + penalty) x 2K`` system: the same colours (``tests/fit/test_table_projection.py``) in
+~1/30 to 1/400 of the time (``benchmarks/bench_table_fit.py``).
 """
 
 from __future__ import annotations
@@ -22,17 +29,16 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares, lsq_linear
+from scipy.optimize import least_squares
 
-from ..backend import NUMPY
 from ..errors import GonioError
 from ..material import Material
 from ..metrics import score
 from ..models import Geometry, get_model
-from ..models.base import channel_lobes
 from ..models.color_table import KNOTS_DEG, knot_support_deg
 from ..samples import SampleTable
 from .result import FitResult
+from .table_projection import TableProjection
 
 __all__ = [
     "ColorTableFit",
@@ -75,68 +81,6 @@ def knot_coverage(table: SampleTable) -> dict[str, Any]:
     }
 
 
-def _second_differences(k: int) -> NDArray[np.float64]:
-    d = np.zeros((max(k - 2, 0), k))
-    for i in range(k - 2):
-        d[i, i : i + 3] = (1.0, -2.0, 1.0)
-    return d
-
-
-def _grid_penalty(kd: int, kh: int) -> NDArray[np.float64]:
-    """Second differences along each axis of the ``kd x kh`` cell grid (row-major cells)."""
-    if kh == 1:
-        return _second_differences(kd)
-    return np.vstack(
-        [np.kron(_second_differences(kd), np.eye(kh)), np.kron(np.eye(kd), _second_differences(kh))]
-    )
-
-
-class _Projection:
-    """Eq. CT.2 for one table: the projected residual of a shape, and its solved colours."""
-
-    def __init__(self, table: SampleTable, model: Any, scale: NDArray[np.float64], lam: float):
-        t = table.valid_only()
-        self.model, self.base = model, model.base_model
-        self.g = Geometry.from_vectors(t.wi, t.wo)
-        cos = np.maximum(t.cos_i, 0.0)
-        w = np.sqrt(t.weight) if t.weight is not None else np.ones(len(t))
-        self.y = t.rgb * cos[:, None]
-        self.w = w[:, None] * cos[:, None] / (1.0 + self.y)  # (N, 3) linearised M2 weights
-        self.basis = np.stack(model.table_basis(NUMPY, self.g), -1)  # (N, K) cells
-        k = self.basis.shape[1]
-        d2 = _grid_penalty(*model.table_dims)
-        self.penalty = [
-            np.sqrt(lam * len(t))
-            * np.block(
-                [[d2 / scale[0, c], np.zeros_like(d2)], [np.zeros_like(d2), d2 / scale[1, c]]]
-            )
-            for c in range(3)
-        ]
-        names = [f"{n}{lab}" for n in model.table_names for lab in model.table_labels]
-        self.lo = np.array([model.parameter(n).lower for n in names])
-        self.hi = np.array([model.parameter(n).upper for n in names])
-        self.k = k
-
-    def solve(self, shape: dict[str, float]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(residual vector, colours (3, 2K))`` of the shape ``theta``."""
-        lobes = channel_lobes(self.base.lobe(self.model, NUMPY, self.g, shape))
-        res, coef = [], np.empty((3, 2 * self.k))
-        for c in range(3):
-            m = np.hstack([self.basis / np.pi, self.basis * lobes[c][:, None]])
-            a = np.vstack([m * self.w[:, c : c + 1], self.penalty[c]])
-            b = np.concatenate(
-                [
-                    self.y[:, c] / np.maximum(self.g.cos_i, 1e-12) * self.w[:, c],
-                    np.zeros(self.penalty[c].shape[0]),
-                ]
-            )
-            sol = lsq_linear(a, b, bounds=(self.lo, self.hi), method="bvls")
-            x = np.clip(sol.x, self.lo, self.hi)  # BVLS may end 1e-19 outside its bounds
-            coef[c] = x
-            res.append(a @ x - b)
-        return np.concatenate(res), coef
-
-
 def fit_color_table(
     table: SampleTable,
     model: str = "abc_table",
@@ -145,16 +89,25 @@ def fit_color_table(
     smoothness: float = SMOOTHNESS,
 ) -> ColorTableFit:
     """Fit Eq. CT.1 to ``table``: base-model fit, then variable projection (Eq. CT.2)."""
+    from . import _one_blas_thread
+
+    with _one_blas_thread():
+        return _fit_color_table(table, model, seed, smoothness)
+
+
+def _fit_color_table(
+    table: SampleTable, model: str, seed: int | None, smoothness: float
+) -> ColorTableFit:
     from . import fit
 
     t0 = time.perf_counter()
     m = get_model(model)
     if not hasattr(m, "table_names"):
         raise GonioError(f"model {model!r} is not a colour-table model (abc_table, ggx_table)")
-    base = fit(table, m.base_model.name, "m2", "hybrid", seed=seed)
+    base = fit(table, m.base_model.name, "m2", "hybrid", seed=seed, uncertainty=False)
     lin = m.table_names
     scale = np.array([np.maximum(np.asarray(base.params[n], float), 1e-3) for n in lin])
-    proj = _Projection(table, m, scale, smoothness)
+    proj = TableProjection(table, m, scale, smoothness)
     shape_p = [
         p
         for p in m.parameters
@@ -172,15 +125,15 @@ def fit_color_table(
     z0 = np.array([search(p, float(base.params[p.name])) for p in shape_p])
     lo = np.array([search(p, p.lower) for p in shape_p])
     hi = np.array([search(p, p.upper) for p in shape_p])
-    sol = least_squares(
-        lambda z: proj.solve(to_shape(z))[0],
+    sol = _projected_least_squares(
+        lambda Z: proj.solve([to_shape(z) for z in Z])[0],
         np.clip(z0, lo, hi),
-        bounds=(lo, hi),
-        x_scale="jac",
-        max_nfev=200 if m.table_dims[1] == 1 else 40,  # 2-D: ~100 unknowns per solve
+        lo,
+        hi,
+        max_nfev=200 if m.table_dims[1] == 1 else 40,
     )
     shape = to_shape(sol.x)
-    _, coef = proj.solve(shape)
+    coef = proj.solve([shape])[1][0]
     params: dict[str, Any] = dict(shape)
     for j, n in enumerate(lin):
         for k, lab in enumerate(m.table_labels):
@@ -193,8 +146,38 @@ def fit_color_table(
         base,
         knot_coverage(table),
         time.perf_counter() - t0,
-        {"nfev": int(sol.nfev), "smoothness": smoothness},
+        {"nfev": int(sol.nfev), "smoothness": smoothness, "active_set": proj.n_active_set},
     )
+
+
+def _projected_least_squares(
+    residuals: Any,
+    z0: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    max_nfev: int,
+) -> Any:
+    """scipy's trust-region least squares on the projected residual over the shape ``z``;
+    its forward-difference Jacobian (scipy's default steps) is one batched projection of the
+    ``n + 1`` shapes."""
+    cache: dict[bytes, NDArray[np.float64]] = {}
+
+    def fun(z: NDArray[np.float64]) -> NDArray[np.float64]:
+        key = z.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = residuals(z[None])[0]
+        return cache[key]
+
+    def jac(z: NDArray[np.float64]) -> NDArray[np.float64]:
+        step = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(z))
+        step = np.where(z + step > hi, -step, step)
+        shifted = z[None] + np.diag(step)
+        step = np.diagonal(shifted) - z  # the representable step
+        r = residuals(shifted)
+        return ((r - fun(z)[None]) / step[:, None]).T
+
+    return least_squares(fun, z0, jac=jac, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev)
 
 
 def is_color_table(model: Any) -> bool:

@@ -1,0 +1,203 @@
+"""The colour-table projection (Eq. CT.2) by normal equations: every table colour solved at once.
+
+For a lobe shape ``theta`` the colours ``x_c = (d_c, s_c)`` (``2 K`` per channel ``c``) of
+Eq. CT.1 minimise ``|| W_c (M_c x - y_c) ||^2 + || P_c x ||^2`` within their bounds, with
+``M_c = [B / pi, B L_c]`` (``B``: the ``N x K`` cell basis, ``L_c``: the lobe; Eq. CT.2).
+Instead of a bounded least-squares solve on the ``(N + rows of P) x 2K`` system, the normal
+equations are formed,
+
+    G_c = M_c^T W_c^2 M_c + P_c^T P_c,     h_c = M_c^T W_c^2 y_c                   (CT.3)
+
+whose blocks are ``sum_n u_n B_nk B_nj`` with ``u = w^2, w^2 L, w^2 L^2``: the basis has at most
+two (theta_d table) or four (tensor table) non-zero cells per sample, so only the cell pairs
+that share a sample are summed (one ``(P, N) x (N, pairs)`` product for a batch of ``P``
+shapes), and the shape-free blocks (``u = w^2``) and the penalty are formed once.
+
+Each ``2K x 2K`` problem ``min x^T G x / 2 - h^T x, lo <= x <= hi`` (convex; ``G`` positive
+definite, so one minimiser) is solved by:
+
+1. the unconstrained solution (batched ``numpy.linalg.solve`` on the Jacobi-scaled system):
+   kept when it is inside the bounds, as it then *is* the bounded minimiser;
+2. otherwise a primal active-set iteration (free cells solved with the others on their bound,
+   violators fixed, bounds whose multiplier ``(G x - h)_i`` has the wrong sign released),
+   warm-started from the last active set of that channel; it stops when the sets no longer
+   change, which is the KKT condition of the problem, so the answer is exact;
+3. if that cycles (never seen; a safeguard), BVLS on the equivalent ``2K x 2K`` system
+   ``|| R x - R^-T h ||`` with ``G = R^T R`` (Cholesky).
+
+``tests/fit/test_table_projection.py`` checks the solution against scipy's BVLS on the stacked
+system of Eq. CT.2 (the earlier implementation) and that the bounds hold.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import lsq_linear
+
+from ..backend import NUMPY
+from ..models import Geometry
+from ..models.base import channel_lobes
+from ..samples import SampleTable
+
+__all__ = ["TableProjection", "solve_box_qp"]
+
+Array = NDArray[np.float64]
+_RIDGE = 1e-12  # added to the unit diagonal of the scaled G: keeps a penalty-only cell regular
+
+
+def _second_differences(k: int) -> Array:
+    d = np.zeros((max(k - 2, 0), k))
+    for i in range(k - 2):
+        d[i, i : i + 3] = (1.0, -2.0, 1.0)
+    return d
+
+
+def grid_penalty(kd: int, kh: int) -> Array:
+    """Second differences along each axis of the ``kd x kh`` cell grid (row-major cells)."""
+    if kh == 1:
+        return _second_differences(kd)
+    return np.vstack(
+        [np.kron(_second_differences(kd), np.eye(kh)), np.kron(np.eye(kd), _second_differences(kh))]
+    )
+
+
+def solve_box_qp(
+    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8] | None = None
+) -> tuple[Array, NDArray[np.int8]]:
+    """``argmin x^T G x / 2 - h^T x`` over ``lo <= x <= hi`` (``G`` positive definite).
+
+    ``status`` (``-1`` at the lower bound, ``+1`` at the upper, ``0`` free) is the warm start;
+    returns ``(x, status)``. Exact at convergence (KKT); BVLS on the Cholesky form otherwise.
+    """
+    n = h.size
+    if status is None:
+        status = np.zeros(n, dtype=np.int8)
+    status = status.copy()
+    seen: set[bytes] = set()
+    for _ in range(4 * n + 10):
+        x = np.where(status < 0, lo, np.where(status > 0, hi, 0.0))
+        free = status == 0
+        if free.any():
+            fixed = ~free
+            rhs = h[free] - G[np.ix_(free, fixed)] @ x[fixed]
+            x[free] = np.linalg.solve(G[np.ix_(free, free)], rhs)
+        grad = G @ x - h  # the multipliers of the cells on a bound
+        new = status.copy()
+        new[free & (x < lo)] = -1
+        new[free & (x > hi)] = 1
+        new[(status < 0) & (grad < 0)] = 0
+        new[(status > 0) & (grad > 0)] = 0
+        if np.array_equal(new, status):
+            return np.clip(x, lo, hi), status
+        key = new.tobytes()
+        if key in seen:  # cycling: fall back to BVLS
+            break
+        seen.add(key)
+        status = new
+    r = np.linalg.cholesky(G).T  # G = R^T R
+    z = np.linalg.solve(r.T, h)
+    x = np.clip(lsq_linear(r, z, bounds=(lo, hi), method="bvls").x, lo, hi)
+    grad = G @ x - h
+    status = np.where((x <= lo) & (grad >= 0), -1, np.where((x >= hi) & (grad <= 0), 1, 0))
+    return x, status.astype(np.int8)
+
+
+class TableProjection:
+    """Eq. CT.2 / CT.3 for one table and model: projected residuals of batches of shapes."""
+
+    def __init__(self, table: SampleTable, model: Any, scale: Array, lam: float) -> None:
+        t = table.valid_only()
+        self.model, self.base = model, model.base_model
+        self.g = Geometry.from_vectors(t.wi[None], t.wo[None])  # (1, N) arrays: P shapes broadcast
+        cos_i = np.asarray(t.cos_i, dtype=np.float64)
+        w = np.sqrt(t.weight) if t.weight is not None else np.ones(len(t))
+        y = t.rgb * np.maximum(cos_i, 0.0)[:, None]
+        self.w = w[:, None] * np.maximum(cos_i, 0.0)[:, None] / (1.0 + y)  # linearised M2 (N, 3)
+        self.y = y / np.maximum(cos_i, 1e-12)[:, None]  # the measured fr where w > 0
+        self.basis = np.stack(model.table_basis(NUMPY, Geometry.from_vectors(t.wi, t.wo)), -1)
+        n, k = self.basis.shape
+        self.k, self.n = k, n
+        occupied = (self.basis > 0).astype(np.float64)
+        ki, kj = np.nonzero(np.triu(occupied.T @ occupied) > 0)  # cell pairs sharing a sample
+        self._pairs = (ki, kj)
+        self._pair_basis = self.basis[:, ki] * self.basis[:, kj]  # (N, pairs)
+        u = self.w**2  # (N, 3)
+        self._u = u
+        d2 = grid_penalty(*model.table_dims)
+        self.penalty = []
+        self._fixed_g = np.empty((3, 2 * k, 2 * k))
+        self._fixed_h = np.empty((3, 2 * k))
+        dd = self._sym(u.T @ self._pair_basis) / np.pi**2  # (3, K, K)
+        for c in range(3):
+            z = np.zeros_like(d2)
+            p = np.sqrt(lam * n) * np.block([[d2 / scale[0, c], z], [z, d2 / scale[1, c]]])
+            self.penalty.append(p)
+            self._fixed_g[c] = p.T @ p
+            self._fixed_g[c, :k, :k] += dd[c]
+            self._fixed_h[c, :k] = self.basis.T @ (u[:, c] * self.y[:, c]) / np.pi
+        names = [f"{nm}{lab}" for nm in model.table_names for lab in model.table_labels]
+        self.lo = np.array([model.parameter(nm).lower for nm in names])
+        self.hi = np.array([model.parameter(nm).upper for nm in names])
+        self._status: list[NDArray[np.int8] | None] = [None, None, None]
+        self.n_active_set = 0  # problems that needed the active-set iteration
+
+    def _sym(self, flat: Array) -> Array:
+        """Pair sums ``(..., pairs)`` -> symmetric ``(..., K, K)``."""
+        ki, kj = self._pairs
+        out = np.zeros((*flat.shape[:-1], self.k, self.k))
+        out[..., ki, kj] = flat
+        out[..., kj, ki] = flat
+        return out
+
+    def lobes(self, shapes: list[dict[str, float]]) -> Array:
+        """The base lobe of each shape, per channel: ``(P, 3, N)``."""
+        q = {name: np.array([[s[name]] for s in shapes]) for name in shapes[0]}
+        lobes = channel_lobes(self.base.lobe(self.model, NUMPY, self.g, q))
+        return np.stack([np.broadcast_to(lb, (len(shapes), self.n)) for lb in lobes], axis=1)
+
+    def normal_equations(self, lobes: Array) -> tuple[Array, Array]:
+        """``(G, h)`` of Eq. CT.3 for lobes ``(P, 3, N)``: ``(P, 3, 2K, 2K)``, ``(P, 3, 2K)``."""
+        k = self.k
+        u = self._u.T[None]  # (1, 3, N)
+        ul = u * lobes
+        G = np.broadcast_to(self._fixed_g, (len(lobes), 3, 2 * k, 2 * k)).copy()
+        ds = self._sym(ul @ self._pair_basis) / np.pi
+        G[..., :k, k:] += ds
+        G[..., k:, :k] += ds
+        G[..., k:, k:] += self._sym((ul * lobes) @ self._pair_basis)
+        h = np.broadcast_to(self._fixed_h, (len(lobes), 3, 2 * k)).copy()
+        h[..., k:] = (ul * self.y.T[None]) @ self.basis
+        return G, h
+
+    def solve(self, shapes: list[dict[str, float]]) -> tuple[Array, Array]:
+        """``(residual vectors (P, R), colours (P, 3, 2K))`` of a batch of shapes (Eq. CT.2)."""
+        lobes = self.lobes(shapes)
+        G, h = self.normal_equations(lobes)
+        d = 1.0 / np.sqrt(np.maximum(np.diagonal(G, axis1=-2, axis2=-1), 1e-300))  # Jacobi
+        Gs = G * d[..., :, None] * d[..., None, :]
+        Gs[..., np.arange(2 * self.k), np.arange(2 * self.k)] += _RIDGE
+        hs = h * d
+        x = np.linalg.solve(Gs, hs[..., None])[..., 0] * d
+        lo, hi = self.lo, self.hi
+        for p in range(len(shapes)):
+            for c in range(3):
+                if (x[p, c] >= lo).all() and (x[p, c] <= hi).all():
+                    continue
+                self.n_active_set += 1
+                xs, self._status[c] = solve_box_qp(
+                    Gs[p, c], hs[p, c], lo / d[p, c], hi / d[p, c], self._status[c]
+                )
+                x[p, c] = np.clip(xs * d[p, c], lo, hi)
+        return self.residuals(lobes, x), x
+
+    def residuals(self, lobes: Array, x: Array) -> Array:
+        """The stacked residuals of Eq. CT.2 (samples, then penalty rows, per channel)."""
+        k = self.k
+        bd = np.einsum("nk,pck->pcn", self.basis, x[..., :k]) / np.pi
+        bs = np.einsum("nk,pck->pcn", self.basis, x[..., k:])
+        data = self.w.T[None] * (bd + bs * lobes - self.y.T[None])  # (P, 3, N)
+        pen = np.stack([np.einsum("rj,pj->pr", self.penalty[c], x[:, c]) for c in range(3)], 1)
+        return np.concatenate([data, pen], axis=-1).reshape(len(x), -1)
