@@ -66,8 +66,11 @@ def fit_command(
         "the incidence of each sweep on MERL and GCMS tables (0,40).",
     ),
     starts: int = typer.Option(1, "--starts", help="Nelder-Mead: number of starts."),
-    restarts: int = typer.Option(
-        1, "--restarts", help="GA/hybrid: independent runs, the best is kept."
+    restarts: int | None = typer.Option(
+        None,
+        "--restarts",
+        help="GA/hybrid: independent runs, the best is kept (default 1; 2 for per-channel "
+        "lobes, abc_rgb / ggx_rgb).",
     ),
     separable: bool = typer.Option(
         True,
@@ -128,7 +131,7 @@ def fit_command(
 
     kind = "hybrid" if optimizer.lower().startswith("hybrid") else "ga"
     gens = max_generations or GA_DEFAULTS[kind][0]
-    total = None if optimizer.lower().startswith("nelder") else gens * max(1, restarts)
+    total = None if optimizer.lower().startswith("nelder") else gens * max(1, restarts or 1)
     with progress_bar(f"fit {model}/{metric}/{optimizer}", total, quiet or json_out) as bar:
 
         def progress(info: dict[str, Any]) -> None:

@@ -62,7 +62,7 @@ from ..errors import GonioError
 from ..limits import check_memory
 from ..material import Material
 from ..metrics import Metric
-from ..models import Model
+from ..models import Model, get_model
 from ..samples import SampleTable
 from .bounds import Bounds, make_bounds, parse_bounds_spec
 from .diagnostics import attach_uncertainty
@@ -127,7 +127,7 @@ def fit(
     progress: Callable[[dict[str, Any]], Any] | None = None,
     engine: str = "auto",
     starts: int = 1,
-    restarts: int = 1,
+    restarts: int | None = None,
     separable: bool | None = None,
     uncertainty: bool = True,
 ) -> FitResult:
@@ -153,7 +153,12 @@ def fit(
     "iteration", "best", "stall", "nfev"}`` (the GA adds ``"x"``, its best vector in model
     units, so a caller can recompute ``best`` in float64). ``restarts``: independent GA runs
     (each polished for the hybrids; the random stream continues, so the result is still a
-    function of ``seed``), the best is kept. ``engine``: ``auto`` (Dr.Jit LLVM float32 when
+    function of ``seed``), the best is kept. Default 1, and 2 for the per-channel-lobe models
+    (``abc_rgb``, ``ggx_rgb``), whose runs are also combined channel by channel
+    (:func:`_channel_composite`): on a per-channel ABC truth one run put one channel's ``eta`` on
+    its bound 100 in 4 of 5 seeds, two runs in 1 of 10 and three in 0 of 10
+    (``tests/fit/test_fit_per_channel_restarts.py``, ``benchmarks/bench_table_fit.py``).
+    ``engine``: ``auto`` (Dr.Jit LLVM float32 when
     available), ``drjit`` or ``numpy``. GA stopping defaults (:data:`GA_DEFAULTS`): ``ga`` 400
     generations, stall 50, tol 1e-6 (the paper's GA alone); the hybrids stop their GA phase
     earlier (150, 10, 1e-4): it only has to find the basin, the float64 polish does the rest
@@ -164,6 +169,11 @@ def fit(
 
     if is_color_table(model):  # Eq. CT.2: its own variable projection (gonio.fit.color_table)
         return table_fit_result(table, model, metric, seed)
+    if restarts is None:
+        per_channel = getattr(
+            get_model(model) if isinstance(model, str) else model, "per_channel_shape", None
+        )
+        restarts = 2 if per_channel else 1
     opt = _optimizer_name(optimizer)
     d_max, d_stall, d_tol = GA_DEFAULTS["hybrid" if opt.startswith("hybrid") else "ga"]
     max_generations = d_max if max_generations is None else max_generations
@@ -299,7 +309,7 @@ def _fit(
                 )
 
         best: tuple[float, Any] | None = None
-        nit_total, runs = 0, []
+        nit_total, runs, finals = 0, [], []
         for _ in range(max(1, restarts)):
             problem.linearised = linearised
             out = run_ga(
@@ -341,10 +351,14 @@ def _fit(
             info["cost"] = f_final
             runs.append(info)
             nit_total += out["nit"]
+            finals.append(u_run)
             if best is None or f_final < best[0]:
                 best = (f_final, (u_run, out))
         assert best is not None
         u, out = best[1]
+        composite = _channel_composite(problem, finals, opt, best[0])
+        if composite is not None:
+            u, extra["channel_composite"] = composite
         history, message, success = out["history"], out["message"], out["success"]
         nit = nit_total
         if opt in ("hybrid", "hybrid-nm"):
@@ -410,6 +424,31 @@ def _fit(
         n_samples=problem.n_samples,
         extra=extra,
     )
+
+
+def _channel_composite(
+    problem: FitProblem, finals: list[np.ndarray], opt: str, f_best: float
+) -> tuple[np.ndarray, dict[str, Any]] | None:
+    """Per-channel-lobe models (Eq. PC.1): each channel's residual depends only on that
+    channel's parameters, so the runs' best channels combine into a point at least as good
+    as every run (a channel lost in a deceptive basin in one run is taken from another);
+    polished again for the hybrids. ``None`` unless it lowers the cost."""
+    if len(finals) < 2 or not getattr(problem.model, "per_channel_shape", None):
+        return None
+    names = problem.bounds.names
+    X = [problem.bounds.from_unit(u) for u in finals]
+    per = np.array([problem.per_channel64(x) for x in X])  # (runs, 3)
+    row = X[int(np.argmin([problem.cost64(x) for x in X]))].copy()
+    for c, ch in enumerate("rgb"):
+        cols = [k for k, name in enumerate(names) if name.endswith(f"_{ch}")]
+        row[cols] = X[int(np.argmin(per[:, c]))][cols]
+    u = problem.bounds.to_unit(row)
+    if opt in ("hybrid", "hybrid-nm"):
+        u = polish(problem, u, "lm" if opt == "hybrid" else "nelder-mead")["u"]
+    f = problem.cost64(problem.bounds.from_unit(u))
+    if not f < f_best:
+        return None
+    return u, {"cost": f, "channels_from_run": [int(v) for v in np.argmin(per, axis=0)]}
 
 
 def bounds_from_unit(problem: FitProblem, u: np.ndarray) -> np.ndarray:
