@@ -42,7 +42,7 @@ from ..models import Geometry
 from ..models.base import channel_lobes
 from ..samples import SampleTable
 
-__all__ = ["TableProjection", "solve_box_qp"]
+__all__ = ["TableProjection", "grid_penalty", "solve_box_qp", "stacked_bvls"]
 
 Array = NDArray[np.float64]
 _RIDGE = 1e-12  # added to the unit diagonal of the scaled G: keeps a penalty-only cell regular
@@ -201,3 +201,17 @@ class TableProjection:
         data = self.w.T[None] * (bd + bs * lobes - self.y.T[None])  # (P, 3, N)
         pen = np.stack([np.einsum("rj,pj->pr", self.penalty[c], x[:, c]) for c in range(3)], 1)
         return np.concatenate([data, pen], axis=-1).reshape(len(x), -1)
+
+
+def stacked_bvls(proj: TableProjection, shape: dict[str, float]) -> tuple[Array, Array]:
+    """The reference: Eq. CT.2 as scipy BVLS on the stacked ``(N + penalty) x 2K`` system of
+    each channel (the implementation before CT.3; tests and ``benchmarks/bench_table_fit.py``)."""
+    lobes = proj.lobes([shape])[0]
+    coef = np.empty((3, 2 * proj.k))
+    for c in range(3):
+        m = np.hstack([proj.basis / np.pi, proj.basis * lobes[c][:, None]])
+        a = np.vstack([m * proj.w[:, c : c + 1], proj.penalty[c]])
+        b = np.concatenate([proj.y[:, c] * proj.w[:, c], np.zeros(proj.penalty[c].shape[0])])
+        sol = lsq_linear(a, b, bounds=(proj.lo, proj.hi), method="bvls")
+        coef[c] = np.clip(sol.x, proj.lo, proj.hi)
+    return proj.residuals(lobes[None], coef[None])[0], coef
