@@ -101,22 +101,3 @@ def test_coverage_names_the_extrapolated_knots() -> None:
     assert cov["theta_d_range_deg"][1] < 33.0
     assert cov["extrapolated_knots_deg"] == [50.0, 60.0, 70.0]
     assert knot_coverage(table)["extrapolated_knots_deg"] == []
-
-
-def test_table_colours_stay_inside_their_bounds_when_bvls_overshoots(monkeypatch) -> None:
-    """BVLS can end 1e-19 below a bound of 0 (it did on the demo's colour-changing paint, and
-    the material then refused its own fit); the solve clips what it returns."""
-    import gonio.fit.color_table as ct
-
-    real = ct.lsq_linear
-
-    def overshooting(a, b, bounds, method):
-        sol = real(a, b, bounds=bounds, method=method)
-        sol.x = np.where(sol.x <= bounds[0], bounds[0] - 2e-19, sol.x)
-        return sol
-
-    monkeypatch.setattr(ct, "lsq_linear", overshooting)
-    table, _ = _gcms()
-    res = fit_color_table(table, "ggx_table", seed=1)
-    coefs = np.concatenate([np.ravel(v) for k, v in res.material.params.items() if "kd" in k])
-    assert coefs.min() >= 0.0

@@ -65,19 +65,25 @@ def grid_penalty(kd: int, kh: int) -> Array:
 
 
 def solve_box_qp(
-    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8] | None = None
+    G: Array,
+    h: Array,
+    lo: Array,
+    hi: Array,
+    status: NDArray[np.int8] | None = None,
+    max_iter: int | None = None,
 ) -> tuple[Array, NDArray[np.int8]]:
     """``argmin x^T G x / 2 - h^T x`` over ``lo <= x <= hi`` (``G`` positive definite).
 
     ``status`` (``-1`` at the lower bound, ``+1`` at the upper, ``0`` free) is the warm start;
-    returns ``(x, status)``. Exact at convergence (KKT); BVLS on the Cholesky form otherwise.
+    returns ``(x, status)``. Exact at convergence (KKT); BVLS on the Cholesky form when the
+    active set cycles or ``max_iter`` (default ``4 n + 10``) passes do not settle it.
     """
     n = h.size
     if status is None:
         status = np.zeros(n, dtype=np.int8)
     status = status.copy()
     seen: set[bytes] = set()
-    for _ in range(4 * n + 10):
+    for _ in range(4 * n + 10 if max_iter is None else max_iter):
         x = np.where(status < 0, lo, np.where(status > 0, hi, 0.0))
         free = status == 0
         if free.any():
