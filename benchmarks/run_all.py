@@ -16,6 +16,7 @@ HERE = Path(__file__).parent
 BENCHMARKS = [
     "bench_models",
     "bench_fit",
+    "bench_table_fit",
     "bench_nm",
     "bench_measure",
     "bench_render",

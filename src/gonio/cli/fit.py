@@ -127,10 +127,14 @@ def fit_command(
         data = read_table(table)
     data.meta.setdefault("path", str(table))
     subset = float_list(theta_l, "--theta-l")
-    from ..fit import GA_DEFAULTS
+    from ..fit import GA_DEFAULTS, HYBRID_GENERATIONS
 
     kind = "hybrid" if optimizer.lower().startswith("hybrid") else "ga"
-    gens = max_generations or GA_DEFAULTS[kind][0]
+    gens = max_generations or (
+        HYBRID_GENERATIONS.get(model, GA_DEFAULTS[kind][0])
+        if kind == "hybrid"
+        else GA_DEFAULTS[kind][0]
+    )
     total = None if optimizer.lower().startswith("nelder") else gens * max(1, restarts or 1)
     with progress_bar(f"fit {model}/{metric}/{optimizer}", total, quiet or json_out) as bar:
 

@@ -75,6 +75,7 @@ from .separable import is_exact
 
 __all__ = [
     "GA_DEFAULTS",
+    "HYBRID_GENERATIONS",
     "OPTIMIZERS",
     "Bounds",
     "FitProblem",
@@ -86,6 +87,11 @@ __all__ = [
 
 OPTIMIZERS = ("ga", "hybrid", "hybrid-nm", "nelder-mead")
 GA_DEFAULTS = {"ga": (400, 50, 1e-6), "hybrid": (150, 10, 1e-4)}  # max, stall generations, tol
+#: the hybrids' GA generations for models whose GA phase creeps (relative gains ~1e-4 per 10
+#: generations) where the polish is faster: thin_film's GA ran 36-93 generations on the colour
+#: benchmark's six tables and 30 reached the same final cost (within 3e-7 relative) in 40-60 %
+#: of the time (measured 2026-12-17, ``benchmarks/bench_table_fit.py``)
+HYBRID_GENERATIONS = {"thin_film": 30}
 _ALIASES = {
     "nm": "nelder-mead",
     "nelder_mead": "nelder-mead",
@@ -163,7 +169,7 @@ def fit(
     generations, stall 50, tol 1e-6 (the paper's GA alone); the hybrids stop their GA phase
     earlier (150, 10, 1e-4): it only has to find the basin, the float64 polish does the rest
     (measured on ``benchmarks/bench_fit.py``: stall 5-8 sometimes ends in another basin, 25
-    only costs time).
+    only costs time); ``thin_film``'s at 30 generations (:data:`HYBRID_GENERATIONS`).
     """
     from .color_table import is_color_table, table_fit_result
 
@@ -176,6 +182,8 @@ def fit(
         restarts = 2 if per_channel else 1
     opt = _optimizer_name(optimizer)
     d_max, d_stall, d_tol = GA_DEFAULTS["hybrid" if opt.startswith("hybrid") else "ga"]
+    if opt.startswith("hybrid"):
+        d_max = HYBRID_GENERATIONS.get(model if isinstance(model, str) else model.name, d_max)
     max_generations = d_max if max_generations is None else max_generations
     stall_generations = d_stall if stall_generations is None else stall_generations
     tol = d_tol if tol is None else tol
