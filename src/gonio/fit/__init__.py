@@ -88,9 +88,10 @@ __all__ = [
 OPTIMIZERS = ("ga", "hybrid", "hybrid-nm", "nelder-mead")
 GA_DEFAULTS = {"ga": (400, 50, 1e-6), "hybrid": (150, 10, 1e-4)}  # max, stall generations, tol
 #: the hybrids' GA generations for models whose GA phase creeps (relative gains ~1e-4 per 10
-#: generations) where the polish is faster: thin_film's GA ran 36-93 generations on the colour
-#: benchmark's six tables and 30 reached the same final cost (within 3e-7 relative) in 40-60 %
-#: of the time (measured 2026-12-17, ``benchmarks/bench_table_fit.py``)
+#: generations) where the polish is faster: thin_film's GA ran 36-93 generations on five colour
+#: benchmark tables (pearl-paint, cc-ibiza-sunset, satin-rosaline, irid-flake-paint1, gcms) and
+#: 30 reached the same final cost (within 3e-7 relative) in 52-99 % of the time (measured
+#: 2026-12-17 in one process; ``tests/models/test_thin_film.py`` still recovers d and eta_film)
 HYBRID_GENERATIONS = {"thin_film": 30}
 _ALIASES = {
     "nm": "nelder-mead",
