@@ -132,3 +132,9 @@ def test_seeded_table_fits_are_bit_reproducible(gcms_table) -> None:
     hi = {p.name: p.upper for p in one.material.model.parameters}
     for k, v in one.material.params.items():  # every colour and shape inside its bounds
         assert np.all(np.asarray(v) >= lo[k]) and np.all(np.asarray(v) <= hi[k]), k
+
+
+def test_a_singular_batch_is_solved_by_least_norm() -> None:
+    G = np.array([[[1.0, 0.0], [0.0, 0.0]], [[2.0, 0.0], [0.0, 1.0]]])
+    h = np.array([[1.0, 0.0], [2.0, 3.0]])
+    np.testing.assert_allclose(tp._solve_batch(G, h), [[1.0, 0.0], [1.0, 3.0]])

@@ -111,6 +111,15 @@ def solve_box_qp(
     return x, status.astype(np.int8)
 
 
+def _solve_batch(G: Array, h: Array) -> Array:
+    """``G x = h`` for stacks ``(..., n, n)``, ``(..., n)``; least norm if one is singular."""
+    try:
+        return np.linalg.solve(G, h[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # a cell with no data and no penalty
+        flat = zip(G.reshape(-1, *G.shape[-2:]), h.reshape(-1, h.shape[-1]), strict=True)
+        return np.stack([np.linalg.lstsq(a, b, rcond=None)[0] for a, b in flat]).reshape(h.shape)
+
+
 class TableProjection:
     """Eq. CT.2 / CT.3 for one table and model: projected residuals of batches of shapes."""
 
@@ -186,7 +195,7 @@ class TableProjection:
         Gs = G * d[..., :, None] * d[..., None, :]
         Gs[..., np.arange(2 * self.k), np.arange(2 * self.k)] += _RIDGE
         hs = h * d
-        x = np.linalg.solve(Gs, hs[..., None])[..., 0] * d
+        x = _solve_batch(Gs, hs) * d
         lo, hi = self.lo, self.hi
         for p in range(len(shapes)):
             for c in range(3):
