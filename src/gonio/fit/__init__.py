@@ -62,7 +62,7 @@ from ..errors import GonioError
 from ..limits import check_memory
 from ..material import Material
 from ..metrics import Metric
-from ..models import Model
+from ..models import Model, get_model
 from ..samples import SampleTable
 from .bounds import Bounds, make_bounds, parse_bounds_spec
 from .diagnostics import attach_uncertainty
@@ -76,6 +76,7 @@ from .separable import is_exact
 
 __all__ = [
     "GA_DEFAULTS",
+    "HYBRID_GENERATIONS",
     "OPTIMIZERS",
     "Bounds",
     "FitProblem",
@@ -87,6 +88,12 @@ __all__ = [
 
 OPTIMIZERS = ("ga", "hybrid", "hybrid-nm", "nelder-mead")
 GA_DEFAULTS = {"ga": (400, 50, 1e-6), "hybrid": (150, 10, 1e-4)}  # max, stall generations, tol
+#: the hybrids' GA generations for models whose GA phase creeps (relative gains ~1e-4 per 10
+#: generations) where the polish is faster: thin_film's GA ran 36-93 generations on five colour
+#: benchmark tables (pearl-paint, cc-ibiza-sunset, satin-rosaline, irid-flake-paint1, gcms) and
+#: 30 reached the same final cost (within 3e-7 relative) in 52-99 % of the time (measured
+#: 2026-12-17 in one process; ``tests/models/test_thin_film.py`` still recovers d and eta_film)
+HYBRID_GENERATIONS = {"thin_film": 30}
 _ALIASES = {
     "nm": "nelder-mead",
     "nelder_mead": "nelder-mead",
@@ -128,7 +135,7 @@ def fit(
     progress: Callable[[dict[str, Any]], Any] | None = None,
     engine: str = "auto",
     starts: int = 1,
-    restarts: int = 1,
+    restarts: int | None = None,
     separable: bool | None = None,
     uncertainty: bool = True,
     footprint: bool | None = None,
@@ -168,19 +175,31 @@ def fit(
     "iteration", "best", "stall", "nfev"}`` (the GA adds ``"x"``, its best vector in model
     units, so a caller can recompute ``best`` in float64). ``restarts``: independent GA runs
     (each polished for the hybrids; the random stream continues, so the result is still a
-    function of ``seed``), the best is kept. ``engine``: ``auto`` (Dr.Jit LLVM float32 when
+    function of ``seed``), the best is kept. Default 1, and 2 for the per-channel-lobe models
+    (``abc_rgb``, ``ggx_rgb``), whose runs are also combined channel by channel
+    (:func:`_channel_composite`): on a per-channel ABC truth one run put one channel's ``eta`` on
+    its bound 100 in 4 of 5 seeds, two runs in 1 of 10 and three in 0 of 10
+    (``tests/fit/test_fit_per_channel_restarts.py``, ``benchmarks/bench_table_fit.py``).
+    ``engine``: ``auto`` (Dr.Jit LLVM float32 when
     available), ``drjit`` or ``numpy``. GA stopping defaults (:data:`GA_DEFAULTS`): ``ga`` 400
     generations, stall 50, tol 1e-6 (the paper's GA alone); the hybrids stop their GA phase
     earlier (150, 10, 1e-4): it only has to find the basin, the float64 polish does the rest
     (measured on ``benchmarks/bench_fit.py``: stall 5-8 sometimes ends in another basin, 25
-    only costs time).
+    only costs time); ``thin_film``'s at 30 generations (:data:`HYBRID_GENERATIONS`).
     """
     from .color_table import is_color_table, table_fit_result
 
     if is_color_table(model):  # Eq. CT.2: its own variable projection (gonio.fit.color_table)
         return table_fit_result(table, model, metric, seed)
+    if restarts is None:
+        per_channel = getattr(
+            get_model(model) if isinstance(model, str) else model, "per_channel_shape", None
+        )
+        restarts = 2 if per_channel else 1
     opt = _optimizer_name(optimizer)
     d_max, d_stall, d_tol = GA_DEFAULTS["hybrid" if opt.startswith("hybrid") else "ga"]
+    if opt.startswith("hybrid"):
+        d_max = HYBRID_GENERATIONS.get(model if isinstance(model, str) else model.name, d_max)
     max_generations = d_max if max_generations is None else max_generations
     stall_generations = d_stall if stall_generations is None else stall_generations
     tol = d_tol if tol is None else tol
@@ -322,7 +341,7 @@ def _fit(
                 )
 
         best: tuple[float, Any] | None = None
-        nit_total, runs = 0, []
+        nit_total, runs, finals = 0, [], []
         wanted, retried = max(1, restarts), 0
         while len(runs) < wanted:
             problem.linearised = linearised
@@ -365,6 +384,7 @@ def _fit(
             info["cost"] = f_final
             runs.append(info)
             nit_total += out["nit"]
+            finals.append(u_run)
             if best is None or f_final < best[0]:
                 best = (f_final, (u_run, out))
             last = len(runs) == wanted and retried < retry_at_bound
@@ -372,6 +392,9 @@ def _fit(
                 wanted, retried = wanted + 1, retried + 1
         assert best is not None
         u, out = best[1]
+        composite = _channel_composite(problem, finals, opt, best[0])
+        if composite is not None:
+            u, extra["channel_composite"] = composite
         history, message, success = out["history"], out["message"], out["success"]
         nit = nit_total
         if opt in ("hybrid", "hybrid-nm"):
@@ -494,6 +517,31 @@ def _footprint_step(
         "max_rel_bias": float(np.max(rel)),
     }
     return fixed, fixed.bounds.from_unit(pol["u"]), record
+
+
+def _channel_composite(
+    problem: FitProblem, finals: list[np.ndarray], opt: str, f_best: float
+) -> tuple[np.ndarray, dict[str, Any]] | None:
+    """Per-channel-lobe models (Eq. PC.1): each channel's residual depends only on that
+    channel's parameters, so the runs' best channels combine into a point at least as good
+    as every run (a channel lost in a deceptive basin in one run is taken from another);
+    polished again for the hybrids. ``None`` unless it lowers the cost."""
+    if len(finals) < 2 or not getattr(problem.model, "per_channel_shape", None):
+        return None
+    names = problem.bounds.names
+    X = [problem.bounds.from_unit(u) for u in finals]
+    per = np.array([problem.per_channel64(x) for x in X])  # (runs, 3)
+    row = X[int(np.argmin([problem.cost64(x) for x in X]))].copy()
+    for c, ch in enumerate("rgb"):
+        cols = [k for k, name in enumerate(names) if name.endswith(f"_{ch}")]
+        row[cols] = X[int(np.argmin(per[:, c]))][cols]
+    u = problem.bounds.to_unit(row)
+    if opt in ("hybrid", "hybrid-nm"):
+        u = polish(problem, u, "lm" if opt == "hybrid" else "nelder-mead")["u"]
+    f = problem.cost64(problem.bounds.from_unit(u))
+    if not f < f_best:
+        return None
+    return u, {"cost": f, "channels_from_run": [int(v) for v in np.argmin(per, axis=0)]}
 
 
 def bounds_from_unit(problem: FitProblem, u: np.ndarray) -> np.ndarray:
