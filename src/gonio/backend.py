@@ -18,6 +18,7 @@ import functools
 import glob
 import logging
 import os
+import sys
 from typing import Any
 
 import numpy as np
@@ -83,6 +84,17 @@ class Ops:
         2 step, ...``, at ``x >= 0`` (clamped to the last row) -> ``k`` arrays."""
         raise NotImplementedError
 
+    def sincos(self, x: Any) -> tuple[Any, Any]:
+        """``(sin x, cos x)`` (radians)."""
+        raise NotImplementedError
+
+    def lookup_rows(self, table: np.ndarray, step: float, x: Any) -> tuple[Any, list[Any]]:
+        """``(f, row)``: the row ``i = floor(x / step)`` of ``table`` ``(n, k)`` (clamped to
+        ``0 .. n - 2``; ``k`` a power of two) as ``k`` arrays, and ``f = x / step - i`` (clamped
+        to ``[0, 1]`` at the ends). One gather of a whole row: tables that store a value and
+        its increment per row interpolate as ``value + f * increment``."""
+        raise NotImplementedError
+
 
 class NumpyOps(Ops):
     """numpy float64 (reference)."""
@@ -123,6 +135,15 @@ class NumpyOps(Ops):
         i = np.minimum(np.floor(t).astype(np.int64), table.shape[0] - 2)
         f = t - i
         return [table[i, k] * (1.0 - f) + table[i + 1, k] * f for k in range(table.shape[1])]
+
+    def sincos(self, x: Any) -> tuple[Any, Any]:
+        return np.sin(x), np.cos(x)
+
+    def lookup_rows(self, table: np.ndarray, step: float, x: Any) -> tuple[Any, list[Any]]:
+        t = np.clip(np.asarray(x, dtype=np.float64) / step, 0.0, table.shape[0] - 1.0)
+        i = np.minimum(np.floor(t).astype(np.int64), table.shape[0] - 2)
+        rows = table[i]
+        return t - i, [rows[..., k] for k in range(table.shape[1])]
 
 
 class DrJitOps(Ops):
@@ -174,6 +195,27 @@ class DrJitOps(Ops):
         i = dr.minimum(UInt(dr.floor(t)), table.shape[0] - 2)
         f = t - Float(i)
         return [dr.lerp(dr.gather(Float, c, i), dr.gather(Float, c, i + 1), f) for c in columns]
+
+    def sincos(self, x: Any) -> tuple[Any, Any]:
+        return self.dr.sincos(x)
+
+    def lookup_rows(self, table: np.ndarray, step: float, x: Any) -> tuple[Any, list[Any]]:
+        dr = self.dr
+        if not dr.is_array_v(x):  # a Python scalar (scalar Mitsuba variants)
+            return NUMPY.lookup_rows(table, step, x)
+        Float = dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x)
+        UInt = dr.uint32_array_t(Float)
+        key = (id(table), Float, "rows")
+        if key not in self._tables:  # the table flattened row by row, kept alive with it
+            flat = Float(np.ascontiguousarray(table).ravel())
+            dr.make_opaque(flat)
+            self._tables[key] = (table, [flat])
+        flat = self._tables[key][1][0]
+        t = dr.clip(x * (1.0 / step), 0.0, table.shape[0] - 1.0)
+        i = dr.minimum(UInt(dr.floor(t)), table.shape[0] - 2)
+        ArrayX = getattr(sys.modules[Float.__module__], "ArrayXf" + Float.__name__[5:])
+        rows = dr.gather(ArrayX, flat, i, shape=(table.shape[1], dr.width(i)))  # packet load
+        return t - Float(i), [rows[k] for k in range(table.shape[1])]
 
     def _columns(self, table: np.ndarray, Float: Any) -> list[Any]:
         """The columns of a (cached, read-only) table as Dr.Jit arrays of type ``Float``."""

@@ -68,7 +68,8 @@ from .terms import ggx_distribution, smith_ggx_g2
 __all__ = ["ORDERS", "ThinFilmGGX", "film_reflectance", "film_table", "thin_film_mapping"]
 
 ORDERS = 8  #: terms of the series TF.3 (<= 3e-4 from tmm up to 85 deg, conductor base)
-TABLE_STEP_NM = 1.0
+TABLE_STEP_NM = 4.0  #: step of the demodulated table TF.5 (interpolation error <= 6e-5)
+CARRIER_PER_NM = 0.5 * (1.0 / 380.0 + 1.0 / 780.0)  #: k0 of Eq. TF.5, mid-band wavenumber
 WAVELENGTHS_NM = (380.0, 780.0)
 _D_MAX, _ETA_FILM_MAX = 1000.0, 2.5
 _L_MAX = ORDERS * 2.0 * _ETA_FILM_MAX * _D_MAX  # largest m * OPD the bounds allow (nm)
@@ -90,16 +91,21 @@ def channel_sensitivities() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
 
 @functools.cache
 def film_table() -> NDArray[np.float64]:
-    """``H_c(L)`` of Eq. TF.4 on ``L = 0, 1, ..., L_max`` nm: columns Re r, g, b, Im r, g, b."""
+    """Eq. TF.5 rows on ``L = 0, step, 2 step, ..., L_max`` nm (``step`` =
+    :data:`TABLE_STEP_NM`): columns ``G_c(L_i)`` (Re r, g, b, Im r, g, b), then
+    ``G_c(L_(i+1)) - G_c(L_i)`` (same order), then 4 zeros (16 = one packet load per row)."""
     lam, s = channel_sensitivities()
     w = np.full(lam.size, lam[1] - lam[0])  # trapezoid weights
     w[[0, -1]] *= 0.5
-    L = np.arange(0.0, _L_MAX + TABLE_STEP_NM, TABLE_STEP_NM)
-    out = np.empty((L.size, 6))
+    L = np.arange(0.0, _L_MAX + 2 * TABLE_STEP_NM, TABLE_STEP_NM)
+    g = np.empty((L.size, 6))
     for k in range(0, L.size, 2048):
-        phase = 2.0 * np.pi * L[k : k + 2048, None] / lam[None, :]
-        out[k : k + 2048, :3] = (np.cos(phase) * w[None, :]) @ s
-        out[k : k + 2048, 3:] = (np.sin(phase) * w[None, :]) @ s
+        phase = 2.0 * np.pi * L[k : k + 2048, None] * (1.0 / lam[None, :] - CARRIER_PER_NM)
+        g[k : k + 2048, :3] = (np.cos(phase) * w[None, :]) @ s
+        g[k : k + 2048, 3:] = (np.sin(phase) * w[None, :]) @ s
+    out = np.zeros((L.size - 1, 16))
+    out[:, :6] = g[:-1]
+    out[:, 6:12] = np.diff(g, axis=0)
     out.setflags(write=False)
     return out
 
@@ -138,27 +144,29 @@ def _interfaces(ops: Ops, cos1: Any, eta_f: Any, eta: Any, kappa: Any) -> tuple[
 def film_reflectance(
     ops: Ops, cos1: Any, d: Any, eta_f: Any, eta: Any, kappa: Any
 ) -> tuple[Any, Any, Any]:
-    """Eq. TF.4: unpolarised film reflectance in linear sRGB at ``cos t1 = v.h``."""
+    """Eqs. TF.4-TF.5: unpolarised film reflectance in linear sRGB at ``cos t1 = v.h``."""
     table = film_table()
-    white = [float(v) for v in table[0, :3]]  # Python floats: safe with any array type
+    white = [float(v) for v in table[0, :3]]  # N_c; Python floats: safe with any array type
     cos2, *pols = _interfaces(ops, cos1, eta_f, eta, kappa)
     opd = 2.0 * eta_f * d * cos2
-    looked = [ops.lookup(table, TABLE_STEP_NM, opd * float(m)) for m in range(1, ORDERS + 1)]
+    sin_c, cos_c = ops.sincos((2.0 * np.pi * CARRIER_PER_NM) * opd)  # carrier e^(2 pi i k0 OPD)
+    looked = []  # G_c(m OPD), shared by s and p
+    for m in range(1, ORDERS + 1):
+        f, row = ops.lookup_rows(table, TABLE_STEP_NM, opd * float(m))
+        looked.append([row[k] + f * row[k + 6] for k in range(6)])
     out: list[Any] = [0.0, 0.0, 0.0]
     for r12, (re23, im23) in pols:
         rho2 = re23 * re23 + im23 * im23
-        rho = ops.sqrt(rho2)
-        inv_rho = 1.0 / ops.maximum(rho, 1e-20)
-        unit = (ops.where(rho > 1e-20, re23 * inv_rho, 1.0), im23 * inv_rho)  # e^(i phi)
-        q = r12 * rho
-        k = (1.0 - r12 * r12) * (1.0 - rho2) / (1.0 - q * q)
-        rot, power = unit, -q  # e^(i m phi), (-q)^m
+        k = (1.0 - r12 * r12) * (1.0 - rho2) / (1.0 - r12 * r12 * rho2)
+        z = _cmul((-r12 * re23, -r12 * im23), (cos_c, sin_c))  # (-q)^m e^(i m phi) c^m = z^m
+        zm = z
         sums: list[Any] = [0.0, 0.0, 0.0]
         for m in range(ORDERS):
             h = looked[m]
             for c in range(3):
-                sums[c] = sums[c] + power * (rot[0] * h[c] - rot[1] * h[c + 3])
-            rot, power = _cmul(rot, unit), power * -q
+                sums[c] = sums[c] + (zm[0] * h[c] - zm[1] * h[c + 3])
+            if m + 1 < ORDERS:
+                zm = _cmul(zm, z)
         for c in range(3):
             out[c] = out[c] + 0.5 * (white[c] - k * (white[c] + 2.0 * sums[c]))
     return out[0], out[1], out[2]
