@@ -88,12 +88,26 @@ class Ops:
         """``(sin x, cos x)`` (radians)."""
         raise NotImplementedError
 
-    def lookup_rows(self, table: np.ndarray, step: float, x: Any) -> tuple[Any, list[Any]]:
-        """``(f, row)``: the row ``i = floor(x / step)`` of ``table`` ``(n, k)`` (clamped to
-        ``0 .. n - 2``; ``k`` a power of two) as ``k`` arrays, and ``f = x / step - i`` (clamped
-        to ``[0, 1]`` at the ends). One gather of a whole row: tables that store a value and
-        its increment per row interpolate as ``value + f * increment``."""
+    def lookup_rows(
+        self, table: np.ndarray, step: float, x: Any, columns: int | None = None
+    ) -> tuple[Any, list[Any]]:
+        """``(f, row)``: the first ``columns`` (default all) entries of row
+        ``i = floor(x / step)`` of ``table`` ``(n, k)`` (``i`` clamped to ``0 .. n - 2``; ``k`` a
+        power of two) as arrays, and ``f = x / step - i`` (clamped to ``[0, 1]`` at the ends).
+        One gather of a whole row: tables that store a value and its increment per row
+        interpolate as ``value + f * increment``."""
         raise NotImplementedError
+
+
+_TRANSPOSED: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _transposed(table: np.ndarray) -> np.ndarray:
+    """A cached column-major copy of a read-only table (fast ``take`` per column)."""
+    hit = _TRANSPOSED.get(id(table))
+    if hit is None or hit[0] is not table:
+        hit = _TRANSPOSED[id(table)] = (table, np.ascontiguousarray(table.T))
+    return hit[1]
 
 
 class NumpyOps(Ops):
@@ -139,11 +153,13 @@ class NumpyOps(Ops):
     def sincos(self, x: Any) -> tuple[Any, Any]:
         return np.sin(x), np.cos(x)
 
-    def lookup_rows(self, table: np.ndarray, step: float, x: Any) -> tuple[Any, list[Any]]:
+    def lookup_rows(
+        self, table: np.ndarray, step: float, x: Any, columns: int | None = None
+    ) -> tuple[Any, list[Any]]:
         t = np.clip(np.asarray(x, dtype=np.float64) / step, 0.0, table.shape[0] - 1.0)
         i = np.minimum(np.floor(t).astype(np.int64), table.shape[0] - 2)
-        rows = table[i]
-        return t - i, [rows[..., k] for k in range(table.shape[1])]
+        cols = _transposed(table)
+        return t - i, [cols[k].take(i) for k in range(columns or table.shape[1])]
 
 
 class DrJitOps(Ops):
@@ -199,10 +215,12 @@ class DrJitOps(Ops):
     def sincos(self, x: Any) -> tuple[Any, Any]:
         return self.dr.sincos(x)
 
-    def lookup_rows(self, table: np.ndarray, step: float, x: Any) -> tuple[Any, list[Any]]:
+    def lookup_rows(
+        self, table: np.ndarray, step: float, x: Any, columns: int | None = None
+    ) -> tuple[Any, list[Any]]:
         dr = self.dr
         if not dr.is_array_v(x):  # a Python scalar (scalar Mitsuba variants)
-            return NUMPY.lookup_rows(table, step, x)
+            return NUMPY.lookup_rows(table, step, x, columns)
         Float = dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x)
         UInt = dr.uint32_array_t(Float)
         key = (id(table), Float, "rows")
@@ -215,7 +233,7 @@ class DrJitOps(Ops):
         i = dr.minimum(UInt(dr.floor(t)), table.shape[0] - 2)
         ArrayX = getattr(sys.modules[Float.__module__], "ArrayXf" + Float.__name__[5:])
         rows = dr.gather(ArrayX, flat, i, shape=(table.shape[1], dr.width(i)))  # packet load
-        return t - Float(i), [rows[k] for k in range(table.shape[1])]
+        return t - Float(i), [rows[k] for k in range(columns or table.shape[1])]
 
     def _columns(self, table: np.ndarray, Float: Any) -> list[Any]:
         """The columns of a (cached, read-only) table as Dr.Jit arrays of type ``Float``."""

@@ -65,10 +65,18 @@ from ..backend import Ops
 from .base import Geometry, Model, Parameter
 from .terms import ggx_distribution, smith_ggx_g2
 
-__all__ = ["ORDERS", "ThinFilmGGX", "film_reflectance", "film_table", "thin_film_mapping"]
+__all__ = [
+    "ORDERS",
+    "ThinFilmGGX",
+    "film_reflectance",
+    "film_table",
+    "film_transform",
+    "interpolation_bound",
+    "thin_film_mapping",
+]
 
 ORDERS = 8  #: terms of the series TF.3 (<= 3e-4 from tmm up to 85 deg, conductor base)
-TABLE_STEP_NM = 4.0  #: step of the demodulated table TF.5 (interpolation error <= 6e-5)
+TABLE_STEP_NM = 4.0  #: step of the table TF.6 (nm; :func:`interpolation_bound`: 7.1e-5)
 CARRIER_PER_NM = 0.5 * (1.0 / 380.0 + 1.0 / 780.0)  #: k0 of Eq. TF.5, mid-band wavenumber
 WAVELENGTHS_NM = (380.0, 780.0)
 _D_MAX, _ETA_FILM_MAX = 1000.0, 2.5
@@ -89,25 +97,48 @@ def channel_sensitivities() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     return lam, s_xyz @ to_rgb.T
 
 
-@functools.cache
-def film_table() -> NDArray[np.float64]:
-    """Eq. TF.5 rows on ``L = 0, step, 2 step, ..., L_max`` nm (``step`` =
-    :data:`TABLE_STEP_NM`): columns ``G_c(L_i)`` (Re r, g, b, Im r, g, b), then
-    ``G_c(L_(i+1)) - G_c(L_i)`` (same order), then 4 zeros (16 = one packet load per row)."""
+def _transform(L: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``G_c(L)`` of Eq. TF.5, ``(L.size, 6)``: Re r, g, b, Im r, g, b (1 nm trapezoid rule
+    over 380-780 nm)."""
     lam, s = channel_sensitivities()
     w = np.full(lam.size, lam[1] - lam[0])  # trapezoid weights
     w[[0, -1]] *= 0.5
-    L = np.arange(0.0, _L_MAX + 2 * TABLE_STEP_NM, TABLE_STEP_NM)
+    nu = 2.0 * np.pi * (1.0 / lam - CARRIER_PER_NM)  # rad / nm of path, |nu| <= 2 pi Delta
     g = np.empty((L.size, 6))
     for k in range(0, L.size, 2048):
-        phase = 2.0 * np.pi * L[k : k + 2048, None] * (1.0 / lam[None, :] - CARRIER_PER_NM)
+        phase = L[k : k + 2048, None] * nu[None, :]
         g[k : k + 2048, :3] = (np.cos(phase) * w[None, :]) @ s
         g[k : k + 2048, 3:] = (np.sin(phase) * w[None, :]) @ s
-    out = np.zeros((L.size - 1, 16))
-    out[:, :6] = g[:-1]
-    out[:, 6:12] = np.diff(g, axis=0)
+    return g
+
+
+@functools.cache
+def film_table() -> NDArray[np.float64]:
+    """Eq. TF.6 rows on ``L_i = i h`` (``h`` = :data:`TABLE_STEP_NM`, ``i h <= L_max``):
+    columns ``G_c(L_i)`` (Re r, g, b, Im r, g, b), then ``G_c(L_(i+1)) - G_c(L_i)`` (same
+    order), then 4 zeros (16 numbers: one packet load per row)."""
+    g = _transform(np.arange(0.0, _L_MAX + 2 * TABLE_STEP_NM, TABLE_STEP_NM))
+    out = np.zeros((g.shape[0] - 1, 16))
+    out[:, :6], out[:, 6:12] = g[:-1], np.diff(g, axis=0)
     out.setflags(write=False)
     return out
+
+
+def interpolation_bound() -> float:
+    """Eq. TF.6's bound on ``|G_c - lerp|``: ``(2 pi Delta h)^2 / 8 max_c int |S_c| dlambda``.
+
+    ``G_c`` is the Fourier transform of a response confined to ``|nu| <= 2 pi Delta``
+    (``Delta = (1/380 - 1/780) / 2`` per nm), so ``|G_c''| <= (2 pi Delta)^2 int |S_c|``."""
+    lam, s = channel_sensitivities()
+    delta = 0.5 * (1.0 / WAVELENGTHS_NM[0] - 1.0 / WAVELENGTHS_NM[1])
+    l1 = float(np.abs(s).sum(axis=0).max() * (lam[1] - lam[0]))
+    return (2.0 * np.pi * delta * TABLE_STEP_NM) ** 2 / 8.0 * l1
+
+
+def film_transform(ops: Ops, L: Any) -> list[Any]:
+    """``G_c(L)`` (Eq. TF.6, linear in :func:`film_table`): Re r, g, b, Im r, g, b."""
+    f, row = ops.lookup_rows(film_table(), TABLE_STEP_NM, L, 12)
+    return [row[k] + f * row[k + 6] for k in range(6)]
 
 
 def _cmul(a: tuple[Any, Any], b: tuple[Any, Any]) -> tuple[Any, Any]:
@@ -150,26 +181,28 @@ def film_reflectance(
     cos2, *pols = _interfaces(ops, cos1, eta_f, eta, kappa)
     opd = 2.0 * eta_f * d * cos2
     sin_c, cos_c = ops.sincos((2.0 * np.pi * CARRIER_PER_NM) * opd)  # carrier e^(2 pi i k0 OPD)
-    looked = []  # G_c(m OPD), shared by s and p
+    ks, zs = _series_ratio(pols[0], cos_c, sin_c)
+    kp, zp = _series_ratio(pols[1], cos_c, sin_c)
+    ws, wp = (ks * zs[0], ks * zs[1]), (kp * zp[0], kp * zp[1])  # k z^m, per polarisation
+    sums: list[Any] = [0.0, 0.0, 0.0]
     for m in range(1, ORDERS + 1):
-        f, row = ops.lookup_rows(table, TABLE_STEP_NM, opd * float(m))
-        looked.append([row[k] + f * row[k + 6] for k in range(6)])
-    out: list[Any] = [0.0, 0.0, 0.0]
-    for r12, (re23, im23) in pols:
-        rho2 = re23 * re23 + im23 * im23
-        k = (1.0 - r12 * r12) * (1.0 - rho2) / (1.0 - r12 * r12 * rho2)
-        z = _cmul((-r12 * re23, -r12 * im23), (cos_c, sin_c))  # (-q)^m e^(i m phi) c^m = z^m
-        zm = z
-        sums: list[Any] = [0.0, 0.0, 0.0]
-        for m in range(ORDERS):
-            h = looked[m]
-            for c in range(3):
-                sums[c] = sums[c] + (zm[0] * h[c] - zm[1] * h[c + 3])
-            if m + 1 < ORDERS:
-                zm = _cmul(zm, z)
+        h = film_transform(ops, opd * float(m))  # G_c(m OPD), shared by s and p
+        w = (ws[0] + wp[0], ws[1] + wp[1])
         for c in range(3):
-            out[c] = out[c] + 0.5 * (white[c] - k * (white[c] + 2.0 * sums[c]))
-    return out[0], out[1], out[2]
+            sums[c] = sums[c] + (w[0] * h[c] - w[1] * h[c + 3])
+        if m < ORDERS:
+            ws, wp = _cmul(ws, zs), _cmul(wp, zp)
+    k = 0.5 * (ks + kp)
+    return tuple(white[c] * (1.0 - k) - sums[c] for c in range(3))  # type: ignore[return-value]
+
+
+def _series_ratio(pol: tuple[Any, Any], cos_c: Any, sin_c: Any) -> tuple[Any, tuple[Any, Any]]:
+    """``(T / (1 - q^2), z)`` of Eq. TF.4 for one polarisation: ``z = -r12 r23 e^(2 pi i k0
+    OPD)``, so that ``(-q)^m e^(i m phi) e^(2 pi i k0 m OPD) = z^m``."""
+    r12, (re23, im23) = pol
+    rho2 = re23 * re23 + im23 * im23
+    k = (1.0 - r12 * r12) * (1.0 - rho2) / (1.0 - r12 * r12 * rho2)
+    return k, _cmul((-r12 * re23, -r12 * im23), (cos_c, sin_c))
 
 
 class ThinFilmGGX(Model):
