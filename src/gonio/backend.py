@@ -88,6 +88,10 @@ class Ops:
         """``(sin x, cos x)`` (radians)."""
         raise NotImplementedError
 
+    def while_loop(self, state: tuple[Any, ...], cond: Any, body: Any) -> tuple[Any, ...]:
+        """Per lane: ``while cond(*state): state = body(*state)`` (``drjit.while_loop``)."""
+        raise NotImplementedError
+
     def lookup_rows(
         self, table: np.ndarray, step: float, x: Any, columns: int | None = None
     ) -> tuple[Any, list[Any]]:
@@ -153,6 +157,14 @@ class NumpyOps(Ops):
     def sincos(self, x: Any) -> tuple[Any, Any]:
         return np.sin(x), np.cos(x)
 
+    def while_loop(self, state: tuple[Any, ...], cond: Any, body: Any) -> tuple[Any, ...]:
+        while True:  # every lane runs each pass; finished lanes keep their state
+            go = np.asarray(cond(*state))
+            if not go.any():
+                return state
+            new = body(*state)
+            state = tuple(np.where(go, n, o) for n, o in zip(new, state, strict=True))
+
     def lookup_rows(
         self, table: np.ndarray, step: float, x: Any, columns: int | None = None
     ) -> tuple[Any, list[Any]]:
@@ -214,6 +226,11 @@ class DrJitOps(Ops):
 
     def sincos(self, x: Any) -> tuple[Any, Any]:
         return self.dr.sincos(x)
+
+    def while_loop(self, state: tuple[Any, ...], cond: Any, body: Any) -> tuple[Any, ...]:
+        if not any(self.dr.is_array_v(v) for v in state):  # scalar Mitsuba variants
+            return NUMPY.while_loop(state, cond, body)
+        return tuple(self.dr.while_loop(state, cond, body))
 
     def lookup_rows(
         self, table: np.ndarray, step: float, x: Any, columns: int | None = None

@@ -75,7 +75,8 @@ __all__ = [
     "thin_film_mapping",
 ]
 
-ORDERS = 8  #: terms of the series TF.3 (<= 3e-4 from tmm up to 85 deg, conductor base)
+ORDERS = 12  #: most terms of the series TF.3 (Eq. TF.7 stops it earlier)
+TAIL_TOL = 1e-4  #: Eq. TF.7: the series stops once the bound on its rest is below this
 TABLE_STEP_NM = 4.0  #: step of the table TF.6 (nm; :func:`interpolation_bound`: 7.1e-5)
 CARRIER_PER_NM = 0.5 * (1.0 / 380.0 + 1.0 / 780.0)  #: k0 of Eq. TF.5, mid-band wavenumber
 WAVELENGTHS_NM = (380.0, 780.0)
@@ -120,6 +121,8 @@ def film_table() -> NDArray[np.float64]:
     g = _transform(np.arange(0.0, _L_MAX + 2 * TABLE_STEP_NM, TABLE_STEP_NM))
     out = np.zeros((g.shape[0] - 1, 16))
     out[:, :6], out[:, 6:12] = g[:-1], np.diff(g, axis=0)
+    mag = np.sqrt(g[:, :3] ** 2 + g[:, 3:] ** 2).max(axis=1)
+    out[:, 12] = np.maximum.accumulate(mag[::-1])[::-1][:-1] + interpolation_bound()  # TF.7
     out.setflags(write=False)
     return out
 
@@ -181,28 +184,42 @@ def film_reflectance(
     cos2, *pols = _interfaces(ops, cos1, eta_f, eta, kappa)
     opd = 2.0 * eta_f * d * cos2
     sin_c, cos_c = ops.sincos((2.0 * np.pi * CARRIER_PER_NM) * opd)  # carrier e^(2 pi i k0 OPD)
-    ks, zs = _series_ratio(pols[0], cos_c, sin_c)
-    kp, zp = _series_ratio(pols[1], cos_c, sin_c)
-    ws, wp = (ks * zs[0], ks * zs[1]), (kp * zp[0], kp * zp[1])  # k z^m, per polarisation
-    sums: list[Any] = [0.0, 0.0, 0.0]
-    for m in range(1, ORDERS + 1):
-        h = film_transform(ops, opd * float(m))  # G_c(m OPD), shared by s and p
-        w = (ws[0] + wp[0], ws[1] + wp[1])
-        for c in range(3):
-            sums[c] = sums[c] + (w[0] * h[c] - w[1] * h[c + 3])
-        if m < ORDERS:
-            ws, wp = _cmul(ws, zs), _cmul(wp, zp)
+    (ks, zs, cs), (kp, zp, cp) = (_series_ratio(ops, p, cos_c, sin_c) for p in pols)
+    zero = opd * 0.0
+
+    def more(m: Any, ws: Any, wi: Any, vs: Any, vi: Any, a_s: Any, a_p: Any, tail: Any, *_: Any):
+        return (m <= float(ORDERS)) & (tail > TAIL_TOL)
+
+    def order(m: Any, ws: Any, wi: Any, vs: Any, vi: Any, a_s: Any, a_p: Any, tail: Any, *sums: Any):
+        f, row = ops.lookup_rows(table, TABLE_STEP_NM, opd * m, 13)
+        w = (ws + vs, wi + vi)  # k_s z_s^m + k_p z_p^m: s and p share G_c(m OPD)
+        sums = tuple(
+            s + (w[0] * (row[c] + f * row[c + 6]) - w[1] * (row[c + 3] + f * row[c + 9]))
+            for c, s in enumerate(sums)
+        )
+        tail = row[12] * (a_s * cs[0] + a_p * cp[0])  # Eq. TF.7: bound on the orders > m
+        ws, wi = _cmul((ws, wi), zs)
+        vs, vi = _cmul((vs, vi), zp)
+        return (m + 1.0, ws, wi, vs, vi, a_s * cs[1], a_p * cp[1], tail, *sums)
+
+    start = (zero + 1.0, ks * zs[0], ks * zs[1], kp * zp[0], kp * zp[1])
+    state = (*start, ks * cs[1], kp * cp[1], zero + 1e30, zero, zero, zero)
+    sums = ops.while_loop(state, more, order)[-3:]
     k = 0.5 * (ks + kp)
     return tuple(white[c] * (1.0 - k) - sums[c] for c in range(3))  # type: ignore[return-value]
 
 
-def _series_ratio(pol: tuple[Any, Any], cos_c: Any, sin_c: Any) -> tuple[Any, tuple[Any, Any]]:
-    """``(T / (1 - q^2), z)`` of Eq. TF.4 for one polarisation: ``z = -r12 r23 e^(2 pi i k0
-    OPD)``, so that ``(-q)^m e^(i m phi) e^(2 pi i k0 m OPD) = z^m``."""
+def _series_ratio(
+    ops: Ops, pol: tuple[Any, Any], cos_c: Any, sin_c: Any
+) -> tuple[Any, tuple[Any, Any], tuple[Any, Any]]:
+    """``(T / (1 - q^2), z, (|q| / (1 - |q|), |q|))`` of Eq. TF.4 for one polarisation, with
+    ``z = -r12 r23 e^(2 pi i k0 OPD)``: ``(-q)^m e^(i m phi) e^(2 pi i k0 m OPD) = z^m``."""
     r12, (re23, im23) = pol
     rho2 = re23 * re23 + im23 * im23
     k = (1.0 - r12 * r12) * (1.0 - rho2) / (1.0 - r12 * r12 * rho2)
-    return k, _cmul((-r12 * re23, -r12 * im23), (cos_c, sin_c))
+    aq = ops.abs(r12) * ops.sqrt(rho2)
+    ratio = aq / ops.maximum(1.0 - aq, 1e-6)
+    return k, _cmul((-r12 * re23, -r12 * im23), (cos_c, sin_c)), (ratio, aq)
 
 
 class ThinFilmGGX(Model):
