@@ -16,6 +16,7 @@ from gonio.fit import fit
 from gonio.material import Material, sample_material
 from gonio.models import Geometry, get_model
 from gonio.models.terms import fresnel_dielectric, ggx_distribution, smith_ggx_g2
+from gonio.models import thin_film
 from gonio.models.thin_film import film_reflectance, film_table, thin_film_mapping
 
 tmm = pytest.importorskip("tmm")
@@ -134,3 +135,83 @@ def test_fit_recovers_a_transfer_matrix_film_from_its_in_plane_table() -> None:
     got = fit(table.with_rgb(fr), "thin_film", "m2", "hybrid", seed=1).material.params
     assert abs(got["d"] - truth["d"]) < 5.0, got
     assert abs(got["eta_film"] - truth["eta_film"]) < 0.02, got
+
+
+def exact_airy_rgb(cos1, d, eta_film, eta, kappa) -> np.ndarray:
+    """Eq. TF.2 per wavelength (the closed form: the whole series), 1 nm trapezoid rule with the
+    model's channel responses: what TF.4-TF.7 approximate, without table or truncation."""
+    lam, s = thin_film.channel_sensitivities()
+    w = np.ones(lam.size)
+    w[[0, -1]] = 0.5
+    col = [np.asarray(a, dtype=np.float64)[:, None] for a in (cos1, d, eta_film, eta, kappa)]
+    cos2, *pols = thin_film._interfaces(NUMPY, col[0], col[2], col[3], col[4])
+    e = np.exp(2j * np.pi * 2.0 * col[2] * col[1] * cos2 / lam[None, :])
+    R = 0.0
+    for r12, (re23, im23) in pols:
+        r23 = re23 + 1j * im23
+        R = R + 0.5 * np.abs(r12 + r23 * e) ** 2 / np.abs(1.0 + r12 * r23 * e) ** 2
+    return (R * w) @ s
+
+
+def _random_films(n: int, seed: int) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(seed)
+    conductor = rng.random(n) < 0.5
+    return (
+        rng.uniform(np.cos(np.radians(89.0)), 1.0, n),
+        rng.uniform(10.0, 1000.0, n),
+        rng.uniform(1.0, 2.5, n),
+        rng.uniform(1.0, 4.0, n),
+        rng.uniform(0.0, 8.0, n) * conductor,
+    )
+
+
+def _abs_q(films: tuple[np.ndarray, ...]) -> np.ndarray:
+    """max over s, p of |q| = |r12 r23|."""
+    cos1, _, eta_f, eta, kappa = films
+    _, *pols = thin_film._interfaces(NUMPY, cos1, eta_f, eta, kappa)
+    return np.max([np.abs(r12) * np.hypot(*r23) for r12, r23 in pols], axis=0)
+
+
+def test_interpolation_bound_holds_and_is_not_vacuous() -> None:
+    """Eq. TF.6: the lerp of the table is within its bound of the directly integrated G_c."""
+    L = np.random.default_rng(3).uniform(0.0, thin_film._L_MAX, 4000)
+    err = np.abs(np.stack(thin_film.film_transform(NUMPY, L), -1) - thin_film._transform(L))
+    bound = thin_film.interpolation_bound()
+    assert err.max() <= bound and bound < 1e-4
+    assert err.max() > bound / 20  # the bound is not loose by orders of magnitude
+
+
+def test_truncation_bound_holds_against_the_full_series() -> None:
+    """Eq. TF.7: wherever the series stops before its cap (|q| < 0.43: 12 orders always suffice
+    there), model - exact <= TAIL_TOL + the table's error TF.6 summed over the orders used; and
+    the test can fail: with the series cut at 2 orders the same lanes miss by far more."""
+    films = _random_films(1500, seed=7)
+    q = _abs_q(films)
+    keep = q < 0.43
+    films = tuple(a[keep] for a in films)
+    exact = exact_airy_rgb(*films)
+    got = np.stack(film_reflectance(NUMPY, *films), -1)
+    table_err = thin_film.interpolation_bound() * 2.0 * q[keep] / (1.0 - q[keep])
+    assert np.all(np.abs(got - exact).max(axis=1) <= thin_film.TAIL_TOL + table_err)
+    assert np.abs(got - exact).max() > 1e-6  # a real comparison, not the same numbers
+    orders = thin_film.ORDERS
+    try:
+        thin_film.ORDERS = 2
+        cut = np.stack(film_reflectance(NUMPY, *films), -1)
+    finally:
+        thin_film.ORDERS = orders
+    assert np.abs(cut - exact).max() > 10 * thin_film.TAIL_TOL
+
+
+def test_fast_path_equals_the_numpy_reference() -> None:
+    """Dr.Jit float32 (the fitter's and the plugin's path) within 2e-5 of numpy float64."""
+    from gonio.backend import drjit_ops, has_llvm
+
+    if not has_llvm():
+        pytest.skip("no LLVM backend")
+    from drjit.llvm.ad import Float
+
+    films = _random_films(3000, seed=11)
+    ref = np.stack(film_reflectance(NUMPY, *films), -1)
+    out = film_reflectance(drjit_ops(), *[Float(a) for a in films])
+    np.testing.assert_allclose(np.stack([o.numpy() for o in out], -1), ref, atol=2e-5)

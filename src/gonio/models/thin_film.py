@@ -15,9 +15,8 @@ film-base one at ``cos t2 = sqrt(1 - sin^2 t1 / eta_film^2)``, and the round-tri
       = 1 - T / (1 - q^2) * (1 + 2 sum_(m>=1) (-q)^m cos(m (delta + phi)))           (TF.3)
 
 with ``q = r12 rho`` and ``T = (1 - r12^2)(1 - rho^2)`` (the Poisson-kernel expansion of
-``1 / |1 + q e^(ix)|^2``; exact for ``|q| < 1``, truncated at :data:`ORDERS` terms, error
-``<= 2 T |q|^(M+1) / (1 - q^2)^2``). The Fresnel coefficients are taken as wavelength
-independent (constant indices), so only ``cos(m delta)`` depends on the wavelength.
+``1 / |1 + q e^(ix)|^2``; exact for ``|q| < 1``). The Fresnel coefficients are taken as
+wavelength independent (constant indices), so only ``cos(m delta)`` depends on the wavelength.
 
 **Spectral integration** to the channel space (here linear sRGB, D65): the channel response
 ``S_c(lambda) = sum_X M_cX xbar_X(lambda) E_D65(lambda) / int E ybar`` (CIE 1931 2 deg, 1 nm,
@@ -26,11 +25,34 @@ independent (constant indices), so only ``cos(m delta)`` depends on the waveleng
     F_c = N_c - T / (1 - q^2) (N_c + 2 sum_m (-q)^m Re(e^(i m phi) H_c(m OPD)))        (TF.4)
     H_c(L) = int S_c(lambda) e^(2 pi i L / lambda) d lambda,   N_c = H_c(0) (= 1 in sRGB)
 
-``H_c`` is the exact (1 nm trapezoid) integral, tabulated once on ``L = 0, 1, ..., 20000`` nm
-and interpolated linearly (:meth:`gonio.backend.Ops.lookup`); this is Belcour & Barla's
-spectral pre-integration with a tabulated transform in place of their Gaussian fit. Checked
-against the transfer-matrix package ``tmm`` and colour-science's spectral integration in
-``tests/models/test_thin_film.py``. The average of s and p gives unpolarised light.
+Belcour & Barla's spectral pre-integration, with an exact tabulated transform in place of their
+Gaussian fit. The transform is demodulated at the mid-band wavenumber ``k0`` (1/380 and 1/780
+per nm averaged)::
+
+    H_c(L) = e^(2 pi i k0 L) G_c(L),  G_c(L) = int S_c e^(2 pi i L (1/lambda - k0)) dlambda (TF.5)
+
+so that ``G_c`` only holds wavenumbers ``|1/lambda - k0| <= Delta = (1/380 - 1/780) / 2`` and
+varies slowly, and the carrier joins the Fresnel phase: with ``z = -r12 r23 e^(2 pi i k0 OPD)``
+the m-th term is ``Re(z^m G_c(m OPD))`` (one sine and cosine per sample; s and p are summed as
+``k_s z_s^m + k_p z_p^m`` against one ``G_c``). ``G_c`` is tabulated (1 nm trapezoid rule)
+every ``h`` = :data:`TABLE_STEP_NM` = 4 nm and interpolated linearly, one row per order read
+by one packet load (value and increment of the six real numbers)::
+
+    |G_c - lerp| <= (2 pi Delta h)^2 / 8 int |S_c| = 7.1e-5                           (TF.6)
+
+(``|G''| <= (2 pi Delta)^2 int |S_c|``; :func:`interpolation_bound`). **Truncation**: with
+``B(L) = sup_(L' >= L) max_c |G_c(L')|`` (tabulated with the row, TF.6's bound added), the
+orders after ``m`` of one polarisation add at most::
+
+    T / (1 - q^2) sum_(m' > m) |q|^m' B(m' OPD) <= k |q|^(m+1) / (1 - |q|) B(m OPD)      (TF.7)
+
+(``k = T / (1 - q^2) <= 1``). The series stops per lane once the sum of TF.7 over s and p is
+below :data:`TAIL_TOL` = 1e-4, at most :data:`ORDERS` = 12 orders (reached when ``|q| -> 1``,
+i.e. near grazing on a conductor). The thickness enters only through ``B(m OPD)``: thick films
+stop after few orders because their transform has decayed. The average of s and p gives
+unpolarised light. Checked against the transfer-matrix package ``tmm`` with colour-science's
+spectral integration, and TF.6-TF.7 against the exact per-wavelength Airy formula TF.2, in
+``tests/models/test_thin_film.py``.
 
 Model name ``thin_film``; parameters (the names exporters read):
 
@@ -48,8 +70,9 @@ kappa      --     no           0 .. 8          base extinction; > 0: conductor (
 =========  =====  ===========  ==============  ===============================================
 
 The full mapping, with what glTF / OpenPBR cannot hold, is :func:`thin_film_mapping`.
-Accuracy: with :data:`ORDERS` = 8 the linear-sRGB reflectance is within 3e-4 of ``tmm`` up to
-v.h = 85 deg (conductor base); closer to grazing ``|q| -> 1`` and the truncation error grows.
+Accuracy: within 1e-4 of the exact integral of TF.2 where ``|q| < 0.43`` (every normal
+incidence the bounds allow), 2.5e-4 for ``|q| < 0.6``, up to 5e-3 where the 12 orders cap the
+series (``|q| > 0.6``: near grazing).
 """
 
 from __future__ import annotations
@@ -117,7 +140,7 @@ def _transform(L: NDArray[np.float64]) -> NDArray[np.float64]:
 def film_table() -> NDArray[np.float64]:
     """Eq. TF.6 rows on ``L_i = i h`` (``h`` = :data:`TABLE_STEP_NM`, ``i h <= L_max``):
     columns ``G_c(L_i)`` (Re r, g, b, Im r, g, b), then ``G_c(L_(i+1)) - G_c(L_i)`` (same
-    order), then 4 zeros (16 numbers: one packet load per row)."""
+    order), then ``B(L_i)`` of Eq. TF.7, then 3 zeros (16 numbers: one packet load per row)."""
     g = _transform(np.arange(0.0, _L_MAX + 2 * TABLE_STEP_NM, TABLE_STEP_NM))
     out = np.zeros((g.shape[0] - 1, 16))
     out[:, :6], out[:, 6:12] = g[:-1], np.diff(g, axis=0)
@@ -178,7 +201,10 @@ def _interfaces(ops: Ops, cos1: Any, eta_f: Any, eta: Any, kappa: Any) -> tuple[
 def film_reflectance(
     ops: Ops, cos1: Any, d: Any, eta_f: Any, eta: Any, kappa: Any
 ) -> tuple[Any, Any, Any]:
-    """Eqs. TF.4-TF.5: unpolarised film reflectance in linear sRGB at ``cos t1 = v.h``."""
+    """Eqs. TF.4-TF.7: unpolarised film reflectance in linear sRGB at ``cos t1 = v.h``.
+
+    The orders ``m = 1, 2, ...`` of the series are summed per lane until the bound TF.7 on
+    the rest is below :data:`TAIL_TOL`, at most :data:`ORDERS` of them."""
     table = film_table()
     white = [float(v) for v in table[0, :3]]  # N_c; Python floats: safe with any array type
     cos2, *pols = _interfaces(ops, cos1, eta_f, eta, kappa)
@@ -187,26 +213,27 @@ def film_reflectance(
     (ks, zs, cs), (kp, zp, cp) = (_series_ratio(ops, p, cos_c, sin_c) for p in pols)
     zero = opd * 0.0
 
-    def more(m: Any, ws: Any, wi: Any, vs: Any, vi: Any, a_s: Any, a_p: Any, tail: Any, *_: Any):
-        return (m <= float(ORDERS)) & (tail > TAIL_TOL)
+    def more(m: Any, *state: Any) -> Any:
+        return (m <= float(ORDERS)) & (state[6] > TAIL_TOL)
 
-    def order(m: Any, ws: Any, wi: Any, vs: Any, vi: Any, a_s: Any, a_p: Any, tail: Any, *sums: Any):
+    def order(m: Any, *state: Any) -> tuple[Any, ...]:
+        """Adds order ``m``; state: ``k z^m`` (s: re, im; p: re, im), ``k |q|^m`` (s, p),
+        the bound TF.7 on the orders after the last one added, the three channel sums."""
+        ws, wi, vs, vi, a_s, a_p, _, *sums = state
         f, row = ops.lookup_rows(table, TABLE_STEP_NM, opd * m, 13)
         w = (ws + vs, wi + vi)  # k_s z_s^m + k_p z_p^m: s and p share G_c(m OPD)
-        sums = tuple(
+        sums = [
             s + (w[0] * (row[c] + f * row[c + 6]) - w[1] * (row[c + 3] + f * row[c + 9]))
             for c, s in enumerate(sums)
-        )
-        tail = row[12] * (a_s * cs[0] + a_p * cp[0])  # Eq. TF.7: bound on the orders > m
-        ws, wi = _cmul((ws, wi), zs)
-        vs, vi = _cmul((vs, vi), zp)
-        return (m + 1.0, ws, wi, vs, vi, a_s * cs[1], a_p * cp[1], tail, *sums)
+        ]
+        tail = row[12] * (a_s * cs[0] + a_p * cp[0])
+        return (m + 1.0, *_cmul((ws, wi), zs), *_cmul((vs, vi), zp), a_s * cs[1], a_p * cp[1],
+                tail, *sums)  # fmt: skip
 
-    start = (zero + 1.0, ks * zs[0], ks * zs[1], kp * zp[0], kp * zp[1])
-    state = (*start, ks * cs[1], kp * cp[1], zero + 1e30, zero, zero, zero)
-    sums = ops.while_loop(state, more, order)[-3:]
+    start = (ks * zs[0], ks * zs[1], kp * zp[0], kp * zp[1], ks * cs[1], kp * cp[1])
+    state = ops.while_loop((zero + 1.0, *start, zero + 1e30, zero, zero, zero), more, order)
     k = 0.5 * (ks + kp)
-    return tuple(white[c] * (1.0 - k) - sums[c] for c in range(3))  # type: ignore[return-value]
+    return tuple(white[c] * (1.0 - k) - state[8 + c] for c in range(3))  # type: ignore[return-value]
 
 
 def _series_ratio(
