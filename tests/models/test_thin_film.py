@@ -14,9 +14,8 @@ from scipy.interpolate import CubicSpline
 from gonio.backend import NUMPY
 from gonio.fit import fit
 from gonio.material import Material, sample_material
-from gonio.models import Geometry, get_model
+from gonio.models import Geometry, get_model, thin_film
 from gonio.models.terms import fresnel_dielectric, ggx_distribution, smith_ggx_g2
-from gonio.models import thin_film
 from gonio.models.thin_film import film_reflectance, film_table, thin_film_mapping
 
 tmm = pytest.importorskip("tmm")
