@@ -88,8 +88,12 @@ class Ops:
         """``(sin x, cos x)`` (radians)."""
         raise NotImplementedError
 
-    def while_loop(self, state: tuple[Any, ...], cond: Any, body: Any) -> tuple[Any, ...]:
-        """Per lane: ``while cond(*state): state = body(*state)`` (``drjit.while_loop``)."""
+    def while_loop(
+        self, state: tuple[Any, ...], cond: Any, body: Any, keep: tuple[int, ...] | None = None
+    ) -> tuple[Any, ...]:
+        """Per lane: ``while cond(*state): state = body(*state)`` (``drjit.while_loop``);
+        ``cond`` and ``body`` read per-lane values from ``state`` only. Only the entries
+        ``keep`` (default all) of the returned state are meaningful."""
         raise NotImplementedError
 
     def lookup_rows(
@@ -157,13 +161,29 @@ class NumpyOps(Ops):
     def sincos(self, x: Any) -> tuple[Any, Any]:
         return np.sin(x), np.cos(x)
 
-    def while_loop(self, state: tuple[Any, ...], cond: Any, body: Any) -> tuple[Any, ...]:
-        while True:  # every lane runs each pass; finished lanes keep their state
-            go = np.asarray(cond(*state))
-            if not go.any():
-                return state
-            new = body(*state)
-            state = tuple(np.where(go, n, o) for n, o in zip(new, state, strict=True))
+    def while_loop(
+        self, state: tuple[Any, ...], cond: Any, body: Any, keep: tuple[int, ...] | None = None
+    ) -> tuple[Any, ...]:
+        """Each pass runs ``body`` on the lanes still going only (``cond`` and ``body`` must
+        read per-lane values from ``state``, not from arrays they close over)."""
+        flat = [np.array(a, dtype=np.float64).ravel() for a in np.broadcast_arrays(*state)]
+        shape = np.broadcast_shapes(*[np.shape(a) for a in state])
+        idx, sub = np.arange(flat[0].size), tuple(flat)
+        live = np.ones(idx.size, dtype=bool)
+        out = range(len(flat)) if keep is None else keep
+        while True:
+            go = np.broadcast_to(np.asarray(cond(*sub), dtype=bool), idx.shape) & live
+            done = np.flatnonzero(live & ~go)
+            if done.size:  # a lane's final state is written once, when it stops
+                for j in out:
+                    flat[j][idx[done]] = sub[j][done]
+                live = go
+            if not live.any():
+                break
+            if 4 * np.count_nonzero(live) < 3 * live.size:  # drop the stopped lanes
+                idx, sub, live = idx[live], tuple(v[live] for v in sub), live[live]
+            sub = tuple(np.broadcast_to(v, idx.shape) for v in body(*sub))
+        return tuple(f.reshape(shape) for f in flat)
 
     def lookup_rows(
         self, table: np.ndarray, step: float, x: Any, columns: int | None = None
@@ -227,9 +247,11 @@ class DrJitOps(Ops):
     def sincos(self, x: Any) -> tuple[Any, Any]:
         return self.dr.sincos(x)
 
-    def while_loop(self, state: tuple[Any, ...], cond: Any, body: Any) -> tuple[Any, ...]:
+    def while_loop(
+        self, state: tuple[Any, ...], cond: Any, body: Any, keep: tuple[int, ...] | None = None
+    ) -> tuple[Any, ...]:
         if not any(self.dr.is_array_v(v) for v in state):  # scalar Mitsuba variants
-            return NUMPY.while_loop(state, cond, body)
+            return NUMPY.while_loop(state, cond, body, keep)
         return tuple(self.dr.while_loop(state, cond, body))
 
     def lookup_rows(

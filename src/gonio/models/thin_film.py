@@ -217,21 +217,24 @@ def film_reflectance(
         return (m <= float(ORDERS)) & (state[6] > TAIL_TOL)
 
     def order(m: Any, *state: Any) -> tuple[Any, ...]:
-        """Adds order ``m``; state: ``k z^m`` (s: re, im; p: re, im), ``k |q|^m`` (s, p),
-        the bound TF.7 on the orders after the last one added, the three channel sums."""
-        ws, wi, vs, vi, a_s, a_p, _, *sums = state
-        f, row = ops.lookup_rows(table, TABLE_STEP_NM, opd * m, 13)
+        """Adds order ``m``. State: ``k z^m`` (s: re, im; p: re, im), ``k |q|^m`` (s, p), the
+        bound TF.7 on the orders after the last one added, the three channel sums, then the
+        per-lane constants ``OPD``, ``z_s``, ``z_p``, ``|q|/(1-|q|)``, ``|q|`` (s, p)."""
+        ws, wi, vs, vi, a_s, a_p, _, s0, s1, s2, L, *c = state
+        f, row = ops.lookup_rows(table, TABLE_STEP_NM, L * m, 13)
         w = (ws + vs, wi + vi)  # k_s z_s^m + k_p z_p^m: s and p share G_c(m OPD)
         sums = [
-            s + (w[0] * (row[c] + f * row[c + 6]) - w[1] * (row[c + 3] + f * row[c + 9]))
-            for c, s in enumerate(sums)
+            s + (w[0] * (row[k] + f * row[k + 6]) - w[1] * (row[k + 3] + f * row[k + 9]))
+            for k, s in enumerate((s0, s1, s2))
         ]
-        tail = row[12] * (a_s * cs[0] + a_p * cp[0])
-        return (m + 1.0, *_cmul((ws, wi), zs), *_cmul((vs, vi), zp), a_s * cs[1], a_p * cp[1],
-                tail, *sums)  # fmt: skip
+        tail = row[12] * (a_s * c[4] + a_p * c[5])
+        z = (*_cmul((ws, wi), (c[0], c[1])), *_cmul((vs, vi), (c[2], c[3])))
+        return (m + 1.0, *z, a_s * c[6], a_p * c[7], tail, *sums, L, *c)
 
     start = (ks * zs[0], ks * zs[1], kp * zp[0], kp * zp[1], ks * cs[1], kp * cp[1])
-    state = ops.while_loop((zero + 1.0, *start, zero + 1e30, zero, zero, zero), more, order)
+    const = (opd, *zs, *zp, cs[0], cp[0], cs[1], cp[1])
+    state = (zero + 1.0, *start, zero + 1e30, zero, zero, zero, *const)
+    state = ops.while_loop(state, more, order, keep=(8, 9, 10))
     k = 0.5 * (ks + kp)
     return tuple(white[c] * (1.0 - k) - state[8 + c] for c in range(3))  # type: ignore[return-value]
 
