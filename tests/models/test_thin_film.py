@@ -1,4 +1,4 @@
-"""Thin-film model (Eqs. TF.1-TF.4) against an independent transfer-matrix computation.
+"""Thin-film model (Eqs. TF.1-TF.7) against an independent transfer-matrix computation.
 
 The reference is the ``tmm`` package (Byrnes; coherent transfer matrices, a different
 algorithm from the Airy series of the model) integrated to linear sRGB by colour-science's
