@@ -54,6 +54,25 @@ MERGED_CASES: list[Case] = [
         _text("bad.json", "{"),
     ),
     Case("color-observer-bad", ("color", "mat.json", "--observer", "7"), ("observer '7'",)),
+    Case(
+        "color-reciprocity-of-a-table",
+        ("color", "t.csv", "--reciprocity"),
+        ("t.csv", "--reciprocity needs a material"),
+    ),
+    Case(
+        "color-nbrdf-unknown-option",
+        ("color", "nbrdf:pearl-paint#recip"),
+        ("nbrdf:pearl-paint#recip", "unknown option '#recip'"),
+    ),
+    Case(
+        "color-reciprocal-not-bool",
+        ("color", "r.json", "--reciprocity"),
+        ("r.json", "'reciprocal'", "true or false"),
+        _text(
+            "r.json",
+            '{"gonio_material": 1, "model": "nbrdf", "source": "pearl-paint", "reciprocal": 1}',
+        ),
+    ),
     # ---- gonio characterise
     Case(
         "characterise-out-symlink-to-input",

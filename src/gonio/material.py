@@ -17,6 +17,10 @@ Material JSON (``"gonio_material": 1``)::
 A neural BRDF of a measured material is a material too: ``"model": "nbrdf"`` with
 ``"source": "blue-metallic-paint"`` (or a path to an ``.npz``). Anywhere a material file is
 accepted, the spec ``nbrdf:NAME`` names a shipped neural BRDF directly.
+
+``"reciprocal": true`` (or the spec ``nbrdf:NAME#reciprocal``) makes the material the
+Helmholtz-reciprocal part of its model, ``(f(wi, wo) + f(wo, wi)) / 2``
+(:func:`reciprocal_material`, Eq. RC.1 of :mod:`gonio.models.reciprocal`).
 """
 
 from __future__ import annotations
@@ -37,10 +41,17 @@ from .errors import GonioError, MaterialError
 from .models import Model, get_model
 from .samples import CHANNEL_SPACES, SampleTable, capture_geometry, in_plane_sweeps
 
-__all__ = ["Material", "load_material", "read_material_json", "sample_material"]
+__all__ = [
+    "Material",
+    "load_material",
+    "read_material_json",
+    "reciprocal_material",
+    "sample_material",
+]
 
 FORMAT_VERSION = 1
 NBRDF_PREFIX = "nbrdf:"
+RECIPROCAL_OPTION = "#reciprocal"
 
 
 @dataclass
@@ -73,11 +84,19 @@ class Material:
         return self.model.evaluate(wi, wo, self.params)
 
     # -------------------------------------------------------------- JSON
+    @property
+    def is_reciprocal_part(self) -> bool:
+        """Whether the model is the reciprocal projection of another (Eq. RC.1)."""
+        from .models.reciprocal import Reciprocal
+
+        return isinstance(self.model, Reciprocal)
+
     def to_dict(self) -> dict[str, Any]:
+        model = self.model.inner if self.is_reciprocal_part else self.model  # type: ignore[attr-defined]
         d: dict[str, Any] = {
             "gonio_material": FORMAT_VERSION,
             "name": self.name,
-            "model": "nbrdf" if self.source is not None else self.model.name,
+            "model": "nbrdf" if self.source is not None else model.name,
             "parameters": self.params,
             "units": {p.name: p.unit for p in self.model.parameters},
             "convention": self.model.convention,
@@ -86,6 +105,8 @@ class Material:
         }
         if self.source is not None:
             d["source"] = self.source
+        if self.is_reciprocal_part:
+            d["reciprocal"] = True
         return d
 
     def save(self, path: str | os.PathLike[str]) -> Path:
@@ -103,18 +124,22 @@ class Material:
         if "model" not in d:
             raise MaterialError(f"{origin}: no 'model' key")
         try:
+            wrap = d.get("reciprocal", False)
+            if not isinstance(wrap, bool):
+                raise MaterialError(f"'reciprocal' = {wrap!r:.40} must be true or false")
             if d["model"] == "nbrdf":
-                return _neural_material(str(d.get("source", "")), origin, d)
-            if not isinstance(d["model"], str):
+                mat = _neural_material(str(d.get("source", "")), origin, d)
+            elif not isinstance(d["model"], str):
                 raise MaterialError(f"'model' = {d['model']!r} must be a model name")
-            model = get_model(d["model"])
-            return cls(
-                model=model,
-                params=_mapping(d, "parameters", {}),
-                name=_text(d, "name", ""),
-                channels=_text(d, "channels", "model_rgb"),
-                provenance=_mapping(d, "provenance", {}),
-            )
+            else:
+                mat = cls(
+                    model=get_model(d["model"]),
+                    params=_mapping(d, "parameters", {}),
+                    name=_text(d, "name", ""),
+                    channels=_text(d, "channels", "model_rgb"),
+                    provenance=_mapping(d, "provenance", {}),
+                )
+            return reciprocal_material(mat, rename=False) if wrap else mat
         except GonioError as exc:
             raise MaterialError(f"{origin}: {exc}") from None
 
@@ -165,11 +190,38 @@ def sample_material(
     return SampleTable.from_vectors(wi, wo, fr, theta_l=tl, extra=extra, meta=meta)
 
 
+def reciprocal_material(material: Material, *, rename: bool = True) -> Material:
+    """The Helmholtz-reciprocal part of ``material`` (Eq. RC.1), evaluated by the same
+    :meth:`Material.evaluate`; same parameters, channels, source and provenance."""
+    from .models.reciprocal import reciprocal_model
+
+    if material.is_reciprocal_part:
+        return material
+    name = material.name
+    if rename:
+        name = f"{name}{RECIPROCAL_OPTION}" if material.source else f"{name}-reciprocal"
+    return Material(
+        model=reciprocal_model(material.model),
+        params=material.params,
+        name=name,
+        channels=material.channels,
+        provenance={**material.provenance, "reciprocal": "(f(wi, wo) + f(wo, wi)) / 2"},
+        source=material.source,
+    )
+
+
 def load_material(spec: str | os.PathLike[str]) -> Material:
-    """Load a material from a JSON file or a spec such as ``nbrdf:blue-metallic-paint``."""
+    """Load a material from a JSON file or a spec such as ``nbrdf:blue-metallic-paint``
+    (``nbrdf:NAME#reciprocal``: its reciprocal part, :func:`reciprocal_material`)."""
     text = str(spec)
     if text.startswith(NBRDF_PREFIX):
-        return _neural_material(text[len(NBRDF_PREFIX) :], text)
+        source, hash_, option = text[len(NBRDF_PREFIX) :].partition("#")
+        if hash_ and option != RECIPROCAL_OPTION[1:]:
+            raise MaterialError(
+                f"{text}: unknown option '#{option}' (the only one is {RECIPROCAL_OPTION})"
+            )
+        mat = _neural_material(source, text)
+        return reciprocal_material(mat) if hash_ else mat
     path = Path(spec)
     return Material.from_dict(read_material_json(path), str(path))
 

@@ -455,3 +455,28 @@ def test_plot_of_uncharacterised_camera_rgb_warns_once(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     warned = [x for x in res.stderr.splitlines() if "warning" in x]
     assert len(warned) == 1 and "camera_rgb without a colour characterisation" in warned[0]
+
+
+def test_color_reciprocity_column_against_colour_science() -> None:
+    """--reciprocity: ΔE00 of the two orientations (colour-science's CIEDE2000 as the check)."""
+    import colour
+
+    from gonio.color import color_space, geometry_vectors
+    from gonio.material import load_material
+
+    doc = _json(runner.invoke(app, ["color", "nbrdf:cc-ibiza-sunset", "--reciprocity", "--json"]))
+    mat = load_material("nbrdf:cc-ibiza-sunset")
+    wi, wo = geometry_vectors(GEOMETRY_SETS["astm-e2194"])
+    space = color_space(mat.channels)
+    lab_f = space.to_lab(np.pi * mat.evaluate(wi, wo))
+    lab_r = space.to_lab(np.pi * mat.evaluate(wo, wi))
+    want = colour.delta_E(lab_f, lab_r, method="CIE 2000")
+    got = [r["dE00_reciprocity"] for r in doc["geometries"]]
+    np.testing.assert_allclose(got, want, rtol=1e-9)
+    assert doc["reciprocity"]["summary"]["dE00_max"] > 5.0
+    fixed = _json(
+        runner.invoke(app, ["color", "nbrdf:cc-ibiza-sunset#reciprocal", "--reciprocity", "--json"])
+    )
+    assert fixed["reciprocity"]["summary"]["dE00_max"] == 0.0
+    text = runner.invoke(app, ["color", "nbrdf:cc-ibiza-sunset", "--reciprocity"])
+    assert text.exit_code == 0 and "ΔE00 f(wo,wi)" in text.stdout and "reciprocity" in text.stdout

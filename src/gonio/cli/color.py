@@ -101,6 +101,11 @@ def color_command(
     table_tolerance: float = typer.Option(
         2.0, "--table-tolerance", help="Tables: max distance (deg) in (theta_h, theta_d)."
     ),
+    reciprocity: bool = typer.Option(
+        False,
+        "--reciprocity",
+        help="Materials: ΔE00 between f(wi, wo) and f(wo, wi) per geometry (0 if reciprocal).",
+    ),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
     output: Path | None = typer.Option(None, "-o", "--output", help="Write the rows as CSV."),
     plot: Path | None = typer.Option(
@@ -139,6 +144,10 @@ def color_command(
         tolerance_deg=table_tolerance,
     )
     test = source_colors(source, geos, **opts)
+    if reciprocity and test.kind != "material":
+        raise GonioError(
+            f"{source}: --reciprocity needs a material (JSON or nbrdf:NAME), not a {test.kind}"
+        )
     ref = source_colors(reference, geos, **opts) if reference else None
     for n in dict.fromkeys(test.notes + (ref.notes if ref else [])):
         _note(n)
@@ -154,6 +163,8 @@ def color_command(
     }
     if test.coverage is not None:
         doc["rig_coverage"] = test.coverage
+    if reciprocity:
+        doc["reciprocity"] = _reciprocity(source, geos, test.colors.space, rows)
     if ref is not None:
         cmp = compare_colors(ref.colors, test.colors)
         _add_differences(rows, cmp.differences, limits)
@@ -176,6 +187,18 @@ def color_command(
         print_json(doc)
     else:
         _print_table(doc, rows, ref is not None)
+
+
+def _reciprocity(source: str, geos: Any, space: Any, rows: list[dict[str, Any]]) -> dict:
+    """Eq. RC.2 of the material ``source``; each row gets ``dE00_reciprocity``."""
+    from ..color import reciprocity_defect
+    from ..color.sources import split_sample
+    from ..material import load_material
+
+    d = reciprocity_defect(load_material(split_sample(source)[0]), geos, space=space)
+    for row, r in zip(rows, d.rows(), strict=True):
+        row["dE00_reciprocity"] = r["dE00"]
+    return {"summary": d.summary(), "geometries": d.rows()}
 
 
 def _rig_coverage(path: Path, geos: Any, tolerance_deg: float, json_out: bool) -> None:
@@ -273,6 +296,8 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
         cols += ["ΔE00", "ΔL*", "ΔC*", "ΔH*", "pass"]
     if any("how" in r for r in rows):
         cols.append("data")
+    if "reciprocity" in doc:
+        cols.append("ΔE00 f(wo,wi)")
     for c in cols:
         t.add_column(c, justify="right")
     for r in rows:
@@ -282,6 +307,8 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
             cells.append("—" if r.get("pass") is None else ("pass" if r["pass"] else "FAIL"))
         if "data" in cols:
             cells.append(r.get("how", ""))
+        if "reciprocity" in doc:
+            cells.append(_fmt(r.get("dE00_reciprocity")))
         t.add_row(*cells)
     console.print(t)
     fi = doc["flop_index"]
@@ -294,6 +321,13 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
             f"{'PASS' if s['pass'] else 'FAIL'}"
         )
     console.print(line, highlight=False)
+    if "reciprocity" in doc:
+        s = doc["reciprocity"]["summary"]
+        console.print(
+            f"reciprocity (ΔE00 of f(wi, wo) against f(wo, wi)): mean {_fmt(s['dE00_mean'])}, "
+            f"max {_fmt(s['dE00_max'])}; 0 for a reciprocal BRDF",
+            highlight=False,
+        )
     for g in doc.get("rig_coverage") or []:
         state = f"measured by theta_l {g['captures']}" if g["measured"] else "needs a model"
         console.print(

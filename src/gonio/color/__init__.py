@@ -15,6 +15,7 @@ from .colorimetry import (
 )
 from .geometry import GEOMETRY_SETS, AngleGeometry, geometry_vectors, parse_geometries
 from .multiangle import ColorComparison, MultiAngleColors, compare_colors, material_colors
+from .reciprocity import ReciprocityDefect, reciprocity_defect
 
 __all__ = [
     "GEOMETRY_SETS",
@@ -22,6 +23,7 @@ __all__ = [
     "ColorComparison",
     "ColorSpace",
     "MultiAngleColors",
+    "ReciprocityDefect",
     "color_space",
     "compare_colors",
     "delta_e00",
@@ -31,5 +33,6 @@ __all__ = [
     "lab_to_lch",
     "material_colors",
     "parse_geometries",
+    "reciprocity_defect",
     "xyz_to_lab",
 ]
