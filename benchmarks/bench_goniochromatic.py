@@ -17,10 +17,21 @@ Truths (none is an analytic gonio model, so no model fits its own data):
   spectrum (:class:`gonio.sources.spectral.GoniochromaticSpectrum`) at the E2194 geometries,
   integrated with the same weights. This table is the file's own sweeps (0.5 % noise).
 
-Prints one table (ΔE00 mean / max per model and material, M2 cost, fit time) and writes
-``benchmarks/results/bench_goniochromatic.json`` with the per-geometry ΔE00.
+Two truths (``--truth raw|reciprocal|both``, default both): the neural BRDFs are not
+Helmholtz-reciprocal (:func:`gonio.color.reciprocity_defect`), and the in-plane sweeps reach
+five of the six E2194 ``(theta_h, theta_d)`` points only in the *other* orientation (45as15 at
+theta_i = 30, theta_r = 45 on the mirror side), so no reciprocal model can match the raw
+network closer than the "reciprocity floor" (ΔE00 of ``f(wi, wo)`` against ``f(wo, wi)`` at
+each geometry; printed per material). ``reciprocal``: the truth is the network's reciprocal
+part ``(f(wi, wo) + f(wo, wi)) / 2`` (:func:`gonio.material.reciprocal_material`), and the
+in-plane table is sampled from it (same sweeps, 2 % noise, seed 0). The GCMS spectrum is
+reciprocal (floor 0): its reciprocal rows are its raw rows.
 
-Usage: ``python benchmarks/bench_goniochromatic.py [--materials a,b] [--models x,y]``
+Prints one table per truth (ΔE00 mean / max per model and material, M2 cost, fit time) and
+writes ``benchmarks/results/bench_goniochromatic.json`` with the per-geometry ΔE00 and floors.
+
+Usage: ``python benchmarks/bench_goniochromatic.py [--materials a,b] [--models x,y]
+[--truth raw|reciprocal|both]``
 """
 
 from __future__ import annotations
@@ -33,14 +44,14 @@ from typing import Any
 
 import numpy as np
 
-from gonio.color import compare_colors, material_colors
+from gonio.color import compare_colors, material_colors, reciprocity_defect
 from gonio.color.multiangle import MultiAngleColors
 from gonio.color.tables import synthetic_colors
 from gonio.errors import GonioError
 from gonio.fit import fit
 from gonio.fit.color_table import fit_color_table
-from gonio.material import Material, load_material, sample_material
-from gonio.sources.spectral import read_gcms_csv
+from gonio.material import Material, load_material, reciprocal_material, sample_material
+from gonio.sources.spectral import GoniochromaticSpectrum, channel_weights, read_gcms_csv
 
 RESULTS = Path(__file__).parent / "results"
 GCMS = Path(__file__).parents[1] / "examples" / "gcms_example.csv"
@@ -66,6 +77,22 @@ MODELS = (
 )
 
 
+class _SpectrumAsMaterial:
+    """The GCMS generating spectrum in linear sRGB (D65) with a material's ``evaluate``
+    (only to measure its reciprocity floor)."""
+
+    channels, provenance = "srgb_linear", {}
+
+    def __init__(self, spectral: Any) -> None:
+        params = dict(spectral.meta.get("synthetic_model") or {})
+        params.pop("name", None)
+        self.name, self.spectrum, self.wl = "gcms", GoniochromaticSpectrum(**params), spectral
+        self.weights = channel_weights(spectral.wavelengths, illuminant="D65", space="srgb")[0]
+
+    def evaluate(self, wi: Any, wo: Any) -> Any:
+        return self.spectrum.beta(wi, wo, self.wl.wavelengths) @ self.weights / np.pi
+
+
 def gcms_truth() -> tuple[Any, MultiAngleColors]:
     """The GCMS example as a linear-sRGB table and its generating spectrum's E2194 colours."""
     spectral = read_gcms_csv(GCMS)
@@ -73,88 +100,128 @@ def gcms_truth() -> tuple[Any, MultiAngleColors]:
     return table, synthetic_colors(spectral, "astm-e2194")
 
 
-def truth_of(name: str) -> tuple[Any, MultiAngleColors, str]:
-    """``(in-plane table, truth colours, channel space)`` of one benchmark material."""
-    if name == "gcms":
-        table, colors = gcms_truth()
-        return table, colors, "srgb_linear"
+def neural_truth(name: str) -> Material:
+    """The neural BRDF ``name``: shipped, or the RGL fits in ../shared/data (benchmark only)."""
     try:
-        mat = load_material(f"nbrdf:{name}")
-    except GonioError:  # not shipped: the RGL fits in ../shared/data (benchmark only)
+        return load_material(f"nbrdf:{name}")
+    except GonioError:
         path = SHARED / f"{name.replace('-', '_')}_rgb.npz"
         if not path.is_file():
             raise
-        mat = load_material(f"nbrdf:{path.resolve()}")
+        return load_material(f"nbrdf:{path.resolve()}")
+
+
+def truth_of(name: str, truth: str = "raw") -> tuple[Any, MultiAngleColors, str]:
+    """``(in-plane table, truth colours, channel space)`` of one benchmark material; ``truth``
+    ``"reciprocal"``: table and colours of its reciprocal part (Eq. RC.1)."""
+    if name == "gcms":  # reciprocal spectrum: both truths are the same
+        table, colors = gcms_truth()
+        return table, colors, "srgb_linear"
+    mat = neural_truth(name)
+    if truth == "reciprocal":
+        mat = reciprocal_material(mat)
     table = sample_material(mat, geometry="in-plane", noise=0.02, seed=0)
     return table, material_colors(mat), mat.channels
 
 
-def run(materials: list[str], models: list[str]) -> list[dict[str, Any]]:
+def reciprocity_floor(name: str) -> dict[str, Any]:
+    """ΔE00 of ``f(wi, wo)`` against ``f(wo, wi)`` per E2194 geometry (Eq. RC.2)."""
+    mat = _SpectrumAsMaterial(read_gcms_csv(GCMS)) if name == "gcms" else neural_truth(name)
+    d = reciprocity_defect(mat)
+    return {"geometries": [g.name for g in d.geometries], "dE00": d.de00.tolist(), **d.summary()}
+
+
+def run(materials: list[str], models: list[str], truths: list[str]) -> list[dict[str, Any]]:
     rows = []
     for name in materials:
-        table, truth, channels = truth_of(name)
-        for model in models:
-            t0 = time.perf_counter()
-            if model.endswith("_table"):  # variable projection over the shape (Eq. CT.2)
-                res = fit_color_table(table, model, seed=1)
-                fun = res.m2
-            else:
-                res = fit(table, model, "m2", "hybrid", seed=1)
-                fun = res.fun
-            seconds = time.perf_counter() - t0
-            fitted = Material(res.material.model, res.material.params, channels=channels)
-            cmp = compare_colors(truth, material_colors(fitted))
-            rows.append(
-                {
-                    "material": name,
-                    "model": model,
-                    "n_samples": len(table),
-                    "m2": float(fun),
-                    "fit_s": seconds,
-                    **cmp.summary(),
-                    "dE00": [float(v) for v in cmp.de00],
-                    "geometries": [g.name for g in truth.geometries],
-                    "params": {
-                        k: (list(map(float, v)) if isinstance(v, list | tuple) else float(v))
-                        for k, v in res.material.params.items()
-                    },
-                }
-            )
-            print(
-                f"  {name:18s} {model:10s} dE00 mean {rows[-1]['dE00_mean']:6.2f} "
-                f"max {rows[-1]['dE00_max']:6.2f}  M2 {fun:.3e}  {seconds:6.1f} s",
-                flush=True,
-            )
+        for kind in truths:
+            if kind == "reciprocal" and name == "gcms" and "raw" in truths:
+                rows += [{**r, "truth": kind} for r in rows if r["material"] == name]
+                continue
+            rows += fit_all(name, models, kind)
     return rows
 
 
-def report(rows: list[dict[str, Any]]) -> None:
-    """ΔE00 mean/max table: materials down, models across; the best model marked ``*``."""
-    materials = list(dict.fromkeys(r["material"] for r in rows))
+def fit_all(name: str, models: list[str], kind: str) -> list[dict[str, Any]]:
+    """Every model fitted to ``name``'s in-plane table of truth ``kind``, judged in colour."""
+    table, truth, channels = truth_of(name, kind)
+    rows = []
+    for model in models:
+        rows.append({"material": name, "truth": kind, **fit_one(table, truth, channels, model)})
+        r = rows[-1]
+        print(
+            f"  {name:18s} {kind:10s} {model:10s} dE00 mean {r['dE00_mean']:6.2f} "
+            f"max {r['dE00_max']:6.2f}  M2 {r['m2']:.3e}  {r['fit_s']:6.1f} s",
+            flush=True,
+        )
+    return rows
+
+
+def fit_one(table: Any, truth: MultiAngleColors, channels: str, model: str) -> dict[str, Any]:
+    """One model's fit of ``table`` and its E2194 colours against ``truth``."""
+    t0 = time.perf_counter()
+    if model.endswith("_table"):  # variable projection over the shape (Eq. CT.2)
+        res = fit_color_table(table, model, seed=1)
+        fun = res.m2
+    else:
+        res = fit(table, model, "m2", "hybrid", seed=1)
+        fun = res.fun
+    seconds = time.perf_counter() - t0
+    fitted = Material(res.material.model, res.material.params, channels=channels)
+    cmp = compare_colors(truth, material_colors(fitted))
+    return {
+        "model": model,
+        "n_samples": len(table),
+        "m2": float(fun),
+        "fit_s": seconds,
+        **cmp.summary(),
+        "dE00": [float(v) for v in cmp.de00],
+        "geometries": [g.name for g in truth.geometries],
+        "params": {
+            k: (list(map(float, v)) if isinstance(v, list | tuple) else float(v))
+            for k, v in res.material.params.items()
+        },
+    }
+
+
+def report(rows: list[dict[str, Any]], floors: dict[str, dict[str, Any]]) -> None:
+    """Reciprocity floors, then per truth a ΔE00 mean/max table: materials down, models
+    across; the best model marked ``*``."""
+    print("\nReciprocity floor: ΔE00 of f(wi, wo) against f(wo, wi) at ASTM E2194")
+    geos = next(iter(floors.values()))["geometries"]
+    print(f"{'material':18s}" + "".join(f"{g:>9s}" for g in geos) + "     mean      max")
+    for mat, f in floors.items():
+        vals = [*f["dE00"], f["dE00_mean"], f["dE00_max"]]
+        print(f"{mat:18s}" + "".join(f"{v:9.2f}" for v in vals))
     models = list(dict.fromkeys(r["model"] for r in rows))
-    print("\nΔE00 (mean / max) at ASTM E2194, predicted from in-plane fits")
-    print(f"{'material':18s}" + "".join(f"{m:>16s}" for m in models))
-    for mat in materials:
-        cells = {r["model"]: r for r in rows if r["material"] == mat}
-        best = min(cells, key=lambda m: cells[m]["dE00_mean"])
-        line = f"{mat:18s}"
-        for m in models:
-            r = cells[m]
-            mark = "*" if m == best else " "
-            line += f"{r['dE00_mean']:8.2f}/{r['dE00_max']:6.2f}{mark}"
-        print(line)
+    for kind in dict.fromkeys(r["truth"] for r in rows):
+        print(f"\nΔE00 (mean / max) at ASTM E2194, predicted from in-plane fits; truth: {kind}")
+        print(f"{'material':18s}" + "".join(f"{m:>16s}" for m in models))
+        for mat in dict.fromkeys(r["material"] for r in rows):
+            cells = {r["model"]: r for r in rows if r["material"] == mat and r["truth"] == kind}
+            best = min(cells, key=lambda m: cells[m]["dE00_mean"])
+            line = f"{mat:18s}"
+            for m in models:
+                mark = "*" if m == best else " "
+                line += f"{cells[m]['dE00_mean']:8.2f}/{cells[m]['dE00_max']:6.2f}{mark}"
+            print(line)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--materials", default=",".join(MATERIALS))
     ap.add_argument("--models", default=",".join(MODELS))
+    ap.add_argument("--truth", choices=("raw", "reciprocal", "both"), default="both")
     args = ap.parse_args()
-    rows = run(args.materials.split(","), args.models.split(","))
-    report(rows)
+    materials = args.materials.split(",")
+    truths = ["raw", "reciprocal"] if args.truth == "both" else [args.truth]
+    floors = {name: reciprocity_floor(name) for name in materials}
+    rows = run(materials, args.models.split(","), truths)
+    report(rows, floors)
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / "bench_goniochromatic.json"
-    out.write_text(json.dumps({"rows": rows, "numpy": np.__version__}, indent=1))
+    doc = {"rows": rows, "reciprocity_floor": floors, "numpy": np.__version__}
+    out.write_text(json.dumps(doc, indent=1))
     print(f"wrote {out}")
 
 
