@@ -49,8 +49,9 @@ from gonio.color.multiangle import MultiAngleColors
 from gonio.color.tables import synthetic_colors
 from gonio.errors import GonioError
 from gonio.fit import fit
-from gonio.fit.color_table import fit_color_table
+from gonio.fit.color_table import SMOOTHNESS, fit_color_table
 from gonio.material import Material, load_material, reciprocal_material, sample_material
+from gonio.models import get_model
 from gonio.sources.spectral import GoniochromaticSpectrum, channel_weights, read_gcms_csv
 
 RESULTS = Path(__file__).parent / "results"
@@ -74,6 +75,8 @@ MODELS = (
     "ggx_table",
     "abc_table2",
     "ggx_table2",
+    "abc_table2f",
+    "ggx_table2f",
 )
 
 
@@ -160,8 +163,9 @@ def fit_all(name: str, models: list[str], kind: str) -> list[dict[str, Any]]:
 def fit_one(table: Any, truth: MultiAngleColors, channels: str, model: str) -> dict[str, Any]:
     """One model's fit of ``table`` and its E2194 colours against ``truth``."""
     t0 = time.perf_counter()
-    if model.endswith("_table"):  # variable projection over the shape (Eq. CT.2)
-        res = fit_color_table(table, model, seed=1)
+    if "_table" in model:  # variable projection over the shape (Eq. CT.2)
+        lam = getattr(get_model(model), "default_smoothness", SMOOTHNESS)
+        res = fit_color_table(table, model, seed=1, smoothness=lam)
         fun = res.m2
     else:
         res = fit(table, model, "m2", "hybrid", seed=1)

@@ -61,16 +61,17 @@ PARAMS: dict[str, dict[str, Any]] = {
 
 
 # the tensor tables: their 1-D table's colours in every theta_h cell, the theta_h cells tinted
-for _name in ("abc_table", "ggx_table"):
-    _flat = get_model(_name + "2").from_base(
+for _name, _suffix in [(n, s) for n in ("abc_table", "ggx_table") for s in ("2", "2f")]:
+    _flat = get_model(_name + _suffix).from_base(
         {k: v for k, v in PARAMS[_name].items() if not k[-1].isdigit()}
         | {n: PARAMS[_name][f"{n}0"] for n in get_model(_name).table_names}
     )
     for _key in list(_flat):
         if "_" in _key and _key[0] in "kA":
             j = int(_key.rsplit("_", 1)[1])
-            _flat[_key] = [v * (1.0 + 0.1 * j * (c - 1)) for c, v in enumerate(_flat[_key])]
-    PARAMS[_name + "2"] = _flat
+            t = 0.5 * j / (len(get_model(_name + _suffix).h_knots) - 1)  # 0.1 j for 6 knots
+            _flat[_key] = [v * (1.0 + t * (c - 1)) for c, v in enumerate(_flat[_key])]
+    PARAMS[_name + _suffix] = _flat
 
 
 def material(name: str) -> Material:

@@ -27,6 +27,11 @@ Parameters (model ``abc_table``): ``kd0 .. kd7`` and ``A0 .. A7`` (per channel; 
 ``theta_d``, ``j`` of ``theta_h``. In-plane data lie on the lines ``theta_h + theta_d =
 theta_i`` and ``|theta_d - theta_h| = theta_i``, so many cells are reached only through the
 smoothness penalty (:func:`gonio.fit.color_table.knot_coverage`).
+``abc_table2f`` / ``ggx_table2f``: the same tensor tables on the finer ``theta_h`` knots
+:data:`H_FINE_KNOTS_DEG` (1 deg apart up to 10 deg): near the peak the colour of the measured
+paints changes within 2-3 deg of ``theta_h`` (``benchmarks/bench_goniochromatic.py``), which
+the 6 knots of :data:`H_KNOTS_DEG` cannot follow; their recommended CT.2 smoothness is
+:attr:`default_smoothness` (``lambda``; the coarse tables use 1e-6).
 No glTF / OpenPBR target holds a colour table against angle.
 """
 
@@ -43,12 +48,15 @@ from .base import Geometry, Model, Parameter, channel_lobes
 from .ggx import GGX
 
 __all__ = [
+    "H_FINE_KNOTS_DEG",
     "H_KNOTS_DEG",
     "KNOTS_DEG",
     "ABCColorTable",
     "ABCColorTable2D",
+    "ABCColorTable2DFine",
     "GGXColorTable",
     "GGXColorTable2D",
+    "GGXColorTable2DFine",
     "color_table_model",
     "hat_basis",
     "sin2_d",
@@ -83,26 +91,32 @@ def hat_basis(ops: Ops, s: Any, knots: tuple[float, ...] = _KNOTS_S) -> list[Any
 
 
 def color_table_model(
-    base: type[Model], name: str, h_knots_deg: tuple[float, ...] | None = None
+    base: type[Model],
+    name: str,
+    h_knots_deg: tuple[float, ...] | None = None,
+    d_knots_deg: tuple[float, ...] = KNOTS_DEG,
+    smoothness: float = 1e-6,
 ) -> type[Model]:
     """Eq. CT.1 over the separable ``base``: its two linear scales become tables over knots.
 
     With ``h_knots_deg`` the table is the tensor product over ``theta_d`` x ``theta_h``
     (Eq. CT.1 with ``B_k(theta_d) B_j(theta_h)``; hats in ``sin^2 theta_h``), cells named
-    ``k_j``; without, over ``theta_d`` only, cells named ``k``.
+    ``k_j``; without, over ``theta_d`` only, cells named ``k``. ``d_knots_deg``: the
+    ``theta_d`` knots (increasing, deg; default :data:`KNOTS_DEG`). ``smoothness``: the
+    recommended ``lambda`` of Eq. CT.2 for this layout (:attr:`default_smoothness`).
     """
     assert base.linear is not None
     lin = base.linear
+    d_deg = tuple(d_knots_deg)
+    d_s = tuple(math.sin(math.radians(t)) ** 2 for t in d_deg)
     h_deg = tuple(h_knots_deg) if h_knots_deg else ()
     h_s = tuple(math.sin(math.radians(t)) ** 2 for t in h_deg)
-    cells = [(k, j) for k in range(len(KNOTS_DEG)) for j in range(max(len(h_deg), 1))]
+    cells = [(k, j) for k in range(len(d_deg)) for j in range(max(len(h_deg), 1))]
     labels = [f"{k}_{j}" if h_deg else f"{k}" for k, j in cells]
 
     def at_cell(p: Parameter, i: int) -> Parameter:
         k, j = cells[i]
-        where = f"theta_d = {KNOTS_DEG[k]:g} deg" + (
-            f", theta_h = {h_deg[j]:g} deg" if h_deg else ""
-        )
+        where = f"theta_d = {d_deg[k]:g} deg" + (f", theta_h = {h_deg[j]:g} deg" if h_deg else "")
         return dataclasses.replace(
             p, name=f"{p.name}{labels[i]}", description=f"{p.description} at {where}"
         )
@@ -116,13 +130,15 @@ def color_table_model(
         base_model = base
         table_names = lin
         table_labels = tuple(labels)
-        table_dims = (len(KNOTS_DEG), max(len(h_deg), 1))
+        table_dims = (len(d_deg), max(len(h_deg), 1))
         h_knots = h_deg
+        d_knots = d_deg
+        default_smoothness = smoothness
 
         @staticmethod
         def table_basis(ops: Ops, g: Geometry) -> list[Any]:
             """The cells' basis functions, in :attr:`table_labels` order."""
-            bd = hat_basis(ops, sin2_d(ops, g))
+            bd = hat_basis(ops, sin2_d(ops, g), d_s)
             if not h_deg:
                 return bd
             bh = hat_basis(ops, g.sin2_h, h_s)
@@ -154,7 +170,7 @@ def color_table_model(
     ColorTable.equation = f"Eq. CT.1 over {base.name}: {base.equation}"
     ColorTable.convention = (
         f"{base.convention}; {lin[0]}, {lin[1]} tabulated at theta_d = "
-        f"{', '.join(f'{t:g}' for t in KNOTS_DEG)} deg"
+        f"{', '.join(f'{t:g}' for t in d_deg)} deg"
         + (f" x theta_h = {', '.join(f'{t:g}' for t in h_deg)} deg" if h_deg else "")
         + " (hat functions in sin^2)"
     )
@@ -170,6 +186,41 @@ ABCColorTable = color_table_model(ABCMicrofacet, "abc_table")
 GGXColorTable = color_table_model(GGX, "ggx_table")
 ABCColorTable2D = color_table_model(ABCMicrofacet, "abc_table2", H_KNOTS_DEG)
 GGXColorTable2D = color_table_model(GGX, "ggx_table2", H_KNOTS_DEG)
+
+#: theta_h knots of the fine tensor tables (deg): 1 deg apart to 10 deg, then widening
+H_FINE_KNOTS_DEG = (
+    0.0,
+    1.0,
+    2.0,
+    3.0,
+    4.0,
+    5.0,
+    6.0,
+    7.0,
+    8.0,
+    9.0,
+    10.0,
+    12.0,
+    14.0,
+    16.0,
+    18.0,
+    20.0,
+    25.0,
+    30.0,
+    35.0,
+    40.0,
+    50.0,
+    60.0,
+    75.0,
+    90.0,
+)
+FINE_SMOOTHNESS = 1e-7
+ABCColorTable2DFine = color_table_model(
+    ABCMicrofacet, "abc_table2f", H_FINE_KNOTS_DEG, smoothness=FINE_SMOOTHNESS
+)
+GGXColorTable2DFine = color_table_model(
+    GGX, "ggx_table2f", H_FINE_KNOTS_DEG, smoothness=FINE_SMOOTHNESS
+)
 
 
 def knot_support_deg(k: int) -> tuple[float, float]:

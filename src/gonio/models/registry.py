@@ -5,7 +5,14 @@ from __future__ import annotations
 from ..errors import ModelError
 from .abc_microfacet import ABCMicrofacet
 from .base import Model
-from .color_table import ABCColorTable, ABCColorTable2D, GGXColorTable, GGXColorTable2D
+from .color_table import (
+    ABCColorTable,
+    ABCColorTable2D,
+    ABCColorTable2DFine,
+    GGXColorTable,
+    GGXColorTable2D,
+    GGXColorTable2DFine,
+)
 from .cook_torrance import CookTorrance, CookTorranceConstantFresnel
 from .ggx import GGX
 from .lafortune import Lafortune
@@ -48,5 +55,7 @@ for _cls in (
     GGXColorTable,
     ABCColorTable2D,
     GGXColorTable2D,
+    ABCColorTable2DFine,
+    GGXColorTable2DFine,
 ):
     register_model(_cls())
