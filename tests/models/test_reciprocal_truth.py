@@ -1,0 +1,46 @@
+"""The fine tensor colour table against a measured paint's reciprocal truth (issue 12).
+
+The neural BRDF of irid-flake-paint1 (RGL, an iridescent flake paint; not a gonio model) is
+not reciprocal (Eq. RC.2: ΔE00 up to 5.3 between the orientations at ASTM E2194). Its
+reciprocal part (Eq. RC.1) is sampled on the paper's in-plane sweeps (2 % noise, seed 0, as in
+``benchmarks/bench_goniochromatic.py``) and fitted by ``ggx_table2f``; the fit predicts the six
+E2194 colours (45 deg incidence, not the table's geometries) within the issue's target, where
+its own base model (GGX) misses by ΔE00 > 5 and the raw network differs by its floor.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gonio.backend import NUMPY
+from gonio.color import compare_colors, material_colors
+from gonio.fit.color_table import fit_color_table
+from gonio.material import Material, load_material, sample_material
+from gonio.models import Geometry, get_model
+from gonio_testing import random_upper_dirs
+
+
+def test_fine_tensor_basis_is_a_partition_of_unity() -> None:
+    model = get_model("ggx_table2f")
+    rng = np.random.default_rng(4)
+    g = Geometry.from_vectors(random_upper_dirs(rng, 2000), random_upper_dirs(rng, 2000))
+    b = np.stack(model.table_basis(NUMPY, g), -1)
+    assert b.shape[1] == len(model.table_labels) == 8 * 24
+    np.testing.assert_allclose(b.sum(axis=1), 1.0, atol=1e-12)
+
+
+def test_fine_table_meets_the_target_against_the_reciprocal_truth() -> None:
+    raw = load_material("nbrdf:irid-flake-paint1")
+    truth = load_material("nbrdf:irid-flake-paint1#reciprocal")
+    table = sample_material(truth, geometry="in-plane", noise=0.02, seed=0)
+    model = get_model("ggx_table2f")
+    res = fit_color_table(table, "ggx_table2f", seed=1, smoothness=model.default_smoothness)
+    fitted = Material(res.material.model, res.material.params, channels=truth.channels)
+    pred = material_colors(fitted)
+    s = compare_colors(material_colors(truth), pred).summary()
+    assert s["dE00_mean"] <= 1.0 and s["dE00_max"] <= 2.0, s  # measured 0.69 / 1.93
+    base = Material(res.base.material.model, res.base.material.params, channels=truth.channels)
+    b = compare_colors(material_colors(truth), material_colors(base)).summary()
+    assert b["dE00_mean"] > 5.0, b  # the same lobe without the table
+    r = compare_colors(material_colors(raw), pred).summary()
+    assert r["dE00_max"] > 3.0, r  # the raw network: the other orientation at 45as45
