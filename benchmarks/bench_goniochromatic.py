@@ -44,9 +44,10 @@ from typing import Any
 
 import numpy as np
 
-from gonio.color import compare_colors, material_colors, reciprocity_defect
+from gonio.color import compare_colors, geometry_vectors, material_colors, reciprocity_defect
 from gonio.color.multiangle import MultiAngleColors
 from gonio.color.tables import synthetic_colors
+from gonio.directions import half_diff_from_vectors
 from gonio.errors import GonioError
 from gonio.fit import fit
 from gonio.fit.color_table import SMOOTHNESS, fit_color_table
@@ -128,10 +129,28 @@ def truth_of(name: str, truth: str = "raw") -> tuple[Any, MultiAngleColors, str]
 
 
 def reciprocity_floor(name: str) -> dict[str, Any]:
-    """ΔE00 of ``f(wi, wo)`` against ``f(wo, wi)`` per E2194 geometry (Eq. RC.2)."""
+    """ΔE00 of ``f(wi, wo)`` against ``f(wo, wi)`` per E2194 geometry (Eq. RC.2), and where
+    the in-plane table has the geometry (:func:`table_reach`)."""
     mat = _SpectrumAsMaterial(read_gcms_csv(GCMS)) if name == "gcms" else neural_truth(name)
     d = reciprocity_defect(mat)
-    return {"geometries": [g.name for g in d.geometries], "dE00": d.de00.tolist(), **d.summary()}
+    reach = table_reach(truth_of(name, "raw")[0], d.geometries)
+    names = [g.name for g in d.geometries]
+    return {"geometries": names, "dE00": d.de00.tolist(), **d.summary(), **reach}
+
+
+def table_reach(table: Any, geos: Any) -> dict[str, list[Any]]:
+    """Per geometry: distance (deg) of the nearest table sample in ``(theta_h, theta_d)``
+    and whether a sample has the geometry's own orientation (``wi`` and ``wo`` within 0.1
+    deg; otherwise the table holds at best its reciprocal, ``wi`` and ``wo`` swapped)."""
+    th, _, td, _ = half_diff_from_vectors(table.wi, table.wo)
+    gwi, gwo = geometry_vectors(geos)
+    gh, _, gd, _ = half_diff_from_vectors(gwi, gwo)
+    dist = np.degrees(np.hypot(th[None] - gh[:, None], td[None] - gd[:, None])).min(axis=1)
+    ang = np.maximum(
+        np.arccos(np.clip(gwi @ table.wi.T, -1, 1)), np.arccos(np.clip(gwo @ table.wo.T, -1, 1))
+    )
+    own = np.degrees(ang.min(axis=1)) < 0.1
+    return {"table_distance_deg": dist.tolist(), "own_orientation_in_table": own.tolist()}
 
 
 def run(materials: list[str], models: list[str], truths: list[str]) -> list[dict[str, Any]]:
@@ -197,6 +216,14 @@ def report(rows: list[dict[str, Any]], floors: dict[str, dict[str, Any]]) -> Non
     for mat, f in floors.items():
         vals = [*f["dE00"], f["dE00_mean"], f["dE00_max"]]
         print(f"{mat:18s}" + "".join(f"{v:9.2f}" for v in vals))
+    for mat, f in floors.items():  # the GCMS file has its own sweeps
+        cells = [
+            "own" if own else ("rec" if d < 1e-6 else f"{d:.2f}")
+            for d, own in zip(f["table_distance_deg"], f["own_orientation_in_table"], strict=True)
+        ]
+        print(f"{'  in table ' + mat[:7]:18s}" + "".join(f"{c:>9s}" for c in cells))
+    print("  in table: own = the geometry itself is a sample; rec = only its reciprocal (wi, wo")
+    print("  swapped); a number = the nearest sample's distance in (theta_h, theta_d), deg")
     models = list(dict.fromkeys(r["model"] for r in rows))
     for kind in dict.fromkeys(r["truth"] for r in rows):
         print(f"\nΔE00 (mean / max) at ASTM E2194, predicted from in-plane fits; truth: {kind}")
