@@ -31,7 +31,7 @@ Prints one table per truth (ΔE00 mean / max per model and material, M2 cost, fi
 writes ``benchmarks/results/bench_goniochromatic.json`` with the per-geometry ΔE00 and floors.
 
 Usage: ``python benchmarks/bench_goniochromatic.py [--materials a,b] [--models x,y]
-[--truth raw|reciprocal|both]``
+[--truth raw|reciprocal|both] [--noise-seed N]``
 """
 
 from __future__ import annotations
@@ -115,16 +115,19 @@ def neural_truth(name: str) -> Material:
         return load_material(f"nbrdf:{path.resolve()}")
 
 
-def truth_of(name: str, truth: str = "raw") -> tuple[Any, MultiAngleColors, str]:
+def truth_of(
+    name: str, truth: str = "raw", noise_seed: int = 0
+) -> tuple[Any, MultiAngleColors, str]:
     """``(in-plane table, truth colours, channel space)`` of one benchmark material; ``truth``
-    ``"reciprocal"``: table and colours of its reciprocal part (Eq. RC.1)."""
+    ``"reciprocal"``: table and colours of its reciprocal part (Eq. RC.1). ``noise_seed``
+    draws the table's 2 % noise (the GCMS file is its own sweeps: not redrawn)."""
     if name == "gcms":  # reciprocal spectrum: both truths are the same
         table, colors = gcms_truth()
         return table, colors, "srgb_linear"
     mat = neural_truth(name)
     if truth == "reciprocal":
         mat = reciprocal_material(mat)
-    table = sample_material(mat, geometry="in-plane", noise=0.02, seed=0)
+    table = sample_material(mat, geometry="in-plane", noise=0.02, seed=noise_seed)
     return table, material_colors(mat), mat.channels
 
 
@@ -153,20 +156,22 @@ def table_reach(table: Any, geos: Any) -> dict[str, list[Any]]:
     return {"table_distance_deg": dist.tolist(), "own_orientation_in_table": own.tolist()}
 
 
-def run(materials: list[str], models: list[str], truths: list[str]) -> list[dict[str, Any]]:
+def run(
+    materials: list[str], models: list[str], truths: list[str], noise_seed: int = 0
+) -> list[dict[str, Any]]:
     rows = []
     for name in materials:
         for kind in truths:
             if kind == "reciprocal" and name == "gcms" and "raw" in truths:
                 rows += [{**r, "truth": kind} for r in rows if r["material"] == name]
                 continue
-            rows += fit_all(name, models, kind)
+            rows += fit_all(name, models, kind, noise_seed)
     return rows
 
 
-def fit_all(name: str, models: list[str], kind: str) -> list[dict[str, Any]]:
+def fit_all(name: str, models: list[str], kind: str, noise_seed: int = 0) -> list[dict[str, Any]]:
     """Every model fitted to ``name``'s in-plane table of truth ``kind``, judged in colour."""
-    table, truth, channels = truth_of(name, kind)
+    table, truth, channels = truth_of(name, kind, noise_seed)
     rows = []
     for model in models:
         rows.append({"material": name, "truth": kind, **fit_one(table, truth, channels, model)})
@@ -243,15 +248,17 @@ def main() -> None:
     ap.add_argument("--materials", default=",".join(MATERIALS))
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--truth", choices=("raw", "reciprocal", "both"), default="both")
+    ap.add_argument("--noise-seed", type=int, default=0, help="seed of the tables' 2 %% noise")
     args = ap.parse_args()
     materials = args.materials.split(",")
     truths = ["raw", "reciprocal"] if args.truth == "both" else [args.truth]
     floors = {name: reciprocity_floor(name) for name in materials}
-    rows = run(materials, args.models.split(","), truths)
+    rows = run(materials, args.models.split(","), truths, args.noise_seed)
     report(rows, floors)
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / "bench_goniochromatic.json"
-    doc = {"rows": rows, "reciprocity_floor": floors, "numpy": np.__version__}
+    doc = {"rows": rows, "reciprocity_floor": floors, "noise_seed": args.noise_seed}
+    doc["numpy"] = np.__version__
     out.write_text(json.dumps(doc, indent=1))
     print(f"wrote {out}")
 
