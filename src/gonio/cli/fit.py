@@ -66,14 +66,28 @@ def fit_command(
         "the incidence of each sweep on MERL and GCMS tables (0,40).",
     ),
     starts: int = typer.Option(1, "--starts", help="Nelder-Mead: number of starts."),
-    restarts: int = typer.Option(
-        1, "--restarts", help="GA/hybrid: independent runs, the best is kept."
+    restarts: int | None = typer.Option(
+        None,
+        "--restarts",
+        help="GA/hybrid: independent runs, the best is kept (default 1; 2 for per-channel "
+        "lobes, abc_rgb / ggx_rgb).",
     ),
     separable: bool = typer.Option(
         True,
         "--separable/--paper-ga",
         help="Solve the per-channel scales by variable projection (default), or search every "
         "parameter as the paper's GA does.",
+    ),
+    footprint: bool | None = typer.Option(
+        None,
+        "--footprint/--no-footprint",
+        help="Correct gonio measure's samples for the pixels' footprint (Eq. FP.1; default: "
+        "on for the hybrid optimisers when the table has footprint_i/footprint_o).",
+    ),
+    retry_at_bound: int = typer.Option(
+        1,
+        "--retry-at-bound",
+        help="GA/hybrid: more runs when the optimum lies on a bound of a searched parameter.",
     ),
     engine: str = typer.Option("auto", "--engine", help="auto, drjit (LLVM float32), numpy."),
     bootstrap: int = typer.Option(
@@ -111,7 +125,13 @@ def fit_command(
             f"{output}: a material is written as .json, not {output.suffix or '(none)'!r}"
         )
     check_outputs(table_files(table), [output])
-    check_counts(seed=seed, population=population, starts=starts, restarts=restarts)
+    check_counts(
+        seed=seed,
+        population=population,
+        starts=starts,
+        restarts=restarts,
+        retry_at_bound=retry_at_bound,
+    )
     if bootstrap:
         from ..fit.uncertainty import check_bootstrap_args
 
@@ -124,11 +144,15 @@ def fit_command(
         data = read_table(table)
     data.meta.setdefault("path", str(table))
     subset = float_list(theta_l, "--theta-l")
-    from ..fit import GA_DEFAULTS
+    from ..fit import GA_DEFAULTS, HYBRID_GENERATIONS
 
     kind = "hybrid" if optimizer.lower().startswith("hybrid") else "ga"
-    gens = max_generations or GA_DEFAULTS[kind][0]
-    total = None if optimizer.lower().startswith("nelder") else gens * max(1, restarts)
+    gens = max_generations or (
+        HYBRID_GENERATIONS.get(model, GA_DEFAULTS[kind][0])
+        if kind == "hybrid"
+        else GA_DEFAULTS[kind][0]
+    )
+    total = None if optimizer.lower().startswith("nelder") else gens * max(1, restarts or 1)
     with progress_bar(f"fit {model}/{metric}/{optimizer}", total, quiet or json_out) as bar:
 
         def progress(info: dict[str, Any]) -> None:
@@ -154,6 +178,8 @@ def fit_command(
             starts=starts,
             restarts=restarts,
             separable=separable,
+            footprint=footprint,
+            retry_at_bound=retry_at_bound,
         )
     if bootstrap:
         from ..fit.diagnostics import bootstrap_fit

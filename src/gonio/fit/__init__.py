@@ -62,10 +62,11 @@ from ..errors import GonioError
 from ..limits import check_memory
 from ..material import Material
 from ..metrics import Metric
-from ..models import Model
+from ..models import Model, get_model
 from ..samples import SampleTable
 from .bounds import Bounds, make_bounds, parse_bounds_spec
 from .diagnostics import attach_uncertainty
+from .footprint import FOOTPRINT_COLUMNS, correct_table, footprint_bias, has_footprint
 from .ga import GAOptions, GAState, run_ga
 from .hybrid import polish
 from .nelder_mead import run_nelder_mead
@@ -75,6 +76,7 @@ from .separable import is_exact
 
 __all__ = [
     "GA_DEFAULTS",
+    "HYBRID_GENERATIONS",
     "OPTIMIZERS",
     "Bounds",
     "FitProblem",
@@ -86,6 +88,12 @@ __all__ = [
 
 OPTIMIZERS = ("ga", "hybrid", "hybrid-nm", "nelder-mead")
 GA_DEFAULTS = {"ga": (400, 50, 1e-6), "hybrid": (150, 10, 1e-4)}  # max, stall generations, tol
+#: the hybrids' GA generations for models whose GA phase creeps (relative gains ~1e-4 per 10
+#: generations) where the polish is faster: thin_film's GA ran 36-93 generations on five colour
+#: benchmark tables (pearl-paint, cc-ibiza-sunset, satin-rosaline, irid-flake-paint1, gcms) and
+#: 30 reached the same final cost (within 3e-7 relative) in 52-99 % of the time (measured
+#: 2026-12-17 in one process; ``tests/models/test_thin_film.py`` still recovers d and eta_film)
+HYBRID_GENERATIONS = {"thin_film": 30}
 _ALIASES = {
     "nm": "nelder-mead",
     "nelder_mead": "nelder-mead",
@@ -127,11 +135,25 @@ def fit(
     progress: Callable[[dict[str, Any]], Any] | None = None,
     engine: str = "auto",
     starts: int = 1,
-    restarts: int = 1,
+    restarts: int | None = None,
     separable: bool | None = None,
     uncertainty: bool = True,
+    footprint: bool | None = None,
+    retry_at_bound: int = 1,
 ) -> FitResult:
     """Fit ``model`` to ``table`` by minimising ``metric``; see the module docstring.
+
+    ``footprint``: correct the samples of ``gonio measure`` for the pixels' footprint (Eq.
+    FP.1, :mod:`gonio.fit.footprint`): the fitted model's own average over each column's rows
+    and pixel width replaces its point value, by one correction of the data and one more
+    polish. Default (None): on for the hybrid optimisers when the table carries the footprint
+    (``footprint_i``, ``footprint_o``); the paper's pure GA and Nelder-Mead stay as published.
+
+    ``retry_at_bound``: when the best GA run ends with a searched (nonlinear) parameter on a
+    bound, run up to this many more GA runs (the random stream continues) and keep the best.
+    Measured: one of 40 rendered red-plastic capture sets ended at eta = 100 with a 18 % higher
+    M2 than the truth's basin, which the next run finds (``benchmarks/bench_coverage.py``,
+    ``tests/fit/test_footprint.py``). 0 turns it off.
 
     ``uncertainty``: record the delta-method covariance, 95 % intervals, ΔE00 per multi-angle
     geometry and the fit's warnings under the provenance's ``uncertainty`` and ``warnings``
@@ -153,19 +175,31 @@ def fit(
     "iteration", "best", "stall", "nfev"}`` (the GA adds ``"x"``, its best vector in model
     units, so a caller can recompute ``best`` in float64). ``restarts``: independent GA runs
     (each polished for the hybrids; the random stream continues, so the result is still a
-    function of ``seed``), the best is kept. ``engine``: ``auto`` (Dr.Jit LLVM float32 when
+    function of ``seed``), the best is kept. Default 1, and 2 for the per-channel-lobe models
+    (``abc_rgb``, ``ggx_rgb``), whose runs are also combined channel by channel
+    (:func:`_channel_composite`): on a per-channel ABC truth one run put one channel's ``eta`` on
+    its bound 100 in 4 of 5 seeds, two runs in 1 of 10 and three in 0 of 10
+    (``tests/fit/test_fit_per_channel_restarts.py``, ``benchmarks/bench_table_fit.py``).
+    ``engine``: ``auto`` (Dr.Jit LLVM float32 when
     available), ``drjit`` or ``numpy``. GA stopping defaults (:data:`GA_DEFAULTS`): ``ga`` 400
     generations, stall 50, tol 1e-6 (the paper's GA alone); the hybrids stop their GA phase
     earlier (150, 10, 1e-4): it only has to find the basin, the float64 polish does the rest
     (measured on ``benchmarks/bench_fit.py``: stall 5-8 sometimes ends in another basin, 25
-    only costs time).
+    only costs time); ``thin_film``'s at 30 generations (:data:`HYBRID_GENERATIONS`).
     """
     from .color_table import is_color_table, table_fit_result
 
     if is_color_table(model):  # Eq. CT.2: its own variable projection (gonio.fit.color_table)
         return table_fit_result(table, model, metric, seed)
+    if restarts is None:
+        per_channel = getattr(
+            get_model(model) if isinstance(model, str) else model, "per_channel_shape", None
+        )
+        restarts = 2 if per_channel else 1
     opt = _optimizer_name(optimizer)
     d_max, d_stall, d_tol = GA_DEFAULTS["hybrid" if opt.startswith("hybrid") else "ga"]
+    if opt.startswith("hybrid"):
+        d_max = HYBRID_GENERATIONS.get(model if isinstance(model, str) else model.name, d_max)
     max_generations = d_max if max_generations is None else max_generations
     stall_generations = d_stall if stall_generations is None else stall_generations
     tol = d_tol if tol is None else tol
@@ -189,6 +223,8 @@ def fit(
             restarts,
             True if separable is None else bool(separable),
             uncertainty=uncertainty,
+            footprint=footprint,
+            retry_at_bound=retry_at_bound,
         )
 
 
@@ -224,8 +260,11 @@ def _fit(
     restarts: int,
     separable: bool,
     uncertainty: bool = True,
+    footprint: bool | None = None,
+    retry_at_bound: int = 1,
 ) -> FitResult:
     opt = _optimizer_name(optimizer)
+    use_footprint = _footprint_wanted(footprint, table, opt)
     if population < 4:
         raise GonioError(f"population must be >= 4, got {population}")
     if max_generations < 1 or stall_generations < 1:
@@ -235,6 +274,9 @@ def _fit(
     for name, value in (("starts", starts), ("restarts", restarts)):
         if isinstance(value, bool) or int(value) != value or value < 1:
             raise GonioError(f"{name} must be an integer >= 1, got {value}")
+    retry = retry_at_bound
+    if isinstance(retry, bool) or int(retry) != retry or retry < 0:
+        raise GonioError(f"retry_at_bound must be an integer >= 0, got {retry_at_bound}")
     if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
         raise GonioError(f"seed must be an integer >= 0, got {seed}")
     t0 = time.perf_counter()
@@ -299,8 +341,9 @@ def _fit(
                 )
 
         best: tuple[float, Any] | None = None
-        nit_total, runs = 0, []
-        for _ in range(max(1, restarts)):
+        nit_total, runs, finals = 0, [], []
+        wanted, retried = max(1, restarts), 0
+        while len(runs) < wanted:
             problem.linearised = linearised
             out = run_ga(
                 problem.cost_unit,
@@ -341,10 +384,17 @@ def _fit(
             info["cost"] = f_final
             runs.append(info)
             nit_total += out["nit"]
+            finals.append(u_run)
             if best is None or f_final < best[0]:
                 best = (f_final, (u_run, out))
+            last = len(runs) == wanted and retried < retry_at_bound
+            if last and _on_nonlinear_bound(problem, best[1][0], separable):
+                wanted, retried = wanted + 1, retried + 1
         assert best is not None
         u, out = best[1]
+        composite = _channel_composite(problem, finals, opt, best[0])
+        if composite is not None:
+            u, extra["channel_composite"] = composite
         history, message, success = out["history"], out["message"], out["success"]
         nit = nit_total
         if opt in ("hybrid", "hybrid-nm"):
@@ -355,10 +405,16 @@ def _fit(
             }
         if phase == "ga-linearised":
             extra["ga_metric"] = f"{problem.metric.name} linearised at the data (GA phase)"
-        if restarts > 1:
+        if retried:
+            extra["retried_at_bound"] = retried
+            message += f"; {retried} more GA run(s): the optimum lay on a bound"
+        if len(runs) > 1:
             extra["restarts"] = runs
-            message += f"; best of {restarts} GA runs"
+            message += f"; best of {len(runs)} GA runs"
     x = problem.bounds.from_unit(u)
+    engine_used = problem.engine
+    if use_footprint:
+        problem, x, extra["footprint"] = _footprint_step(problem, table, x, opt)
     fun = problem.cost64(x)
     elapsed = time.perf_counter() - t0
     material = Material.from_vector(
@@ -376,13 +432,14 @@ def _fit(
             "n_samples": problem.n_samples,
             "bounds_set": problem.bounds.name,
             "bounds": problem.bounds.as_dict(),
-            "engine": problem.engine,
+            "engine": engine_used,
             "separable": bool(separable and problem.separable),
             "nfev": problem.nfev,
             "nit": int(nit),
             "time_s": elapsed,
             "history": {k: [float(v) for v in history.get(k, [])] for k in ("best", "mean")},
             **({"ga_metric": extra["ga_metric"]} if "ga_metric" in extra else {}),
+            **({"footprint": extra["footprint"]} if "footprint" in extra else {}),
             # what the channels mean in colour (camera RGB -> XYZ; the xyz white): gonio color
             **{k: table.meta[k] for k in ("characterisation", "white_xyz") if k in table.meta},
             "gonio_version": __version__,
@@ -406,10 +463,85 @@ def _fit(
         metric=problem.metric.name,
         model=problem.model.name,
         per_channel=problem.per_channel64(x),
-        engine=problem.engine,
+        engine=engine_used,
         n_samples=problem.n_samples,
         extra=extra,
     )
+
+
+def _on_nonlinear_bound(problem: FitProblem, u: np.ndarray, separable: bool) -> bool:
+    """Whether a searched parameter of unit vector ``u`` sits on its bound (the linear
+    scales the projection solves may: kd = 0 for a metal is an answer, not a failure)."""
+    b = problem.bounds
+    free = b.upper > b.lower
+    if separable and problem.separable:
+        d_idx, s_idx = problem._linear_columns
+        free[d_idx + s_idx] = False
+    u = np.asarray(u, dtype=np.float64)
+    return bool(np.any(free & ((u <= 1e-9) | (u >= 1.0 - 1e-9))))
+
+
+def _footprint_wanted(footprint: bool | None, table: SampleTable, opt: str) -> bool:
+    if footprint is None:
+        return opt in ("hybrid", "hybrid-nm") and has_footprint(table)
+    if footprint and not has_footprint(table):
+        raise GonioError(
+            "footprint correction asked for, but the table has no footprint columns "
+            f"({', '.join(FOOTPRINT_COLUMNS)}); only tables written by gonio measure have them"
+        )
+    return bool(footprint)
+
+
+def _footprint_step(
+    problem: FitProblem, table: SampleTable, x: np.ndarray, opt: str
+) -> tuple[FitProblem, np.ndarray, dict[str, Any]]:
+    """Eq. FP.1: take the fitted model's footprint bias off the data, polish again."""
+    model = problem.model
+    bias = footprint_bias(Material.from_vector(model, x, channels=table.channels), table)
+    fixed = FitProblem(
+        correct_table(table, bias),
+        model,
+        problem.metric,
+        bounds=problem.bounds,
+        theta_l=problem.subset,
+        engine="auto" if problem.engine.startswith("drjit") else "numpy",
+    )
+    method = "nelder-mead" if opt == "hybrid-nm" else "lm"
+    pol = polish(fixed, fixed.bounds.to_unit(x), method)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.abs(bias) / np.maximum(np.abs(table.rgb), 1e-300)
+    record = {
+        "corrected": True,
+        "polish": method,
+        "median_rel_bias": float(np.median(rel)),
+        "max_rel_bias": float(np.max(rel)),
+    }
+    return fixed, fixed.bounds.from_unit(pol["u"]), record
+
+
+def _channel_composite(
+    problem: FitProblem, finals: list[np.ndarray], opt: str, f_best: float
+) -> tuple[np.ndarray, dict[str, Any]] | None:
+    """Per-channel-lobe models (Eq. PC.1): each channel's residual depends only on that
+    channel's parameters, so the runs' best channels combine into a point at least as good
+    as every run (a channel lost in a deceptive basin in one run is taken from another);
+    polished again for the hybrids. ``None`` unless it lowers the cost."""
+    if len(finals) < 2 or not getattr(problem.model, "per_channel_shape", None):
+        return None
+    names = problem.bounds.names
+    X = [problem.bounds.from_unit(u) for u in finals]
+    per = np.array([problem.per_channel64(x) for x in X])  # (runs, 3)
+    row = X[int(np.argmin([problem.cost64(x) for x in X]))].copy()
+    for c, ch in enumerate("rgb"):
+        cols = [k for k, name in enumerate(names) if name.endswith(f"_{ch}")]
+        row[cols] = X[int(np.argmin(per[:, c]))][cols]
+    u = problem.bounds.to_unit(row)
+    if opt in ("hybrid", "hybrid-nm"):
+        u = polish(problem, u, "lm" if opt == "hybrid" else "nelder-mead")["u"]
+    f = problem.cost64(problem.bounds.from_unit(u))
+    if not f < f_best:
+        return None
+    return u, {"cost": f, "channels_from_run": [int(v) for v in np.argmin(per, axis=0)]}
 
 
 def bounds_from_unit(problem: FitProblem, u: np.ndarray) -> np.ndarray:
