@@ -50,9 +50,8 @@ from gonio.color.tables import synthetic_colors
 from gonio.directions import half_diff_from_vectors
 from gonio.errors import GonioError
 from gonio.fit import fit
-from gonio.fit.color_table import SMOOTHNESS, fit_color_table
+from gonio.fit.color_table import fit_color_table
 from gonio.material import Material, load_material, reciprocal_material, sample_material
-from gonio.models import get_model
 from gonio.sources.spectral import GoniochromaticSpectrum, channel_weights, read_gcms_csv
 
 RESULTS = Path(__file__).parent / "results"
@@ -188,8 +187,7 @@ def fit_one(table: Any, truth: MultiAngleColors, channels: str, model: str) -> d
     """One model's fit of ``table`` and its E2194 colours against ``truth``."""
     t0 = time.perf_counter()
     if "_table" in model:  # variable projection over the shape (Eq. CT.2)
-        lam = getattr(get_model(model), "default_smoothness", SMOOTHNESS)
-        res = fit_color_table(table, model, seed=1, smoothness=lam)
+        res = fit_color_table(table, model, seed=1)  # the model's default_smoothness
         fun = res.m2
     else:
         res = fit(table, model, "m2", "hybrid", seed=1)

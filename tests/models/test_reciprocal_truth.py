@@ -33,8 +33,7 @@ def test_fine_table_meets_the_target_against_the_reciprocal_truth() -> None:
     raw = load_material("nbrdf:irid-flake-paint1")
     truth = load_material("nbrdf:irid-flake-paint1#reciprocal")
     table = sample_material(truth, geometry="in-plane", noise=0.02, seed=0)
-    model = get_model("ggx_table2f")
-    res = fit_color_table(table, "ggx_table2f", seed=1, smoothness=model.default_smoothness)
+    res = fit_color_table(table, "ggx_table2f", seed=1)  # its default_smoothness, 1e-7
     fitted = Material(res.material.model, res.material.params, channels=truth.channels)
     pred = material_colors(fitted)
     s = compare_colors(material_colors(truth), pred).summary()
@@ -44,3 +43,8 @@ def test_fine_table_meets_the_target_against_the_reciprocal_truth() -> None:
     assert b["dE00_mean"] > 5.0, b  # the same lobe without the table
     r = compare_colors(material_colors(raw), pred).summary()
     assert r["dE00_max"] > 3.0, r  # the raw network: the other orientation at 45as45
+
+
+def test_fit_uses_the_models_default_smoothness() -> None:
+    assert get_model("ggx_table2f").default_smoothness == 1e-7
+    assert get_model("ggx_table2").default_smoothness == 1e-6  # SMOOTHNESS, as before

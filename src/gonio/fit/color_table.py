@@ -86,11 +86,17 @@ def fit_color_table(
     model: str = "abc_table",
     *,
     seed: int | None = 1,
-    smoothness: float = SMOOTHNESS,
+    smoothness: float | None = None,
 ) -> ColorTableFit:
-    """Fit Eq. CT.1 to ``table``: base-model fit, then variable projection (Eq. CT.2)."""
+    """Fit Eq. CT.1 to ``table``: base-model fit, then variable projection (Eq. CT.2).
+
+    ``smoothness`` (``lambda``) defaults to the model's ``default_smoothness``
+    (:data:`SMOOTHNESS` for the coarse tables, 1e-7 for the fine ``*_table2f``)."""
     from . import _one_blas_thread
 
+    if smoothness is None:
+        m = get_model(model) if isinstance(model, str) else model
+        smoothness = float(getattr(m, "default_smoothness", SMOOTHNESS))
     with _one_blas_thread():
         return _fit_color_table(table, model, seed, smoothness)
 
