@@ -50,8 +50,12 @@ def test_composite_takes_each_channel_from_the_run_that_fits_it_best(table) -> N
 def test_default_restarts_reach_the_per_channel_truth(table) -> None:
     """Seed 2: one run puts blue's eta on its bound 100 (measured 2026-12-17); the default
     (two runs for per-channel lobes) reaches the truth's cost; seeded runs repeat bit for bit."""
-    one = fit(table, "abc_rgb", "m2", "hybrid", seed=2, restarts=1, uncertainty=False)
+    kw = dict(restarts=1, retry_at_bound=0, uncertainty=False)
+    one = fit(table, "abc_rgb", "m2", "hybrid", seed=2, **kw)
     assert max(one.params["eta"]) == pytest.approx(100.0)
+    # the retry at a bound alone (one run, then one more because eta ended on 100) also gets there
+    retried = fit(table, "abc_rgb", "m2", "hybrid", seed=2, restarts=1, uncertainty=False)
+    assert retried.extra["retried_at_bound"] == 1 and retried.fun < 1e-10
     default = fit(table, "abc_rgb", "m2", "hybrid", seed=2, uncertainty=False)
     assert len(default.extra["restarts"]) == 2
     assert default.fun < 1e-10
