@@ -141,3 +141,23 @@ def test_kd_on_its_bound_is_not_a_reason_to_retry(truth) -> None:
     res = fit(sample_material(metal, step=5.0), "abc", "m2", "hybrid", seed=1, uncertainty=False)
     assert np.allclose(res.params["kd"], 0.0, atol=1e-6)
     assert "retried_at_bound" not in res.extra
+
+
+def test_gonio_fit_applies_it_to_a_measured_csv(measured, tmp_path: Path) -> None:
+    """The columns survive the CSV that gonio measure writes; gonio fit says what it did."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from gonio.cli.main import app
+
+    measured.write(tmp_path / "t.csv")
+    out = tmp_path / "m.json"
+    args = ["fit", str(tmp_path / "t.csv"), "-m", "abc", "--optimizer", "hybrid", "-o", str(out)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "pixel footprint (Eq. FP.1)" in res.output
+    assert json.loads(out.read_text())["provenance"]["footprint"]["corrected"] is True
+    res = CliRunner().invoke(app, [*args, "--no-footprint"])
+    assert res.exit_code == 0 and "pixel footprint" not in res.output
+    assert "footprint" not in json.loads(out.read_text())["provenance"]

@@ -216,6 +216,13 @@ def fit_command(
             highlight=False,
         )
         say.print(f"  {result.message}", highlight=False)
+        fp = result.material.provenance.get("footprint")
+        if fp:
+            say.print(
+                f"  pixel footprint (Eq. FP.1): samples corrected by {fp['median_rel_bias']:.2%} "
+                f"(median), {fp['max_rel_bias']:.2%} (max, under the highlight)",
+                highlight=False,
+            )
         print_intervals(result.material.provenance, say)
     print_warnings(result.material.provenance)
 
