@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import colour
+import numpy as np
+
 from gonio.material import Material
 from gonio.models import get_model
 from gonio.samples import PAPER_THETA_L, SampleTable, capture_geometry
@@ -48,3 +51,17 @@ subsets = ["all"]
 [report]
 renders = false
 """
+
+
+def hand_de00(fit: Material, truth: Material, aspecular: float) -> float:
+    """CIEDE2000 at 45asA by colour-science: wi at 45 deg, wo at 45 - A deg on the other
+    side of the normal (A = 0 the mirror direction), beta = pi fr read as linear sRGB."""
+    ti, tr = np.radians(45.0), np.radians(45.0 - aspecular)
+    wi = np.array([[np.sin(ti), 0.0, np.cos(ti)]])
+    wo = np.array([[-np.sin(tr), 0.0, np.cos(tr)]])
+    cs = colour.RGB_COLOURSPACES["sRGB"]
+    lab = [
+        colour.XYZ_to_Lab(colour.RGB_to_XYZ(np.pi * m.evaluate(wi, wo)[0], cs), cs.whitepoint)
+        for m in (truth, fit)
+    ]
+    return float(colour.delta_E(*lab, method="CIE 2000"))

@@ -22,15 +22,43 @@ def _print_table(rows: list[dict[str, Any]]) -> None:
               if isinstance(r.get("dE00_mean"), float) else "–")  # fmt: skip
         lines.append([r["sample"], fit, r["subset"], f"{r['M1']:.3g}", f"{r['M2']:.3g}",
                       f"{r['Err']:.3g}", de, f"{r['time_s']:.1f}"])  # fmt: skip
-    widths = [max(len(line[k]) for line in lines) for k in range(len(lines[0]))]
     console.print("Err table (Eq. 12; M1, M2, Err and CIEDE2000 ΔE00 on each sample's evaluation "
                   "data; ΔE00 only where the channels are a colour space):",
                   highlight=False, soft_wrap=True)  # fmt: skip
+    _print_lines(lines, 3)
+    _print_angles(rows)
+
+
+def _print_lines(lines: list[list[str]], left: int) -> None:
+    """Aligned columns: the first ``left`` left-aligned, the others right-aligned."""
+    widths = [max(len(line[k]) for line in lines) for k in range(len(lines[0]))]
     for i, line in enumerate(lines):
         pairs = enumerate(zip(line, widths, strict=True))
-        cells = [c.ljust(w) if k < 3 else c.rjust(w) for k, (c, w) in pairs]
+        cells = [c.ljust(w) if k < left else c.rjust(w) for k, (c, w) in pairs]
         console.print("  " + "  ".join(cells), highlight=False, soft_wrap=True, markup=False,
                       style="bold" if i == 0 else None)  # fmt: skip
+
+
+def _print_angles(rows: list[dict[str, Any]]) -> None:
+    """ΔE00 per ASTM E2194 geometry against each sample's truth (gonio.study.colors), with
+    the extrapolated geometries marked ``*`` and those between captures ``+``."""
+    from ..study.colors import GEOMETRY_NAMES
+
+    shown = [r for r in rows if isinstance(r.get("dE00_E2194_mean"), float)]
+    if not shown:
+        return
+    lines = [["sample", "fit", "subset", *GEOMETRY_NAMES, "mean", "max"]]
+    for r in shown:
+        marks = {"extrapolated": "*", "interpolated": "+"}
+        cells = [f"{r[f'dE00_{n}']:.2f}{marks.get(c, ' ')}"
+                 for n, c in zip(GEOMETRY_NAMES, r["coverage"], strict=True)]  # fmt: skip
+        lines.append([r["sample"], f"{r['model']} {r['metric'].upper()} {r['optimizer']}",
+                      r["subset"], *cells, f"{r['dE00_E2194_mean']:.2f}",
+                      f"{r['dE00_E2194_max']:.2f}"])  # fmt: skip
+    console.print("ΔE00 at the ASTM E2194 geometries, fitted material against the truth "
+                  "material (predictions; * extrapolated beyond the fitted data's (θh, θd) "
+                  "coverage, + between captures):", highlight=False, soft_wrap=True)  # fmt: skip
+    _print_lines(lines, 3)
 
 
 def run_with_progress(
@@ -168,8 +196,9 @@ def demo_command(
     workers: int | None = typer.Option(None, "--workers", min=0, help="Worker processes."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output."),
 ) -> None:
-    """Capture (simulated) -> measure -> fit ABC and Lafortune with M1 and M2 -> render ->
-    report, on built-in data; no rig, no download."""
+    """Capture (simulated) -> measure -> fit ABC and Lafortune with M1 and M2, and the
+    goniochromatic abc_rgb, thin_film and ggx_table2 with M2 -> render -> report, on built-in
+    data; no rig, no download."""
     from ..study.demo import demo_study
 
     t0 = time.perf_counter()

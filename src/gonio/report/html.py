@@ -118,6 +118,7 @@ def write_report(
     notes: Sequence[str] = (),
     generated: datetime | None = None,
     viewer: bool = False,
+    sections: Sequence[str] = (),
 ) -> Path:
     """Write ``out_dir/index.html`` for the given fits and return its path.
 
@@ -129,6 +130,7 @@ def write_report(
     URIs; otherwise they are written to ``out_dir/index_files/``. ``inputs`` lists files to
     record (size, SHA-256) under provenance. ``viewer`` adds the multi-angle swatches and the
     WebGL2 viewer of :mod:`gonio.report.viewer` (an inline script; still no network).
+    ``sections``: HTML fragments placed after the summary (e.g. the study's ΔE00 per angle).
     ``out_dir`` is created if its parent exists; ``index.html`` is written last and atomically.
     """
     out = _check_dir(Path(out_dir))
@@ -142,6 +144,7 @@ def write_report(
     body = [
         header_section(title, entries, generated),
         summary_section(entries, scores),
+        *sections,
         err_chart_section(entries, scores, page),
     ]
     body += [

@@ -7,13 +7,15 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from .colors import angle_table_html
 from .data import material_spec, sample_table, subset_table
 from .schema import SUBSETS, Study, Subset
 
-__all__ = ["safe_name", "write_outputs"]
+__all__ = ["fitted_materials", "safe_name", "write_outputs"]
 
 
-def _materials(results: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+def fitted_materials(results: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """Job name -> fitted :class:`~gonio.material.Material` of a set of job results."""
     from ..material import Material
 
     return {n: Material.from_dict(r["material"], f"job {n}") for n, r in results.items()}
@@ -190,7 +192,7 @@ def write_outputs(
     from ..report.html import FitEntry, ReportImage, write_report
 
     say = progress or (lambda _m: None)
-    mats = _materials(results)
+    mats = fitted_materials(results)
     say("drawing figures")
     written = _figures(study, out, rows, mats)
     do_render = bool(study.report.get("renders", True)) if render is None else render
@@ -240,6 +242,7 @@ def write_outputs(
         render=False,
         inputs=inputs,
         notes=notes,
+        sections=[angle_table_html(rows)],
     )
     written.append(report)
     return report, written

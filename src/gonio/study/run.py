@@ -24,8 +24,9 @@ import numpy as np
 
 from ..atomic import json_default
 from .batch import BatchReport, Job, run_batch
+from .colors import ANGLE_COLUMNS, add_angle_scores
 from .data import json_digest, sample_table, subset_table, table_digest, write_if_changed
-from .figures import write_outputs
+from .figures import fitted_materials, write_outputs
 from .lock import study_lock
 from .schema import Study
 
@@ -168,7 +169,8 @@ ERR_COLUMNS = [
     "sample", "model", "metric", "subset", "optimizer", "seed",
     "M1", "M2", "Err",
     "M1_R", "M1_G", "M1_B", "M2_R", "M2_G", "M2_B", "Err_R", "Err_G", "Err_B",
-    "dE00_mean", "dE00_max", "cost", "time_s", "nfev", "n_fit", "evaluated_on", "job",
+    "dE00_mean", "dE00_max", *ANGLE_COLUMNS,
+    "cost", "time_s", "nfev", "n_fit", "evaluated_on", "job",
 ]  # fmt: skip
 
 
@@ -202,11 +204,13 @@ def _csv_text(rows: Sequence[Mapping[str, Any]]) -> str:
     w = csv.DictWriter(buf, fieldnames=ERR_COLUMNS, lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v)
+                    for k, v in r.items() if k in ERR_COLUMNS})  # fmt: skip
     return buf.getvalue()
 
 
-SUBSET_VALUES = ("Err", "dE00_mean")  # the subset table's cell values, in column order
+# the subset table's cell values, in column order
+SUBSET_VALUES = ("Err", "dE00_mean", "dE00_E2194_mean")
 
 
 def subset_table_csv(
@@ -215,8 +219,10 @@ def subset_table_csv(
     """The paper's subset table: one row per sample x model x metric x optimiser x seed, one
     column per measurement set (subset title) and value: first ``Err SUBSET`` (Eq. 12) for
     every subset, then ``dE00_mean SUBSET`` (mean per-sample CIEDE2000 on the evaluation
-    data). A value no row has (``dE00_mean`` when the channels have no colour) gets no
-    columns; a cell without a value is empty."""
+    data), then ``dE00_E2194_mean SUBSET`` (mean ΔE00 against the truth at the ASTM E2194
+    geometries, :mod:`gonio.study.colors`). A value no row has (``dE00_mean`` when the
+    channels have no colour, ``dE00_E2194_mean`` without a truth material) gets no columns;
+    a cell without a value is empty."""
     subsets = list(dict.fromkeys(r["subset"] for r in rows))
     shown = [v for v in values if any(r.get(v) is not None for r in rows)]
     cells: dict[tuple[Any, ...], dict[tuple[str, str], Any]] = {}
@@ -331,6 +337,7 @@ def _write_results(
         if write_if_changed(p, _material_json(r)):
             written.append(p)
     rows = err_rows(study, batch.results)
+    add_angle_scores(study, out, rows, fitted_materials(batch.results))
     index = out / "index.html" if (out / "index.html").is_file() else None
     digest = results_digest(batch.results)
     state_path = out / "study.json"
