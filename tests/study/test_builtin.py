@@ -36,7 +36,23 @@ def test_builtin_study_has_the_papers_structure(built) -> None:
     }
     assert study.samples["bmp"].evaluate == "full"
     assert study.subsets["theta0-40"].theta_l == (0.0, -40.0)
-    assert len(study.fits) == 22
+    # the goniochromatic part: every new model, M2 + hybrid, on the same captures
+    gonio = {"abc_rgb", "ggx_rgb", "thin_film", "ggx_table", "ggx_table2"}
+    assert {
+        (f.sample, f.model, f.metric, f.subset, f.optimizer) for f in study.fits if f.model in gonio
+    } == {(s, m, "m2", "all", "hybrid") for s in ("gold", "blue-green") for m in gonio}
+    assert len(study.fits) == 22 + 10  # the paper's part unchanged, plus the new part
+
+
+def test_demo_fits_the_goniochromatic_models(tmp_path: Path) -> None:
+    study = demo_study(tmp_path)
+    combos = {(f.sample, f.model, f.metric) for f in study.fits}
+    for s in ("gold", "blue-green"):
+        for m in ("abc", "lafortune"):
+            assert {(s, m, "m1"), (s, m, "m2")} <= combos
+        for m in ("abc_rgb", "thin_film", "ggx_table2"):  # per-channel, thin film, table
+            assert (s, m, "m2") in combos
+    assert len(study.fits) == 14
 
 
 def test_generated_merl_file_is_the_neural_brdf(built) -> None:

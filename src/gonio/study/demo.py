@@ -7,10 +7,15 @@
   samples (:func:`gonio.sources.spectral.synthetic_gcms`), and blue metallic paint as a
   MERL-format file tabulated from its neural BRDF: the subset table (θL = 0 / {0, −40} / all /
   GCMS × M1 / M2, ABC with the GA), Lafortune (Nelder–Mead) against ABC, and in-plane against
-  full BRDF for blue metallic paint. ``src/gonio/study/builtin/study.toml``.
+  full BRDF for blue metallic paint; and a goniochromatic part on the same captures
+  (per-channel lobes ``abc_rgb`` / ``ggx_rgb``, ``thin_film``, colour tables ``ggx_table`` /
+  ``ggx_table2``; M2, hybrid). ``src/gonio/study/builtin/study.toml``.
 * :func:`demo_study` -- ``gonio demo``: capture -> measure -> fit (ABC with the GA, Lafortune
-  with Nelder–Mead, M1 and M2) -> render -> report for the two print samples.
-  ``src/gonio/study/builtin/demo.toml``.
+  with Nelder–Mead, M1 and M2; ``abc_rgb``, ``thin_film`` and ``ggx_table2`` with M2) ->
+  render -> report for the two print samples. ``src/gonio/study/builtin/demo.toml``.
+
+Every fit of a sample made from a material is also judged by ΔE00 at the ASTM E2194
+geometries against that material (:mod:`gonio.study.colors`), extrapolated ones marked.
 
 Inputs that are generated rather than shipped (the 35 MB MERL file, the GCMS files) are
 written once into ``OUT/inputs/``; paths starting with ``@output/`` in the built-in study
