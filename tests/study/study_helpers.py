@@ -55,13 +55,16 @@ renders = false
 
 def hand_de00(fit: Material, truth: Material, aspecular: float) -> float:
     """CIEDE2000 at 45asA by colour-science: wi at 45 deg, wo at 45 - A deg on the other
-    side of the normal (A = 0 the mirror direction), beta = pi fr read as linear sRGB."""
+    side of the normal (A = 0 the mirror direction), beta = pi fr read as linear sRGB, the
+    reference white that of RGB = (1, 1, 1) (gonio's convention; colour's rounded D65 xy
+    differs by ~1e-3 ΔE00)."""
     ti, tr = np.radians(45.0), np.radians(45.0 - aspecular)
     wi = np.array([[np.sin(ti), 0.0, np.cos(ti)]])
     wo = np.array([[-np.sin(tr), 0.0, np.cos(tr)]])
     cs = colour.RGB_COLOURSPACES["sRGB"]
+    white = colour.XYZ_to_xy(colour.RGB_to_XYZ(np.ones(3), cs))
     lab = [
-        colour.XYZ_to_Lab(colour.RGB_to_XYZ(np.pi * m.evaluate(wi, wo)[0], cs), cs.whitepoint)
+        colour.XYZ_to_Lab(colour.RGB_to_XYZ(np.pi * m.evaluate(wi, wo)[0], cs), white)
         for m in (truth, fit)
     ]
     return float(colour.delta_E(*lab, method="CIE 2000"))

@@ -14,8 +14,10 @@ from typer.testing import CliRunner
 from gonio.cli.main import app
 from gonio.material import load_material
 from gonio.samples import read_table
+from gonio.study.colors import GEOMETRY_NAMES
+from gonio.study.demo import BUILTIN_DIR
 from gonio.study.lock import LOCK_NAME
-from study.study_helpers import FIT, study_text, write_inputs
+from study.study_helpers import FIT, hand_de00, study_text, write_inputs
 
 runner = CliRunner()
 
@@ -171,26 +173,47 @@ def test_demo_quick_end_to_end(tmp_path: Path) -> None:
     assert f"report: {(out / 'index.html').resolve()}" in res.output.replace("\n", "")
     with (out / "err_table.csv").open() as fh:
         rows = list(csv.DictReader(fh))
+    gonio = ("abc_rgb", "thin_film", "ggx_table2")  # per-channel lobes, thin film, table
     assert {(r["sample"], r["model"], r["metric"]) for r in rows} == {
         (s, m, k) for s in ("gold", "blue-green") for m in ("abc", "lafortune")
         for k in ("m1", "m2")
-    } | {(s, "ggx_table2", "m2") for s in ("gold", "blue-green")}  # fmt: skip
+    } | {(s, m, "m2") for s in ("gold", "blue-green") for m in gonio}  # fmt: skip
     de = {(r["sample"], r["model"], r["metric"]): float(r["dE00_mean"]) for r in rows}
     for s in ("gold", "blue-green"):  # measured materials: the colour table follows the hue
         assert de[(s, "ggx_table2", "m2")] < 0.5 * de[(s, "abc", "m2")], de
+    # ΔE00 per ASTM E2194 geometry against the truth material, for every fit; the paper's
+    # captures reach theta_d <= 20 deg: the four geometries beyond are marked extrapolated
+    for r in rows:
+        assert r["extrapolated"] == "45as-15 45as15 45as25 45as45", r["job"]
+        values = [float(r[f"dE00_{g}"]) for g in GEOMETRY_NAMES]
+        assert float(r["dE00_E2194_mean"]) == pytest.approx(np.mean(values), rel=1e-5)
+        assert float(r["dE00_E2194_max"]) == pytest.approx(max(values), rel=1e-5)
+    for r in (r for r in rows if r["metric"] == "m2" and r["model"] in ("abc", "thin_film")):
+        fitted = load_material(out / "materials" / f"{r['job']}.json")
+        truth = load_material(BUILTIN_DIR / f"{r['sample']}.json")
+        for g in GEOMETRY_NAMES:  # each cell by hand (colour-science), from the JSON
+            hand = hand_de00(fitted, truth, float(g.split("as")[1]))
+            assert float(r[f"dE00_{g}"]) == pytest.approx(hand, rel=1e-4, abs=1e-4), (r, g)
+    with (out / "subset_table.csv").open() as fh:
+        assert "dE00_E2194_mean θL = all" in next(csv.reader(fh))
     for s in ("gold", "blue-green"):
         # the simulated capture, measured, agrees with the material it was rendered from
         rig = out / "captures" / s / "rig.toml"
         assert rig.is_file() and len(list(rig.parent.glob("*.tiff"))) == 4
         table = read_table(out / "data" / f"{s}.capture.npz")
         assert table.theta_l_values() == [-40.0, -30.0, -20.0, 0.0]
-        truth = load_material(Path(__file__).parents[2] / "src/gonio/study/builtin" / f"{s}.json")
+        truth = load_material(BUILTIN_DIR / f"{s}.json")
         ref = truth.evaluate(table.wi, table.wo)
         ok = table.mask[:, None] & (ref > 1e-6)  # measured (neural) BRDFs reach 0 in places
         assert ok.mean() > 0.5
         ratio = table.rgb[ok] / ref[ok]
         assert np.median(np.abs(ratio - 1.0)) < 0.02
         assert (out / "renders" / f"{s}--reference.png").is_file()
-    assert len(list((out / "renders").glob("*.png"))) == 12
+    assert len(list((out / "renders").glob("*.png"))) == 14 + 2  # every fit, two references
+    for m in gonio:  # the new models rendered by the Mitsuba plugins too
+        assert (out / "renders" / f"blue-green--{m}--m2--all--hybrid--s1.png").is_file()
     html = (out / "index.html").read_text()
     assert "blue-green" in html and "lafortune" in html.lower()
+    angles = html[html.index('<section id="angles">') :].split("</section>")[0]
+    assert angles.count("<tr>") == len(rows) + 1  # header + one row per fit
+    assert angles.count('class="n extrapolated"') == 4 * len(rows)
