@@ -54,6 +54,25 @@ MERGED_CASES: list[Case] = [
         _text("bad.json", "{"),
     ),
     Case("color-observer-bad", ("color", "mat.json", "--observer", "7"), ("observer '7'",)),
+    Case(
+        "color-reciprocity-of-a-table",
+        ("color", "t.csv", "--reciprocity"),
+        ("t.csv", "--reciprocity needs a material"),
+    ),
+    Case(
+        "color-nbrdf-unknown-option",
+        ("color", "nbrdf:pearl-paint#recip"),
+        ("nbrdf:pearl-paint#recip", "unknown option '#recip'"),
+    ),
+    Case(
+        "color-reciprocal-not-bool",
+        ("color", "r.json", "--reciprocity"),
+        ("r.json", "'reciprocal'", "true or false"),
+        _text(
+            "r.json",
+            '{"gonio_material": 1, "model": "nbrdf", "source": "pearl-paint", "reciprocal": 1}',
+        ),
+    ),
     # ---- gonio characterise
     Case(
         "characterise-out-symlink-to-input",
@@ -103,6 +122,21 @@ MERGED_CASES: list[Case] = [
         _rig("bad.toml", capture=CAPTURE.replace('"s.tiff"', '"nope.tiff"')),
     ),
     Case("calibrate-out-suffix", ("calibrate", "rig.toml", "-o", "c.txt"), ("c.txt", ".toml")),
+    Case(
+        "calibrate-checkerboard-not-found",
+        ("calibrate", "rig.toml", "-o", "c.toml", "--checkerboard", "s.tiff"),
+        ("s.tiff", "checkerboard of 9x6 inner corners not found"),
+    ),
+    Case(
+        "calibrate-checkerboard-missing",
+        ("calibrate", "rig.toml", "-o", "c.toml", "--checkerboard", "nope.tiff"),
+        ("nope.tiff",),
+    ),
+    Case(
+        "calibrate-pattern-bad",
+        ("calibrate", "rig.toml", "-o", "c.toml", "--checkerboard", "s.tiff", "--pattern", "9-6"),
+        ("--pattern '9-6'", "COLUMNSxROWS"),
+    ),
     # ---- gonio plan
     Case("plan-out-is-rig", ("plan", "rig.toml", "-o", "rig.toml"), ("rig.toml", OVERWRITE)),
     Case(
