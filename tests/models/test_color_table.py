@@ -28,12 +28,13 @@ BASES = {
 BASES |= {f"{k}2": v for k, v in BASES.items()}  # the theta_d x theta_h tensor tables
 
 
-def test_tensor_basis_is_a_partition_of_unity() -> None:
-    model = get_model("abc_table2")
+@pytest.mark.parametrize(("name", "theta_h_knots"), [("abc_table2", 6), ("ggx_table2f", 24)])
+def test_tensor_basis_is_a_partition_of_unity(name: str, theta_h_knots: int) -> None:
+    model = get_model(name)
     rng = np.random.default_rng(3)
     g = Geometry.from_vectors(random_upper_dirs(rng, 2000), random_upper_dirs(rng, 2000))
     b = np.stack(model.table_basis(NUMPY, g), -1)
-    assert b.shape[1] == len(model.table_labels) == 8 * 6
+    assert b.shape[1] == len(model.table_labels) == 8 * theta_h_knots
     np.testing.assert_allclose(b.sum(axis=1), 1.0, atol=1e-12)
 
 

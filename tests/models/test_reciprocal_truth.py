@@ -10,23 +10,10 @@ its own base model (GGX) misses by ΔE00 > 5 and the raw network differs by its 
 
 from __future__ import annotations
 
-import numpy as np
-
-from gonio.backend import NUMPY
 from gonio.color import compare_colors, material_colors
 from gonio.fit.color_table import fit_color_table
 from gonio.material import Material, load_material, sample_material
-from gonio.models import Geometry, get_model
-from gonio_testing import random_upper_dirs
-
-
-def test_fine_tensor_basis_is_a_partition_of_unity() -> None:
-    model = get_model("ggx_table2f")
-    rng = np.random.default_rng(4)
-    g = Geometry.from_vectors(random_upper_dirs(rng, 2000), random_upper_dirs(rng, 2000))
-    b = np.stack(model.table_basis(NUMPY, g), -1)
-    assert b.shape[1] == len(model.table_labels) == 8 * 24
-    np.testing.assert_allclose(b.sum(axis=1), 1.0, atol=1e-12)
+from gonio.models import get_model
 
 
 def test_fine_table_meets_the_target_against_the_reciprocal_truth() -> None:
