@@ -147,7 +147,9 @@ def color_uncertainty(
         Z = np.repeat(z[None], 2 * free.size, axis=0)
         Z[np.arange(free.size), free] += steps
         Z[free.size + np.arange(free.size), free] -= steps
-        labs = _labs_at(material, np.where(log_mask, 10.0**Z, Z), colors)  # (2k, G, 3)
+        X = Z.copy()  # back to model units (10**z only where z is log10: a film thickness in
+        X[:, log_mask] = 10.0 ** Z[:, log_mask]  # nm would overflow the unused branch)
+        labs = _labs_at(material, X, colors)  # (2k, G, 3)
         diff = (labs[: free.size] - labs[free.size :]) / (2.0 * steps)[:, None, None]
         J[:, :, free] = np.moveaxis(diff, 0, -1)
     lab_cov = np.einsum("gik,kl,gjl->gij", J, cov_z, J)
