@@ -472,11 +472,7 @@ def _fit(
 def _on_nonlinear_bound(problem: FitProblem, u: np.ndarray, separable: bool) -> bool:
     """Whether a searched parameter of unit vector ``u`` sits on its bound (the linear
     scales the projection solves may: kd = 0 for a metal is an answer, not a failure)."""
-    b = problem.bounds
-    free = b.upper > b.lower
-    if separable and problem.separable:
-        d_idx, s_idx = problem._linear_columns
-        free[d_idx + s_idx] = False
+    free = problem.searched_mask(projected=separable)
     u = np.asarray(u, dtype=np.float64)
     return bool(np.any(free & ((u <= 1e-9) | (u >= 1.0 - 1e-9))))
 

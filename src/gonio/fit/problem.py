@@ -213,6 +213,16 @@ class FitProblem:
         self._r0 = (self._omega * upper * fm).sum(axis=0) * INV_PI
         self._fm_sq = (self._omega * fm * fm).sum(axis=0)
 
+    def searched_mask(self, projected: bool = True) -> NDArray[np.bool_]:
+        """Parameters a search moves: not fixed by equal bounds and, with the variable
+        projection (``projected`` and a separable model), not a linear scale it solves."""
+        b = self.bounds
+        mask = b.upper > b.lower
+        if projected and self.separable:
+            d_idx, s_idx = self._linear_columns
+            mask[d_idx + s_idx] = False
+        return mask
+
     @property
     def _linear_columns(self) -> tuple[list[int], list[int]]:
         names = self.bounds.names

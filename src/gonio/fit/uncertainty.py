@@ -326,10 +326,7 @@ def _scan_directions(problem: FitProblem, unc: ParameterUncertainty) -> list[tup
     the no-curvature directions and the searched parameters held at a bound. With the variable
     projection the linear scales are re-solved, so they are left out of the directions."""
     b = problem.bounds
-    searched = b.upper > b.lower
-    if problem.separable:
-        d_idx, s_idx = problem._linear_columns
-        searched[d_idx + s_idx] = False
+    searched = problem.searched_mask()
     idx = np.flatnonzero(searched)
     dirs: list[tuple[Array, float]] = []
     block = unc.cov_z[np.ix_(idx, idx)]
