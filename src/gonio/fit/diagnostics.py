@@ -221,8 +221,21 @@ def uncertainty_record(
     except GonioError as exc:  # Err: not a sum of squares
         return {"method": None, "note": str(exc)}, fit_warnings(problem, x)
     record = unc.as_dict(level)
-    record["color"] = color_record(material, unc, level, profile_points(problem, unc, level))
+    ridge = profile_points(problem, unc, level) if _has_colour(material) else None
+    record["color"] = color_record(material, unc, level, ridge)
     return record, fit_warnings(problem, x, unc)
+
+
+def _has_colour(material: Any) -> bool:
+    """Whether the material's channels turn into colour (uncharacterised camera RGB does not:
+    then the profile scans, which only widen ΔE00 radii, are not worth their time)."""
+    from ..color.colorimetry import color_space
+
+    try:
+        color_space(material.channels, getattr(material, "provenance", None))
+    except GonioError:
+        return False
+    return True
 
 
 def attach_uncertainty(problem: FitProblem, x: NDArray[np.float64], material: Any) -> None:
