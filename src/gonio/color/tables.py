@@ -15,7 +15,7 @@ paper's ``theta_l = -20`` reaches ``45as110``; ``45as45`` needs 45 deg).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -62,6 +62,28 @@ def _neighbours(
     return out
 
 
+def _near_means(
+    values: Callable[[NDArray[np.intp]], Array],
+    table_hd: Array,
+    geo_hd: Array,
+    tolerance_deg: float,
+    table_wi: Array,
+    geo_wi: Array,
+) -> tuple[Array, Array, NDArray[np.int_]]:
+    """Per geometry: the inverse-distance mean of ``values(indices)`` ``(n, 3)`` over the
+    samples of :func:`_neighbours` (NaN where none), the nearest one's distance (deg) and
+    their number."""
+    mean = np.full((len(geo_hd), 3), np.nan)
+    dist = np.full(len(geo_hd), np.nan)
+    count = np.zeros(len(geo_hd), dtype=int)
+    for k, (idx, w) in enumerate(_neighbours(table_hd, geo_hd, tolerance_deg, table_wi, geo_wi)):
+        if idx.size:
+            mean[k] = w @ values(idx)
+            dist[k] = float(np.hypot(*(table_hd[idx[0]] - geo_hd[k])))
+            count[k] = idx.size
+    return mean, dist, count
+
+
 def table_colors(
     table: Any,
     geometries: str | Sequence[str | AngleGeometry],
@@ -75,15 +97,8 @@ def table_colors(
     wi, wo, rgb = table.wi[ok], table.wo[ok], table.rgb[ok]
     hd = _hd_deg(wi, wo)
     gwi, gwo = geometry_vectors(geos)
-    beta = np.full((len(geos), 3), np.nan)
-    dist = np.full(len(geos), np.nan)
-    count = np.zeros(len(geos), dtype=int)
     ghd = _hd_deg(gwi, gwo)
-    for k, (idx, w) in enumerate(_neighbours(hd, ghd, tolerance_deg, wi, gwi)):
-        if idx.size:
-            beta[k] = np.pi * (w @ rgb[idx])
-            dist[k] = float(np.hypot(*(hd[idx[0]] - ghd[k])))
-            count[k] = idx.size
+    beta, dist, count = _near_means(lambda i: np.pi * rgb[i], hd, ghd, tolerance_deg, wi, gwi)
     xyz = space.to_xyz(beta)
     return MultiAngleColors(
         geos,
@@ -119,14 +134,9 @@ def spectral_colors(
     hd = _hd_deg(wi, wo)
     gwi, gwo = geometry_vectors(geos)
     ghd = _hd_deg(gwi, gwo)
-    beta_xyz = np.full((len(geos), 3), np.nan)
-    dist = np.full(len(geos), np.nan)
-    count = np.zeros(len(geos), dtype=int)
-    for k, (idx, wk) in enumerate(_neighbours(hd, ghd, tolerance_deg, wi, gwi)):
-        if idx.size:
-            beta_xyz[k] = wk @ (spectral.beta[idx] @ w)
-            dist[k] = float(np.hypot(*(hd[idx[0]] - ghd[k])))
-            count[k] = idx.size
+    beta_xyz, dist, count = _near_means(
+        lambda i: spectral.beta[i] @ w, hd, ghd, tolerance_deg, wi, gwi
+    )
     space = ColorSpace(
         "xyz",
         np.diag(white),
