@@ -469,40 +469,30 @@ def write_capture_set(
 
     for cap, said, rad in zip(rig.captures, stated_caps, radiance, strict=True):
         i = cap.index
-        if opts.layout == "strips":
+        if opts.layout == "strips":  # one photograph, two bands of rows
             frames, gain, dark = expose(rad[0], f"capture_{i}")
-            new = replace(
-                said,
-                sample=frames[0],
-                white=frames[0],
-                sample_frames=frames if len(frames) > 1 else (),
-                white_frames=frames if len(frames) > 1 else (),
-                sample_exposures=given,
-                white_exposures=given,
-                sample_rows=band_rows(rig, cap, sample_band, opts.width, opts.height),
-                white_rows=band_rows(rig, cap, white_band, opts.width, opts.height),
-                exposure_ratio=1.0,
-                dark=None,
-                white_dark=None,
-            )
-        else:
+            w_frames, ratio = frames, 1.0
+            s_rows = band_rows(rig, cap, sample_band, opts.width, opts.height)
+            w_rows = band_rows(rig, cap, white_band, opts.width, opts.height)
+        else:  # separate photographs of sample and white over the same rows
             frames, gain, dark = expose(rad[0], f"sample_{i}")
             w_frames, g_w, _ = expose(rad[1], f"white_{i}")
-            rows = (opts.height // 4, opts.height - opts.height // 4)
-            new = replace(
-                said,
-                sample=frames[0],
-                white=w_frames[0],
-                sample_frames=frames if len(frames) > 1 else (),
-                white_frames=w_frames if len(w_frames) > 1 else (),
-                sample_exposures=given,
-                white_exposures=given,
-                sample_rows=rows,
-                white_rows=rows,
-                exposure_ratio=gain / g_w,
-                dark=None,
-                white_dark=None,
-            )
+            ratio = gain / g_w
+            s_rows = w_rows = (opts.height // 4, opts.height - opts.height // 4)
+        new = replace(
+            said,
+            sample=frames[0],
+            white=w_frames[0],
+            sample_frames=frames if len(frames) > 1 else (),
+            white_frames=w_frames if len(w_frames) > 1 else (),
+            sample_exposures=given,
+            white_exposures=given,
+            sample_rows=s_rows,
+            white_rows=w_rows,
+            exposure_ratio=ratio,
+            dark=None,
+            white_dark=None,
+        )
         gains.append(gain)
         if dark is not None and not raw:  # a DNG carries the dark offset as BlackLevel
             dark_path = out / f"dark_{i}.tiff"
