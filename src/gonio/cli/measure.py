@@ -180,14 +180,13 @@ def calibrate_command(
     names = DEFAULT_FIT if fit is None else _fit_names(fit)
     if not names:
         raise GonioError(f"--fit {fit!r}: name one or more quantities, e.g. roll,distance")
-    corners = _pattern(pattern) if checkerboard else None
     rig_obj = load_rig(rig)
     check_outputs([rig, *rig_inputs(rig_obj), *(checkerboard or [])], [out])
     lens = None
-    if checkerboard and corners is not None:
+    if checkerboard:
         from ..measure.lens import calibrate_checkerboard
 
-        lens = calibrate_checkerboard(checkerboard, corners)
+        lens = calibrate_checkerboard(checkerboard, _pattern(pattern))
         rig_obj = rig_obj.with_changes(distortion=lens["distortion"])
     cal = calibrate_rig(rig_obj, names)
     text = rig_to_toml(cal.rig, out.parent.resolve())
