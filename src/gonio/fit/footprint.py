@@ -9,9 +9,9 @@ peaked BRDF over those directions gives less than its value at the mean directio
     mean_rows f = f(w_bar) + 1/2 f_yy var(y) + O(y^4)              (rows)
     mean_px   f = f(x_c)  + 1/24 f_xx (1 px)^2 + O(px^4)           (pixel width, box filter)
 
-so a sample under a highlight is biased low by about ``1/2 f'' sigma^2`` (measured on a
-noise-free 256-spp render of MERL red-plastic's ABC fit: -0.10 % in B at theta_h < 4 deg, twice
-the per-sample standard error; ``tests/fit/test_footprint.py``). It is coherent over the
+so a sample under a highlight is biased low by about ``1/2 f'' sigma^2`` (on a noise-free
+render of MERL red-plastic's ABC fit more than 0.05 % in B at theta_h < 4 deg, and within 1e-4
+of Eq. FP.1: ``tests/fit/test_footprint.py``). It is coherent over the
 highlight, so a fit of 1700 samples moves A and eta along their ridge by more than their
 standard errors.
 
