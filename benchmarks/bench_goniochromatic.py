@@ -30,8 +30,11 @@ reciprocal (floor 0): its reciprocal rows are its raw rows.
 Prints one table per truth (ΔE00 mean / max per model and material, M2 cost, fit time) and
 writes ``benchmarks/results/bench_goniochromatic.json`` with the per-geometry ΔE00 and floors.
 
+``--noise-seed 0-4`` (or ``0,2,3``) repeats every fit on tables with other noise draws and adds
+a table of the worst ΔE00 mean / max over the draws, with the model whose worst max is least.
+
 Usage: ``python benchmarks/bench_goniochromatic.py [--materials a,b] [--models x,y]
-[--truth raw|reciprocal|both] [--noise-seed N]``
+[--truth raw|reciprocal|both] [--noise-seed N | A-B | A,B,...]``
 """
 
 from __future__ import annotations
@@ -165,7 +168,37 @@ def run(
                 rows += [{**r, "truth": kind} for r in rows if r["material"] == name]
                 continue
             rows += fit_all(name, models, kind, noise_seed)
-    return rows
+    return [{**r, "noise_seed": noise_seed} for r in rows]
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"3"``, ``"0-4"`` or ``"0,2,3"`` -> the noise seeds."""
+    if "-" in text.strip("-"):
+        a, b = text.split("-", 1)
+        return list(range(int(a), int(b) + 1))
+    return [int(v) for v in text.split(",")]
+
+
+def worst_over_seeds(rows: list[dict[str, Any]]) -> None:
+    """Per truth: the worst ΔE00 mean and max of each model over the noise draws; ``*`` marks
+    the model whose worst max is least (the one to trust on an unseen draw)."""
+    seeds = sorted({r["noise_seed"] for r in rows})
+    models = list(dict.fromkeys(r["model"] for r in rows))
+    for kind in dict.fromkeys(r["truth"] for r in rows):
+        print(f"\nWorst ΔE00 (mean / max) over noise seeds {seeds}; truth: {kind}")
+        print(f"{'material':18s}" + "".join(f"{m:>16s}" for m in models))
+        for mat in dict.fromkeys(r["material"] for r in rows):
+            cells = {}
+            for m in models:
+                rs = [r for r in rows if (r["material"], r["truth"], r["model"]) == (mat, kind, m)]
+                cells[m] = (max(r["dE00_mean"] for r in rs), max(r["dE00_max"] for r in rs))
+            best = min(cells, key=lambda m: (cells[m][1], cells[m][0]))
+            print(
+                f"{mat:18s}"
+                + "".join(
+                    f"{a:8.2f}/{b:6.2f}{'*' if m == best else ' '}" for m, (a, b) in cells.items()
+                )
+            )
 
 
 def fit_all(name: str, models: list[str], kind: str, noise_seed: int = 0) -> list[dict[str, Any]]:
@@ -229,10 +262,16 @@ def report(rows: list[dict[str, Any]], floors: dict[str, dict[str, Any]]) -> Non
     print("  swapped); a number = the nearest sample's distance in (theta_h, theta_d), deg")
     models = list(dict.fromkeys(r["model"] for r in rows))
     for kind in dict.fromkeys(r["truth"] for r in rows):
+        seed = rows[0]["noise_seed"]
         print(f"\nΔE00 (mean / max) at ASTM E2194, predicted from in-plane fits; truth: {kind}")
+        print(f"(noise seed {seed})")
         print(f"{'material':18s}" + "".join(f"{m:>16s}" for m in models))
         for mat in dict.fromkeys(r["material"] for r in rows):
-            cells = {r["model"]: r for r in rows if r["material"] == mat and r["truth"] == kind}
+            cells = {
+                r["model"]: r
+                for r in rows
+                if r["material"] == mat and r["truth"] == kind and r["noise_seed"] == seed
+            }
             best = min(cells, key=lambda m: cells[m]["dE00_mean"])
             line = f"{mat:18s}"
             for m in models:
@@ -246,16 +285,21 @@ def main() -> None:
     ap.add_argument("--materials", default=",".join(MATERIALS))
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--truth", choices=("raw", "reciprocal", "both"), default="both")
-    ap.add_argument("--noise-seed", type=int, default=0, help="seed of the tables' 2 %% noise")
+    ap.add_argument(
+        "--noise-seed", default="0", help="seed(s) of the tables' 2 %% noise: N, A-B or A,B,..."
+    )
     args = ap.parse_args()
     materials = args.materials.split(",")
     truths = ["raw", "reciprocal"] if args.truth == "both" else [args.truth]
     floors = {name: reciprocity_floor(name) for name in materials}
-    rows = run(materials, args.models.split(","), truths, args.noise_seed)
+    seeds = parse_seeds(args.noise_seed)
+    rows = [r for seed in seeds for r in run(materials, args.models.split(","), truths, seed)]
     report(rows, floors)
+    if len(seeds) > 1:
+        worst_over_seeds(rows)
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / "bench_goniochromatic.json"
-    doc = {"rows": rows, "reciprocity_floor": floors, "noise_seed": args.noise_seed}
+    doc = {"rows": rows, "reciprocity_floor": floors, "noise_seeds": seeds}
     doc["numpy"] = np.__version__
     out.write_text(json.dumps(doc, indent=1))
     print(f"wrote {out}")
