@@ -90,7 +90,10 @@ def _labs_at(material: Any, xs: Array, colors: MultiAngleColors) -> Array:
     """CIELAB ``(K, G, 3)`` of the material with each flat vector of ``xs`` ``(K, n)`` at the
     geometries of ``colors`` (as :func:`material_colors`; one colour conversion for all)."""
     wi, wo = geometry_vectors(colors.geometries)
-    beta = np.array([np.pi * _with_vector(material, x).evaluate(wi, wo) for x in xs])
+    if getattr(material, "source", None) is None and hasattr(material.model, "population_params"):
+        beta = np.pi * material.model.evaluate_population(xs, wi, wo)  # one call, no checks
+    else:
+        beta = np.array([np.pi * _with_vector(material, x).evaluate(wi, wo) for x in xs])
     if not np.all(np.isfinite(beta)):
         raise GonioError(f"material {material.name}: non-finite fr at a multi-angle geometry")
     return colors.space.to_lab(beta)
@@ -117,8 +120,12 @@ def color_uncertainty(
     space: Any | None = None,
     seed: int = 0,
     ridge: ArrayLike | None = None,
+    columns: ArrayLike | None = None,
 ) -> ColorUncertainty:
     """Delta-method CIELAB covariance and ΔE00 radius of ``material`` (see the module doc).
+
+    ``columns``: the entries of the vector that can move these colours (default: every entry
+    with variance); a colour table's other cells have a zero derivative and are skipped.
 
     ``cov_z``: covariance of the flat parameter vector in search coordinates ``(n, n)``;
     ``log_mask``: which entries are ``log10`` there. ``ridge``: parameter vectors (model units)
@@ -142,6 +149,8 @@ def color_uncertainty(
     z = np.where(log_mask, np.log10(np.maximum(x, 1e-300)), x)
     J = np.zeros((len(colors.geometries), 3, n))
     free = np.flatnonzero(np.diag(cov_z) > 0)
+    if columns is not None:
+        free = np.intersect1d(free, np.asarray(columns, dtype=np.intp))
     if free.size:
         steps = h * np.maximum(1.0, np.abs(z[free]))
         Z = np.repeat(z[None], 2 * free.size, axis=0)

@@ -87,22 +87,48 @@ def fit_color_table(
     *,
     seed: int | None = 1,
     smoothness: float | None = None,
+    uncertainty: bool = True,
 ) -> ColorTableFit:
     """Fit Eq. CT.1 to ``table``: base-model fit, then variable projection (Eq. CT.2).
 
     ``smoothness`` (``lambda``) defaults to the model's ``default_smoothness``
-    (:data:`SMOOTHNESS` for the coarse tables, 1e-7 for the fine ``*_table2f``)."""
+    (:data:`SMOOTHNESS` for the coarse tables, 1e-7 for the fine ``*_table2f``).
+    ``uncertainty``: put the intervals and ΔE00 radii of Eq. CT.4
+    (:mod:`gonio.fit.table_uncertainty`) in the material's provenance."""
     from . import _one_blas_thread
 
     if smoothness is None:
         m = get_model(model) if isinstance(model, str) else model
         smoothness = float(getattr(m, "default_smoothness", SMOOTHNESS))
     with _one_blas_thread():
-        return _fit_color_table(table, model, seed, smoothness)
+        return _fit_color_table(table, model, seed, smoothness, uncertainty)
+
+
+def table_uncertainty_record(
+    proj: TableProjection, shape: dict[str, float], coef: Any, names: list[str], mat: Material
+) -> dict[str, Any]:
+    """Intervals (Eq. CT.4) and the ΔE00 radius per ASTM E2194 geometry, for the provenance:
+    ``parameters`` holds the shape, ``cells_se`` the table colours' standard errors."""
+    from .diagnostics import color_record
+    from .table_uncertainty import color_cells, table_covariance
+
+    try:
+        unc = table_covariance(proj, shape, coef, names)
+    except (GonioError, np.linalg.LinAlgError) as exc:
+        return {"method": None, "note": f"no covariance (Eq. CT.4): {exc}"}
+    record = unc.as_dict(covariance=False)  # (6 K + shape)^2 numbers: not for the file
+    cells = {f"{n}{lab}" for n in mat.model.table_names for lab in mat.model.table_labels}
+    params = record["parameters"]
+    in_table = {k for k in params if k.rsplit("_", 1)[0] in cells}
+    record["cells_se"] = {k: params[k]["se"] for k in sorted(in_table, key=list(params).index)}
+    record["parameters"] = {k: v for k, v in params.items() if k not in in_table}
+    columns = color_cells(mat.model, "astm-e2194")
+    record["color"] = color_record(mat, unc, columns=columns)
+    return record
 
 
 def _fit_color_table(
-    table: SampleTable, model: str, seed: int | None, smoothness: float
+    table: SampleTable, model: str, seed: int | None, smoothness: float, uncertainty: bool
 ) -> ColorTableFit:
     from . import fit
 
@@ -145,6 +171,10 @@ def _fit_color_table(
         for k, lab in enumerate(m.table_labels):
             params[f"{n}{lab}"] = [float(coef[c, j * proj.k + k]) for c in range(3)]
     mat = Material(m, params, name=f"{model}-fit", channels=table.channels)
+    if uncertainty:
+        mat.provenance["uncertainty"] = table_uncertainty_record(
+            proj, shape, coef, [p.name for p in shape_p], mat
+        )
     m2 = float(score(mat, table)["M2"])
     return ColorTableFit(
         mat,

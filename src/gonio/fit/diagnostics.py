@@ -196,7 +196,11 @@ def fit_warnings(
 
 # ---------------------------------------------------------------------- provenance
 def color_record(
-    material: Any, unc: ParameterUncertainty, level: float = 0.95, ridge: Any = None
+    material: Any,
+    unc: ParameterUncertainty,
+    level: float = 0.95,
+    ridge: Any = None,
+    columns: Any = None,
 ) -> dict[str, Any]:
     """ΔE00 uncertainty per ASTM E2194 geometry (delta method, widened along an unidentified
     ridge by the colours of ``ridge``'s vectors, or the draws of a bootstrap);
@@ -206,7 +210,9 @@ def color_record(
     try:
         if unc.draws is not None:
             return color_spread(material, unc.draws, level=level).as_dict()
-        cu = color_uncertainty(material, unc.cov_z, unc.log_mask, level=level, ridge=ridge)
+        cu = color_uncertainty(
+            material, unc.cov_z, unc.log_mask, level=level, ridge=ridge, columns=columns
+        )
         return cu.as_dict()
     except GonioError as exc:
         return {"note": f"no colour uncertainty: {exc}"}

@@ -166,8 +166,9 @@ class ParameterUncertainty:
         lo, hi = self.intervals(level)
         return (truth >= lo) & (truth <= hi)
 
-    def as_dict(self, level: float = 0.95) -> dict[str, Any]:
-        """JSON-ready record for the material's provenance."""
+    def as_dict(self, level: float = 0.95, covariance: bool = True) -> dict[str, Any]:
+        """JSON-ready record for the material's provenance (``covariance``: with
+        ``cov_search``, the full matrix)."""
         lo, hi = self.intervals(level)
         params = {}
         for k, name in enumerate(self.names):
@@ -188,9 +189,10 @@ class ParameterUncertainty:
             "chi2_red": None if self.chi2_red is None else float(self.chi2_red),
             "search": ["log10" if m else "linear" for m in self.log_mask],
             "parameters": params,
-            "cov_search": [[float(v) for v in row] for row in self.cov_z],
             **self.info,
         }
+        if covariance:
+            out["cov_search"] = [[float(v) for v in row] for row in self.cov_z]
         return out
 
 

@@ -1,0 +1,171 @@
+"""How sure a colour-table fit (Eq. CT.1) is: the sandwich covariance of Eq. CT.2.
+
+Eq. CT.2 is penalised least squares: per channel ``c`` the data rows ``W_c (M_c(theta) x_c -
+y_c)`` (the M2 metric linearised at the data) and the penalty rows ``P_c x_c``. Linearised at
+the optimum in all unknowns ``u = (x_R, x_G, x_B, z)`` (``z``: the lobe shape in search
+coordinates, ``log10`` where the parameter is log-scaled), the estimator's covariance is::
+
+    Cov(u) = H^-1 S H^-1,   H = sum_c (J_c^T J_c + P~_c^T P~_c),
+                            S = sum_c J_c^T diag(e_c^2) J_c                              (CT.4)
+
+with ``J_c = [0 .. W_c M_c .. 0 | dr_c/dz]`` the data Jacobian (``dr_c/dz = W_c (B s_c)
+dL_c/dz``, central differences of the lobe), ``P~_c`` the penalty rows in ``x_c``'s block (the
+``x_c`` block of ``H`` is Eq. CT.3's ``G_c``) and ``e_n^2 = r_n^2 / (1 - h_nn)`` the squared
+residuals with their leverage (HC2, MacKinnon & White 1985). The residuals are taken per
+sample because the noise is not homoscedastic in M2's units (relative noise: a dim cell has
+much smaller residuals than the peak's), and a table's cell sees only its own samples. Cells on
+a bound at the optimum are held fixed (zero variance), as in
+:func:`gonio.fit.uncertainty.parameter_covariance`; ``H`` is Jacobi-scaled with the
+projection's ridge, so a cell only the penalty holds is regular (its variance is what its
+neighbours pass on through the penalty).
+
+It is the repeatability of the fit under the data's noise, like the delta method of the other
+models; it does not hold the bias of a model that cannot follow the material, nor of the
+penalty's linear extrapolation beyond the data (``benchmarks/bench_goniochromatic.py --noise-seed
+0-4`` reports how often the ΔE00 radius holds the truth of measured materials).
+Tests: ``tests/fit/test_table_uncertainty.py`` (the fixed-shape block against the stacked
+system's pseudo-inverse; coverage of refits of an unbiased table; the record in the provenance).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import GonioError
+from ..models.base import CHANNELS
+from .bounds import make_bounds
+from .table_projection import _RIDGE, TableProjection
+from .uncertainty import ParameterUncertainty
+
+__all__ = ["color_cells", "table_covariance"]
+
+Array = NDArray[np.float64]
+_STEP = 1e-5  # central-difference step of the lobe in search coordinates
+
+
+def table_covariance(
+    proj: TableProjection, shape: dict[str, float], coef: Array, shape_names: list[str]
+) -> ParameterUncertainty:
+    """Eq. CT.4 at the optimum ``(coef (3, 2K), shape)`` of :class:`TableProjection` ``proj``:
+    the covariance of the model's flat vector (search coordinates; zero for the shape
+    parameters not in ``shape_names``, which are then held fixed)."""
+    model, k2 = proj.model, 2 * proj.k
+    bounds = make_bounds(model)
+    log = {p.name: p.log_scale for p in model.parameters}
+    z = np.array([np.log10(shape[n]) if log[n] else shape[n] for n in shape_names])
+    lobes = proj.lobes([shape])[0]  # (3, N)
+    dlobe = _lobe_derivatives(proj, shape_names, z, log)  # (n_shape, 3, N)
+    # shape_names = []: the shape held fixed (the colours' covariance alone, Eq. CT.2's)
+    G, _ = proj.normal_equations(lobes[None])
+    G = G[0]  # (3, 2K, 2K): data + penalty, Eq. CT.3
+    ns = len(shape_names)
+    H = np.zeros((3 * k2 + ns, 3 * k2 + ns))
+    M = np.zeros_like(H)  # the sandwich's middle: data rows weighted by their squared residual
+    rms = np.empty(3)
+    for c in range(3):
+        a = np.hstack([proj.basis / np.pi, proj.basis * lobes[c][:, None]]) * proj.w[:, c : c + 1]
+        r = a @ coef[c] - proj.w[:, c] * proj.y[:, c]
+        lev = np.einsum("nk,kn->n", a, np.linalg.solve(G[c], a.T))  # leverage of each sample
+        e2 = r * r / np.clip(1.0 - lev, 0.05, 1.0)  # HC2 (MacKinnon & White 1985)
+        rms[c] = float(np.sqrt(np.mean(r * r)))
+        d = (proj.w[:, c] * (proj.basis @ coef[c, proj.k :]))[None] * dlobe[:, c]  # (ns, N)
+        blk, sh = slice(c * k2, (c + 1) * k2), slice(3 * k2, None)
+        H[blk, blk] += G[c]
+        H[blk, sh] += a.T @ d.T
+        H[sh, sh] += d @ d.T
+        M[blk, blk] += (a.T * e2) @ a
+        M[blk, sh] += (a.T * e2) @ d.T
+        M[sh, sh] += (d * e2) @ d.T
+    for X in (H, M):
+        X[3 * k2 :, : 3 * k2] = X[: 3 * k2, 3 * k2 :].T
+    flat = _flat_index(proj, model, shape_names)  # position of each unknown in the flat vector
+    x = np.asarray(model.pack(_params(proj, model, coef, shape)), dtype=np.float64)
+    u = bounds.to_unit(bounds.clip(x))
+    at_bound = (u <= 1e-7) | (u >= 1.0 - 1e-7)
+    free = ~at_bound[flat]
+    cov_u = np.zeros_like(H)
+    if not np.all(np.isfinite(H)):
+        raise GonioError(f"model {model.name}: non-finite covariance (Eq. CT.4)")
+    cov_u[np.ix_(free, free)] = _sandwich(H[np.ix_(free, free)], M[np.ix_(free, free)])
+    cov = np.zeros((x.size, x.size))
+    cov[np.ix_(flat, flat)] = cov_u
+    return ParameterUncertainty(
+        names=tuple(bounds.names),
+        x=x,
+        bounds=bounds,
+        cov_z=cov,
+        method="sandwich (Eq. CT.4)",
+        noise="per-sample residuals (HC2 sandwich)",
+        at_bound=at_bound,
+        info={"rms_residual_channels": [float(v) for v in rms]},
+    )
+
+
+def _sandwich(H: Array, M: Array) -> Array:
+    """``H^-1 M H^-1`` on the Jacobi-scaled ``H`` with the projection's ridge (a cell the
+    penalty alone holds is regular there, as in :class:`TableProjection`)."""
+    d = 1.0 / np.sqrt(np.maximum(np.diag(H), 1e-300))
+    Hs = H * d[:, None] * d[None, :]
+    Hs[np.diag_indices_from(Hs)] += _RIDGE
+    Hinv = np.linalg.inv(Hs)
+    return (Hinv @ (M * d[:, None] * d[None, :]) @ Hinv) * d[:, None] * d[None, :]
+
+
+def _lobe_derivatives(
+    proj: TableProjection, names: list[str], z: Array, log: dict[str, bool]
+) -> Array:
+    """``dL_c/dz_j`` ``(n_shape, 3, N)`` by central differences in search coordinates."""
+    if not names:
+        return np.zeros((0, 3, proj.n))
+    shapes = []
+    for j in range(len(names)):
+        for sgn in (1.0, -1.0):
+            zz = z.copy()
+            zz[j] += sgn * _STEP * max(1.0, abs(z[j]))
+            shapes.append(
+                {n: float(10.0**v if log[n] else v) for n, v in zip(names, zz, strict=True)}
+            )
+    lob = proj.lobes(shapes)  # (2 n, 3, N)
+    steps = 2.0 * _STEP * np.maximum(1.0, np.abs(z))
+    return (lob[0::2] - lob[1::2]) / steps[:, None, None]
+
+
+def _flat_index(proj: TableProjection, model: Any, shape_names: list[str]) -> NDArray[np.intp]:
+    """Flat-vector index of each unknown of CT.4, in ``(x_R, x_G, x_B, z)`` order."""
+    names = model.flat_names()
+    pos = {n: i for i, n in enumerate(names)}
+    out = []
+    for ch in CHANNELS:
+        for lin in model.table_names:
+            out += [pos[f"{lin}{lab}_{ch}"] for lab in model.table_labels]
+    out += [pos[n] for n in shape_names]
+    return np.array(out, dtype=np.intp)
+
+
+def _params(proj: TableProjection, model: Any, coef: Array, shape: dict[str, float]) -> dict:
+    params: dict[str, Any] = dict(shape)
+    for j, lin in enumerate(model.table_names):
+        for k, lab in enumerate(model.table_labels):
+            params[f"{lin}{lab}"] = [float(coef[c, j * proj.k + k]) for c in range(3)]
+    return params
+
+
+def color_cells(model: Any, geometries: Any) -> NDArray[np.intp]:
+    """Flat-vector entries that can move the colour at ``geometries`` (the cells whose basis is
+    non-zero there, every channel, and the shape): the columns of the colour Jacobian."""
+    from ..backend import NUMPY
+    from ..color.geometry import geometry_vectors, parse_geometries
+    from ..models import Geometry
+
+    wi, wo = geometry_vectors(parse_geometries(geometries))
+    basis = np.stack(model.table_basis(NUMPY, Geometry.from_vectors(wi, wo)), -1)  # (G, K)
+    labels = model.table_labels
+    cells = {f"{lin}{labels[k]}" for lin in model.table_names for k in range(len(labels))}
+    used = {f"{lin}{labels[k]}" for lin in model.table_names for k in np.flatnonzero(basis.any(0))}
+    keep = [
+        i for i, p in enumerate(model.flat_parameters()) if p.name not in cells or p.name in used
+    ]
+    return np.array(keep, dtype=np.intp)

@@ -1,0 +1,132 @@
+"""The colour-table fits' covariance (Eq. CT.4, :mod:`gonio.fit.table_uncertainty`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import gonio.fit.color_table as ct
+from gonio.color import material_colors
+from gonio.color.colorimetry import delta_e00
+from gonio.fit.table_uncertainty import color_cells, table_covariance
+from gonio.material import Material, sample_material
+from gonio.models import get_model
+
+MODEL = "ggx_table2"  # 8 x 6 cells: a few hundred unknowns, fits in a fraction of a second
+
+
+def _truth() -> Material:
+    """A colour-shifting table with zero second differences (no penalty bias): the cells
+    follow a linear trend in the theta_d knot index, a different one per channel."""
+    m = get_model(MODEL)
+    base = {"kd": [0.30, 0.20, 0.10], "ks": [0.8, 0.9, 1.0], "alpha": 0.12, "eta": 1.6}
+    params = m.from_base(base)
+    for lab in m.table_labels:
+        k = int(lab.split("_")[0])
+        params[f"kd{lab}"] = [0.30 - 0.02 * k, 0.20 + 0.02 * k, 0.10 + 0.01 * k]
+        params[f"ks{lab}"] = [0.8 + 0.03 * k, 0.9 - 0.04 * k, 1.0]
+    return Material(m, params, channels="srgb_linear")
+
+
+def _fit_capturing(table, monkeypatch):
+    seen = {}
+    orig = ct.table_uncertainty_record
+
+    def spy(proj, shape, coef, names, mat):
+        seen.update(proj=proj, shape=shape, coef=coef, names=names)
+        return orig(proj, shape, coef, names, mat)
+
+    monkeypatch.setattr(ct, "table_uncertainty_record", spy)
+    return ct.fit_color_table(table, MODEL, seed=1), seen
+
+
+def test_fixed_shape_block_is_the_stacked_systems_sandwich(monkeypatch) -> None:
+    """Shape held fixed, CT.4 is the sandwich of the linear estimator of Eq. CT.2; computed
+    here a second way: the pseudo-inverse of the stacked (data + penalty) system by SVD."""
+    table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=3)
+    res, s = _fit_capturing(table, monkeypatch)
+    proj, coef = s["proj"], s["coef"]
+    unc = table_covariance(proj, s["shape"], coef, [])
+    m = res.material.model
+    pos = {n: i for i, n in enumerate(m.flat_names())}
+    lobes = proj.lobes([s["shape"]])[0]
+    for c, ch in enumerate("rgb"):
+        a = np.hstack([proj.basis / np.pi, proj.basis * lobes[c][:, None]]) * proj.w[:, c : c + 1]
+        stacked = np.vstack([a, proj.penalty[c]])
+        pinv = np.linalg.pinv(stacked)[:, : len(a)]  # x = pinv [W y; 0]
+        r = a @ coef[c] - proj.w[:, c] * proj.y[:, c]
+        lev = np.einsum("kn,nk->n", pinv, a)  # diag(a pinv)
+        ref = (pinv * (r * r / (1.0 - lev))) @ pinv.T
+        idx = [pos[f"{n}{lab}_{ch}"] for n in m.table_names for lab in m.table_labels]
+        got = unc.cov_z[np.ix_(idx, idx)]
+        free = ~unc.at_bound[idx]
+        scale = np.sqrt(np.outer(np.diag(ref), np.diag(ref)))[np.ix_(free, free)]
+        assert np.abs(got[np.ix_(free, free)] - ref[np.ix_(free, free)]).max() < 1e-6 * scale.max()
+    assert not unc.cov_z[-2:].any()  # the shape was held fixed
+
+
+def test_colour_radii_hold_refits_of_an_unbiased_table() -> None:
+    """40 noise draws of a table the model can represent without penalty bias: the ΔE00
+    radius (95 %) of each fit holds the true colour at the six E2194 geometries about 95 %
+    of the time (binomial 3 sigma over 240 checks: 0.91-0.99; a radius 2x too small or too
+    large fails)."""
+    truth = _truth()
+    lab_true = material_colors(truth).lab
+    held = []
+    for seed in range(40):
+        table = sample_material(truth, geometry="in-plane", noise=0.02, seed=100 + seed)
+        fit = ct.fit_color_table(table, MODEL, seed=1)
+        rec = fit.material.provenance["uncertainty"]["color"]["geometries"]
+        de = delta_e00(material_colors(fit.material).lab, lab_true)
+        held += list(de <= np.array([g["dE00"] for g in rec]))
+    assert 0.88 <= np.mean(held) <= 0.995
+
+
+def test_record_splits_shape_from_cells_and_names_its_method() -> None:
+    table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=5)
+    fit = ct.fit_color_table(table, MODEL, seed=1)
+    rec = fit.material.provenance["uncertainty"]
+    assert rec["method"] == "sandwich (Eq. CT.4)"
+    assert set(rec["parameters"]) == {"alpha", "eta"}
+    assert len(rec["cells_se"]) == 2 * 48 * 3
+    assert all(v is None or v >= 0 for v in rec["cells_se"].values())
+    assert all(g["dE00"] > 0 for g in rec["color"]["geometries"])
+    lo, hi = rec["parameters"]["alpha"]["lower"], rec["parameters"]["alpha"]["upper"]
+    assert lo < 0.12 < hi
+    no_unc = ct.fit_color_table(table, MODEL, seed=1, uncertainty=False)
+    assert "uncertainty" not in no_unc.material.provenance
+    assert no_unc.material.params == fit.material.params  # the record changes no colour
+
+
+def test_colour_cells_are_the_only_columns_that_move_the_colours() -> None:
+    """Perturbing any entry outside :func:`color_cells` leaves the E2194 fr unchanged."""
+    mat = _truth()
+    m = mat.model
+    keep = set(color_cells(m, "astm-e2194").tolist())
+    x = m.pack(mat.params)
+    ref = material_colors(mat).lab
+    rng = np.random.default_rng(0)
+    outside = [i for i in range(x.size) if i not in keep]
+    assert 0 < len(keep) < x.size and outside
+    y = x.copy()
+    y[outside] *= 1.0 + 0.5 * rng.random(len(outside))
+    moved = material_colors(Material(m, m.unpack(y), channels=mat.channels)).lab
+    assert np.abs(moved - ref).max() < 1e-9
+    inside = sorted(keep - {x.size - 1, x.size - 2})[0]
+    y = x.copy()
+    y[inside] *= 1.5
+    moved = material_colors(Material(m, m.unpack(y), channels=mat.channels)).lab
+    assert np.abs(moved - ref).max() > 1e-3
+
+
+def test_a_failed_covariance_leaves_a_note_and_the_fit(monkeypatch) -> None:
+    import gonio.fit.table_uncertainty as tu
+
+    def singular(*args, **kwargs):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=5)
+    monkeypatch.setattr(tu, "table_covariance", singular)
+    fit = ct.fit_color_table(table, MODEL, seed=1)
+    rec = fit.material.provenance["uncertainty"]
+    assert rec["method"] is None and "Singular matrix" in rec["note"]
+    assert fit.m2 > 0
