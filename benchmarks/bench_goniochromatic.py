@@ -199,14 +199,33 @@ def worst_over_seeds(rows: list[dict[str, Any]]) -> None:
                     f"{a:8.2f}/{b:6.2f}{'*' if m == best else ' '}" for m, (a, b) in cells.items()
                 )
             )
+        radius_coverage([r for r in rows if r["truth"] == kind], models)
+
+
+def radius_coverage(rows: list[dict[str, Any]], models: list[str]) -> None:
+    """How often each model's own 95 % ΔE00 radius holds the truth's colour, over materials
+    and noise draws: at the geometries the table holds, and at the extrapolated ones."""
+    print("  the fit's 95 % ΔE00 radius holds the truth (in the table / extrapolated):")
+    for m in models:
+        held: dict[bool, list[bool]] = {False: [], True: []}
+        for r in rows:
+            if r["model"] == m and r.get("dE00_radius"):
+                for de, rad, out in zip(
+                    r["dE00"], r["dE00_radius"], r["extrapolated"], strict=True
+                ):
+                    held[out].append(de <= rad)
+        cells = [f"{np.mean(v):4.0%} of {len(v):3d}" if v else "   -      " for v in held.values()]
+        print(f"    {m:14s} {cells[0]} / {cells[1]}")
 
 
 def fit_all(name: str, models: list[str], kind: str, noise_seed: int = 0) -> list[dict[str, Any]]:
     """Every model fitted to ``name``'s in-plane table of truth ``kind``, judged in colour."""
     table, truth, channels = truth_of(name, kind, noise_seed)
+    outside = [d > 0.5 for d in table_reach(table, truth.geometries)["table_distance_deg"]]
     rows = []
     for model in models:
-        rows.append({"material": name, "truth": kind, **fit_one(table, truth, channels, model)})
+        row = {"material": name, "truth": kind, **fit_one(table, truth, channels, model)}
+        rows.append({**row, "extrapolated": outside})
         r = rows[-1]
         print(
             f"  {name:18s} {kind:10s} {model:10s} dE00 mean {r['dE00_mean']:6.2f} "
@@ -228,6 +247,8 @@ def fit_one(table: Any, truth: MultiAngleColors, channels: str, model: str) -> d
     seconds = time.perf_counter() - t0
     fitted = Material(res.material.model, res.material.params, channels=channels)
     cmp = compare_colors(truth, material_colors(fitted))
+    color = (res.material.provenance.get("uncertainty") or {}).get("color") or {}
+    radius = [float(g["dE00"]) for g in color.get("geometries", [])] or None
     return {
         "model": model,
         "n_samples": len(table),
@@ -235,6 +256,7 @@ def fit_one(table: Any, truth: MultiAngleColors, channels: str, model: str) -> d
         "fit_s": seconds,
         **cmp.summary(),
         "dE00": [float(v) for v in cmp.de00],
+        "dE00_radius": radius,  # the fit's own 95 % radius (delta method / Eq. CT.4)
         "geometries": [g.name for g in truth.geometries],
         "params": {
             k: (list(map(float, v)) if isinstance(v, list | tuple) else float(v))
