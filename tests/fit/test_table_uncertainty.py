@@ -130,3 +130,14 @@ def test_a_failed_covariance_leaves_a_note_and_the_fit(monkeypatch) -> None:
     rec = fit.material.provenance["uncertainty"]
     assert rec["method"] is None and "Singular matrix" in rec["note"]
     assert fit.m2 > 0
+
+
+def test_fit_passes_uncertainty_through_to_the_table_fit() -> None:
+    from gonio.fit import fit
+
+    table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=5)
+    with_unc = fit(table, MODEL, "m2", "hybrid", seed=1)
+    without = fit(table, MODEL, "m2", "hybrid", seed=1, uncertainty=False)
+    assert with_unc.material.provenance["uncertainty"]["method"] == "sandwich (Eq. CT.4)"
+    assert "uncertainty" not in without.material.provenance
+    assert np.array_equal(with_unc.x, without.x)

@@ -190,7 +190,7 @@ def fit(
     from .color_table import is_color_table, table_fit_result
 
     if is_color_table(model):  # Eq. CT.2: its own variable projection (gonio.fit.color_table)
-        return table_fit_result(table, model, metric, seed)
+        return table_fit_result(table, model, metric, seed, uncertainty=uncertainty)
     if restarts is None:
         per_channel = getattr(
             get_model(model) if isinstance(model, str) else model, "per_channel_shape", None

@@ -222,7 +222,9 @@ def is_color_table(model: Any) -> bool:
     return hasattr(m, "table_names")
 
 
-def table_fit_result(table: SampleTable, model: Any, metric: str, seed: int | None) -> FitResult:
+def table_fit_result(
+    table: SampleTable, model: Any, metric: str, seed: int | None, uncertainty: bool = True
+) -> FitResult:
     """:func:`fit_color_table` as the :class:`~gonio.fit.result.FitResult` of :func:`gonio.fit.fit`.
 
     Only the M2 metric (the one CT.2 linearises) is supported.
@@ -232,7 +234,7 @@ def table_fit_result(table: SampleTable, model: Any, metric: str, seed: int | No
         raise GonioError(
             f"colour-table model {name}: only the m2 metric is supported, not {metric}"
         )
-    res = fit_color_table(table, name, seed=seed)
+    res = fit_color_table(table, name, seed=seed, uncertainty=uncertainty)
     m = res.material.model
     return FitResult(
         x=m.pack(res.material.params),
