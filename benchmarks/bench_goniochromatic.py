@@ -256,7 +256,7 @@ def fit_one(table: Any, truth: MultiAngleColors, channels: str, model: str) -> d
         "fit_s": seconds,
         **cmp.summary(),
         "dE00": [float(v) for v in cmp.de00],
-        "dE00_radius": radius,  # the fit's own 95 % radius (delta method / Eq. CT.4)
+        "dE00_radius": radius,  # the fit's own 95 % radius (delta method / Eq. CT.5)
         "geometries": [g.name for g in truth.geometries],
         "params": {
             k: (list(map(float, v)) if isinstance(v, list | tuple) else float(v))

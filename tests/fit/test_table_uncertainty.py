@@ -1,4 +1,4 @@
-"""The colour-table fits' covariance (Eq. CT.4, :mod:`gonio.fit.table_uncertainty`)."""
+"""The colour-table fits' covariance (Eq. CT.5, :mod:`gonio.fit.table_uncertainty`)."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def _fit_capturing(table, monkeypatch):
 
 
 def test_fixed_shape_block_is_the_stacked_systems_sandwich(monkeypatch) -> None:
-    """Shape held fixed, CT.4 is the sandwich of the linear estimator of Eq. CT.2; computed
+    """Shape held fixed, CT.5 is the sandwich of the linear estimator of Eq. CT.2; computed
     here a second way: the pseudo-inverse of the stacked (data + penalty) system by SVD."""
     table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=3)
     res, s = _fit_capturing(table, monkeypatch)
@@ -85,7 +85,7 @@ def test_record_splits_shape_from_cells_and_names_its_method() -> None:
     table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=5)
     fit = ct.fit_color_table(table, MODEL, seed=1)
     rec = fit.material.provenance["uncertainty"]
-    assert rec["method"] == "sandwich (Eq. CT.4)"
+    assert rec["method"] == "sandwich (Eq. CT.5)"
     assert set(rec["parameters"]) == {"alpha", "eta"}
     assert len(rec["cells_se"]) == 2 * 48 * 3
     assert all(v is None or v >= 0 for v in rec["cells_se"].values())
@@ -138,6 +138,6 @@ def test_fit_passes_uncertainty_through_to_the_table_fit() -> None:
     table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=5)
     with_unc = fit(table, MODEL, "m2", "hybrid", seed=1)
     without = fit(table, MODEL, "m2", "hybrid", seed=1, uncertainty=False)
-    assert with_unc.material.provenance["uncertainty"]["method"] == "sandwich (Eq. CT.4)"
+    assert with_unc.material.provenance["uncertainty"]["method"] == "sandwich (Eq. CT.5)"
     assert "uncertainty" not in without.material.provenance
     assert np.array_equal(with_unc.x, without.x)

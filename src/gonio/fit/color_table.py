@@ -93,7 +93,7 @@ def fit_color_table(
 
     ``smoothness`` (``lambda``) defaults to the model's ``default_smoothness``
     (:data:`SMOOTHNESS` for the coarse tables, 1e-7 for the fine ``*_table2f``).
-    ``uncertainty``: put the intervals and ΔE00 radii of Eq. CT.4
+    ``uncertainty``: put the intervals and ΔE00 radii of Eq. CT.5
     (:mod:`gonio.fit.table_uncertainty`) in the material's provenance."""
     from . import _one_blas_thread
 
@@ -107,7 +107,7 @@ def fit_color_table(
 def table_uncertainty_record(
     proj: TableProjection, shape: dict[str, float], coef: Any, names: list[str], mat: Material
 ) -> dict[str, Any]:
-    """Intervals (Eq. CT.4) and the ΔE00 radius per ASTM E2194 geometry, for the provenance:
+    """Intervals (Eq. CT.5) and the ΔE00 radius per ASTM E2194 geometry, for the provenance:
     ``parameters`` holds the shape, ``cells_se`` the table colours' standard errors."""
     from .diagnostics import color_record
     from .table_uncertainty import color_cells, table_covariance
@@ -115,7 +115,7 @@ def table_uncertainty_record(
     try:
         unc = table_covariance(proj, shape, coef, names)
     except (GonioError, np.linalg.LinAlgError) as exc:
-        return {"method": None, "note": f"no covariance (Eq. CT.4): {exc}"}
+        return {"method": None, "note": f"no covariance (Eq. CT.5): {exc}"}
     record = unc.as_dict(covariance=False)  # (6 K + shape)^2 numbers: not for the file
     cells = {f"{n}{lab}" for n in mat.model.table_names for lab in mat.model.table_labels}
     params = record["parameters"]

@@ -6,7 +6,7 @@ the optimum in all unknowns ``u = (x_R, x_G, x_B, z)`` (``z``: the lobe shape in
 coordinates, ``log10`` where the parameter is log-scaled), the estimator's covariance is::
 
     Cov(u) = H^-1 S H^-1,   H = sum_c (J_c^T J_c + P~_c^T P~_c),
-                            S = sum_c J_c^T diag(e_c^2) J_c                              (CT.4)
+                            S = sum_c J_c^T diag(e_c^2) J_c                              (CT.5)
 
 with ``J_c = [0 .. W_c M_c .. 0 | dr_c/dz]`` the data Jacobian (``dr_c/dz = W_c (B s_c)
 dL_c/dz``, central differences of the lobe), ``P~_c`` the penalty rows in ``x_c``'s block (the
@@ -49,7 +49,7 @@ _STEP = 1e-5  # central-difference step of the lobe in search coordinates
 def table_covariance(
     proj: TableProjection, shape: dict[str, float], coef: Array, shape_names: list[str]
 ) -> ParameterUncertainty:
-    """Eq. CT.4 at the optimum ``(coef (3, 2K), shape)`` of :class:`TableProjection` ``proj``:
+    """Eq. CT.5 at the optimum ``(coef (3, 2K), shape)`` of :class:`TableProjection` ``proj``:
     the covariance of the model's flat vector (search coordinates; zero for the shape
     parameters not in ``shape_names``, which are then held fixed)."""
     model, k2 = proj.model, 2 * proj.k
@@ -88,7 +88,7 @@ def table_covariance(
     free = ~at_bound[flat]
     cov_u = np.zeros_like(H)
     if not np.all(np.isfinite(H)):
-        raise GonioError(f"model {model.name}: non-finite covariance (Eq. CT.4)")
+        raise GonioError(f"model {model.name}: non-finite covariance (Eq. CT.5)")
     cov_u[np.ix_(free, free)] = _sandwich(H[np.ix_(free, free)], M[np.ix_(free, free)])
     cov = np.zeros((x.size, x.size))
     cov[np.ix_(flat, flat)] = cov_u
@@ -97,7 +97,7 @@ def table_covariance(
         x=x,
         bounds=bounds,
         cov_z=cov,
-        method="sandwich (Eq. CT.4)",
+        method="sandwich (Eq. CT.5)",
         noise="per-sample residuals (HC2 sandwich)",
         at_bound=at_bound,
         info={"rms_residual_channels": [float(v) for v in rms]},
@@ -134,7 +134,7 @@ def _lobe_derivatives(
 
 
 def _flat_index(proj: TableProjection, model: Any, shape_names: list[str]) -> NDArray[np.intp]:
-    """Flat-vector index of each unknown of CT.4, in ``(x_R, x_G, x_B, z)`` order."""
+    """Flat-vector index of each unknown of CT.5, in ``(x_R, x_G, x_B, z)`` order."""
     names = model.flat_names()
     pos = {n: i for i, n in enumerate(names)}
     out = []
