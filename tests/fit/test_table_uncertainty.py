@@ -141,3 +141,21 @@ def test_fit_passes_uncertainty_through_to_the_table_fit() -> None:
     assert with_unc.material.provenance["uncertainty"]["method"] == "sandwich (Eq. CT.5)"
     assert "uncertainty" not in without.material.provenance
     assert np.array_equal(with_unc.x, without.x)
+
+
+def test_block_sandwich_equals_the_dense_one() -> None:
+    """The Schur-complement form (channels coupled only through the shape) against the
+    explicit inverse, on random block-bordered matrices of the layout CT.5 builds."""
+    from gonio.fit.table_uncertainty import block_sandwich, dense_sandwich
+
+    rng = np.random.default_rng(4)
+    for sizes in ((7, 5, 6, 2), (9, 9, 9, 0), (4, 6, 5, 3)):
+        owner = np.repeat(np.arange(4), sizes)
+        n = owner.size
+        coupled = (owner[:, None] == owner[None, :]) | (owner[:, None] == 3) | (owner[None, :] == 3)
+        J = rng.standard_normal((3 * n, n))
+        H = np.where(coupled, J.T @ J + np.eye(n), 0.0)
+        E = rng.standard_normal((2 * n, n))
+        M = np.where(coupled, E.T @ E, 0.0)
+        ref = dense_sandwich(H, M)
+        assert np.allclose(block_sandwich(H, M, owner), ref, rtol=1e-9, atol=1e-12 * abs(ref).max())

@@ -161,7 +161,8 @@ def color_uncertainty(
         labs = _labs_at(material, X, colors)  # (2k, G, 3)
         diff = (labs[: free.size] - labs[free.size :]) / (2.0 * steps)[:, None, None]
         J[:, :, free] = np.moveaxis(diff, 0, -1)
-    lab_cov = np.einsum("gik,kl,gjl->gij", J, cov_z, J)
+    Jf = J[:, :, free]  # the other columns are zero
+    lab_cov = np.einsum("gik,kl,gjl->gij", Jf, cov_z[np.ix_(free, free)], Jf, optimize=True)
     radius = de00_radius(colors.lab, lab_cov, level, seed)
     ridge_de = None
     if ridge is not None and np.asarray(ridge).size:

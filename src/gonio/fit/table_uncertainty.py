@@ -68,7 +68,7 @@ def table_covariance(
     for c in range(3):
         a = np.hstack([proj.basis / np.pi, proj.basis * lobes[c][:, None]]) * proj.w[:, c : c + 1]
         r = a @ coef[c] - proj.w[:, c] * proj.y[:, c]
-        lev = np.einsum("nk,kn->n", a, np.linalg.solve(G[c], a.T))  # leverage of each sample
+        lev = _leverage(a, G[c], proj.basis > 0)
         e2 = r * r / np.clip(1.0 - lev, 0.05, 1.0)  # HC2 (MacKinnon & White 1985)
         rms[c] = float(np.sqrt(np.mean(r * r)))
         d = (proj.w[:, c] * (proj.basis @ coef[c, proj.k :]))[None] * dlobe[:, c]  # (ns, N)
@@ -89,7 +89,8 @@ def table_covariance(
     cov_u = np.zeros_like(H)
     if not np.all(np.isfinite(H)):
         raise GonioError(f"model {model.name}: non-finite covariance (Eq. CT.5)")
-    cov_u[np.ix_(free, free)] = _sandwich(H[np.ix_(free, free)], M[np.ix_(free, free)])
+    owner = np.repeat(np.arange(4), [k2, k2, k2, ns])[free]  # channel 0-2, or 3: the shape
+    cov_u[np.ix_(free, free)] = block_sandwich(H[np.ix_(free, free)], M[np.ix_(free, free)], owner)
     cov = np.zeros((x.size, x.size))
     cov[np.ix_(flat, flat)] = cov_u
     return ParameterUncertainty(
@@ -104,14 +105,70 @@ def table_covariance(
     )
 
 
-def _sandwich(H: Array, M: Array) -> Array:
-    """``H^-1 M H^-1`` on the Jacobi-scaled ``H`` with the projection's ridge (a cell the
-    penalty alone holds is regular there, as in :class:`TableProjection`)."""
+def _leverage(a: Array, G: Array, occupied: NDArray[np.bool_]) -> Array:
+    """``h_nn = a_n G^-1 a_n^T`` of each sample; ``a_n`` is non-zero only on the cells the
+    sample touches (``occupied``, twice: diffuse and specular), so one ``G^-1`` and a gather."""
+    Ginv = np.linalg.inv(G)
+    cells = np.argsort(~occupied, axis=1, kind="stable")[:, : occupied.sum(1).max()]
+    k = G.shape[0] // 2
+    idx = np.concatenate([cells, cells + k], axis=1)  # (N, 2 m)
+    an = np.take_along_axis(a, idx, axis=1)  # zeros where a row touches fewer cells
+    return np.einsum("ni,nij,nj->n", an, Ginv[idx[:, :, None], idx[:, None, :]], an)
+
+
+def scaled(H: Array) -> tuple[Array, Array]:
+    """``(D H D + ridge I, d)``, ``D = diag(d) = diag(H)^-1/2``: the projection's scaling."""
     d = 1.0 / np.sqrt(np.maximum(np.diag(H), 1e-300))
     Hs = H * d[:, None] * d[None, :]
     Hs[np.diag_indices_from(Hs)] += _RIDGE
+    return Hs, d
+
+
+def dense_sandwich(H: Array, M: Array) -> Array:
+    """``H^-1 M H^-1`` on the scaled ``H`` (the reference of :func:`block_sandwich`)."""
+    Hs, d = scaled(H)
     Hinv = np.linalg.inv(Hs)
     return (Hinv @ (M * d[:, None] * d[None, :]) @ Hinv) * d[:, None] * d[None, :]
+
+
+def block_sandwich(H: Array, M: Array, owner: NDArray[np.intp]) -> Array:
+    """:func:`dense_sandwich` for ``H``, ``M`` that couple the channels only through the shape
+    (``owner``: 0-2 a channel's cell, 3 the shape). With ``A = blockdiag(A_c)`` the channel
+    blocks, ``Y = A^-1 H_xs``, the Schur complement ``S = H_ss - H_sx Y`` and ``Z = [Y; -I]``,
+    ``H^-1 = A^-1 + Z S^-1 Z^T`` (``A^-1`` zero on the shape), so ``H^-1 M H^-1`` is
+    ``blockdiag(A_c^-1 M_cc A_c^-1)`` plus terms of rank ``<= 2 n_shape``: ``~3 k^3``
+    instead of ``~3 n^3`` operations."""
+    Hs, d = scaled(H)
+    Ms = M * d[:, None] * d[None, :]
+    n = Hs.shape[0]
+    sh = np.flatnonzero(owner == 3)
+    blocks = [np.flatnonzero(owner == c) for c in range(3)]
+    Ainv = [np.linalg.inv(Hs[np.ix_(b, b)]) for b in blocks]
+    Z = np.zeros((n, sh.size))
+    Z[sh, np.arange(sh.size)] = -1.0
+    for b, ai in zip(blocks, Ainv, strict=True):
+        Z[b] = ai @ Hs[np.ix_(b, sh)]
+    Sinv = (
+        np.linalg.inv(
+            Hs[np.ix_(sh, sh)]
+            - Hs[np.ix_(sh, np.setdiff1d(np.arange(n), sh))] @ Z[np.setdiff1d(np.arange(n), sh)]
+        )
+        if sh.size
+        else np.zeros((0, 0))
+    )
+    P = np.zeros((n, n))  # A^-1 M: row block c has columns c and the shape
+    for b, ai in zip(blocks, Ainv, strict=True):
+        cols = np.concatenate([b, sh])
+        P[np.ix_(b, cols)] = ai @ Ms[np.ix_(b, cols)]
+    W = Sinv @ (Z.T @ Ms)  # (n_shape, n)
+    WA = np.zeros_like(W)  # W A^-1
+    out = np.zeros((n, n))
+    for b, ai in zip(blocks, Ainv, strict=True):
+        out[np.ix_(b, b)] = P[np.ix_(b, b)] @ ai
+        WA[:, b] = W[:, b] @ ai
+    TZ = P @ Z + Z @ (W @ Z)
+    out += Z @ WA + (TZ @ Sinv) @ Z.T
+    return out * d[:, None] * d[None, :]
 
 
 def _lobe_derivatives(
