@@ -264,15 +264,24 @@ class DrJitOps(Ops):
         UInt = dr.uint32_array_t(Float)
         key = (id(table), Float, "rows")
         if key not in self._tables:  # the table flattened row by row, kept alive with it
-            flat = Float(np.ascontiguousarray(table).ravel())
+            flat = _aligned(dr, Float, table)
             dr.make_opaque(flat)
             self._tables[key] = (table, [flat])
         flat = self._tables[key][1][0]
         t = dr.clip(x * (1.0 / step), 0.0, table.shape[0] - 1.0)
         i = dr.minimum(UInt(dr.floor(t)), table.shape[0] - 2)
-        ArrayX = getattr(sys.modules[Float.__module__], "ArrayXf" + Float.__name__[5:])
-        rows = dr.gather(ArrayX, flat, i, shape=(table.shape[1], dr.width(i)))  # packet load
-        return t - Float(i), [rows[k] for k in range(columns or table.shape[1])]
+        rows = _packet(dr, Float, flat, i, table.shape[1])
+        return t - Float(i), rows[: columns or table.shape[1]]
+
+    def gather_rows(self, rows: np.ndarray, index: Any, Float: Any) -> list[Any]:
+        """Row ``index`` of a numpy table ``rows`` ``(n, k)`` as ``k`` arrays of type ``Float``:
+        one packet load per lane (the rows padded to a power of two), where ``k`` separate
+        gathers cost 2-3x more (a population's parameters, gathered into its lanes)."""
+        n, k = rows.shape
+        width = 1 << max(1, (k - 1).bit_length())
+        padded = np.zeros((n, width))
+        padded[:, :k] = rows
+        return _packet(self.dr, Float, _aligned(self.dr, Float, padded), index, width)[:k]
 
     def _columns(self, table: np.ndarray, Float: Any) -> list[Any]:
         """The columns of a (cached, read-only) table as Dr.Jit arrays of type ``Float``."""
@@ -295,6 +304,28 @@ class DrJitOps(Ops):
 
 
 NUMPY = NumpyOps()
+
+
+def _aligned(dr: Any, Float: Any, values: np.ndarray) -> Any:
+    """``values`` flattened (row by row) into a Dr.Jit ``Float`` array in 64-byte aligned memory.
+
+    ``Float(ndarray)`` maps numpy's buffer where it lies; the LLVM backend marks a buffer that
+    is not vector-aligned and then splits every packet gather from it into one gather per
+    entry (2-3x slower; at random, as numpy's allocator places the buffer)."""
+    dtype = np.dtype(np.float64 if dr.type_v(Float) == dr.VarType.Float64 else np.float32)
+    buf = np.empty(values.size + 64 // dtype.itemsize, dtype=dtype)
+    start = (-buf.ctypes.data % 64) // dtype.itemsize
+    out = buf[start : start + values.size]
+    out[:] = np.ravel(values)
+    return Float(out)  # maps ``out`` (which keeps ``buf`` alive) or copies it
+
+
+def _packet(dr: Any, Float: Any, flat: Any, index: Any, width: int) -> list[Any]:
+    """Row ``index`` of the row-major ``(n, width)`` table ``flat`` (``width`` a power of two):
+    one packet gather (a vector load and a transpose per lane)."""
+    ArrayX = getattr(sys.modules[Float.__module__], "ArrayXf" + Float.__name__[5:])
+    rows = dr.gather(ArrayX, flat, index, shape=(width, dr.width(index)))
+    return [rows[k] for k in range(width)]
 
 
 def _point_drjit_at_llvm19() -> None:

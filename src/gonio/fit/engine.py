@@ -162,9 +162,7 @@ class DrJitCost:
 
     def _columns(self, X: Array, p: Any) -> dict[str, Any]:
         """The population's parameters gathered into the lanes, grouped by name."""
-        dr, F = self.dr, self.Float
-        cols = [dr.gather(F, F(np.ascontiguousarray(X[:, k])), p) for k in range(X.shape[1])]
-        return self.model.group_flat(cols)
+        return self.model.group_flat(self.ops.gather_rows(X, p, self.Float))
 
     def population_fr(self, X: ArrayLike) -> tuple[Any, Any, Any]:
         """fr of a population on ``P x N`` lanes, per channel (lazy Dr.Jit arrays)."""
