@@ -263,25 +263,33 @@ class DrJitOps(Ops):
         Float = dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x)
         UInt = dr.uint32_array_t(Float)
         key = (id(table), Float, "rows")
-        if key not in self._tables:  # the table flattened row by row, kept alive with it
-            flat = _aligned(dr, Float, table)
-            dr.make_opaque(flat)
-            self._tables[key] = (table, [flat])
-        flat = self._tables[key][1][0]
+        if key not in self._tables:  # the table in aligned memory, kept alive with it
+            self._tables[key] = (table, [self.row_table(table, Float)])
+        rows = self._tables[key][1][0]
         t = dr.clip(x * (1.0 / step), 0.0, table.shape[0] - 1.0)
         i = dr.minimum(UInt(dr.floor(t)), table.shape[0] - 2)
-        rows = _packet(dr, Float, flat, i, table.shape[1])
-        return t - Float(i), rows[: columns or table.shape[1]]
+        return t - Float(i), self.gather_rows(rows, i, columns or table.shape[1])
 
-    def gather_rows(self, rows: np.ndarray, index: Any, Float: Any) -> list[Any]:
-        """Row ``index`` of a numpy table ``rows`` ``(n, k)`` as ``k`` arrays of type ``Float``:
-        one packet load per lane (the rows padded to a power of two), where ``k`` separate
-        gathers cost 2-3x more (a population's parameters, gathered into its lanes)."""
+    def row_table(self, rows: np.ndarray, Float: Any) -> tuple[Any, int]:
+        """``(flat, width)``: a numpy table ``(n, k)`` for :meth:`gather_rows`, its rows padded
+        to ``width`` (a power of two), row by row in 64-byte aligned Dr.Jit memory (opaque)."""
         n, k = rows.shape
         width = 1 << max(1, (k - 1).bit_length())
         padded = np.zeros((n, width))
         padded[:, :k] = rows
-        return _packet(self.dr, Float, _aligned(self.dr, Float, padded), index, width)[:k]
+        flat = _aligned(self.dr, Float, padded)
+        self.dr.make_opaque(flat)
+        return flat, width
+
+    def gather_rows(self, table: tuple[Any, int], index: Any, columns: int) -> list[Any]:
+        """The first ``columns`` entries of row ``index`` of a :meth:`row_table`, as arrays:
+        one packet gather per lane (a vector load and a transpose), where one gather per entry
+        costs 2-3x more."""
+        dr, (flat, width) = self.dr, table
+        Float = type(flat)
+        ArrayX = getattr(sys.modules[Float.__module__], "ArrayXf" + Float.__name__[5:])
+        rows = dr.gather(ArrayX, flat, index, shape=(width, dr.width(index)))
+        return [rows[k] for k in range(columns)]
 
     def _columns(self, table: np.ndarray, Float: Any) -> list[Any]:
         """The columns of a (cached, read-only) table as Dr.Jit arrays of type ``Float``."""
@@ -313,19 +321,11 @@ def _aligned(dr: Any, Float: Any, values: np.ndarray) -> Any:
     is not vector-aligned and then splits every packet gather from it into one gather per
     entry (2-3x slower; at random, as numpy's allocator places the buffer)."""
     dtype = np.dtype(np.float64 if dr.type_v(Float) == dr.VarType.Float64 else np.float32)
-    buf = np.empty(values.size + 64 // dtype.itemsize, dtype=dtype)
+    buf = np.empty(values.size + 64 // dtype.itemsize, dtype=dtype)  # room to align
     start = (-buf.ctypes.data % 64) // dtype.itemsize
     out = buf[start : start + values.size]
     out[:] = np.ravel(values)
     return Float(out)  # maps ``out`` (which keeps ``buf`` alive) or copies it
-
-
-def _packet(dr: Any, Float: Any, flat: Any, index: Any, width: int) -> list[Any]:
-    """Row ``index`` of the row-major ``(n, width)`` table ``flat`` (``width`` a power of two):
-    one packet gather (a vector load and a transpose per lane)."""
-    ArrayX = getattr(sys.modules[Float.__module__], "ArrayXf" + Float.__name__[5:])
-    rows = dr.gather(ArrayX, flat, index, shape=(width, dr.width(index)))
-    return [rows[k] for k in range(width)]
 
 
 def _point_drjit_at_llvm19() -> None:
