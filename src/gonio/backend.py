@@ -23,7 +23,16 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["NUMPY", "DrJitOps", "NumpyOps", "Ops", "drjit_ops", "has_llvm", "warn_once"]
+__all__ = [
+    "NUMPY",
+    "DrJitOps",
+    "NumpyOps",
+    "Ops",
+    "aligned_buffer",
+    "drjit_ops",
+    "has_llvm",
+    "warn_once",
+]
 
 log = logging.getLogger("gonio")
 _WARNED: set[str] = set()
@@ -277,7 +286,8 @@ class DrJitOps(Ops):
         width = 1 << max(1, (k - 1).bit_length())
         padded = np.zeros((n, width))
         padded[:, :k] = rows
-        flat = _aligned(self.dr, Float, padded)
+        dtype = np.float64 if self.dr.type_v(Float) == self.dr.VarType.Float64 else np.float32
+        flat = Float(aligned_buffer(padded, dtype))  # maps it (it keeps its buffer alive)
         self.dr.make_opaque(flat)
         return flat, width
 
@@ -314,18 +324,18 @@ class DrJitOps(Ops):
 NUMPY = NumpyOps()
 
 
-def _aligned(dr: Any, Float: Any, values: np.ndarray) -> Any:
-    """``values`` flattened (row by row) into a Dr.Jit ``Float`` array in 64-byte aligned memory.
+def aligned_buffer(values: np.ndarray, dtype: Any) -> np.ndarray:
+    """A flat copy of ``values`` (row by row) of type ``dtype`` whose data is 64-byte aligned.
 
-    ``Float(ndarray)`` maps numpy's buffer where it lies; the LLVM backend marks a buffer that
-    is not vector-aligned and then splits every packet gather from it into one gather per
+    Dr.Jit maps a numpy buffer where it lies (``Float(ndarray)``); the LLVM backend marks one
+    that is not vector-aligned and splits every packet gather from it into one gather per
     entry (2-3x slower; at random, as numpy's allocator places the buffer)."""
-    dtype = np.dtype(np.float64 if dr.type_v(Float) == dr.VarType.Float64 else np.float32)
+    dtype = np.dtype(dtype)
     buf = np.empty(values.size + 64 // dtype.itemsize, dtype=dtype)  # room to align
     start = (-buf.ctypes.data % 64) // dtype.itemsize
     out = buf[start : start + values.size]
     out[:] = np.ravel(values)
-    return Float(out)  # maps ``out`` (which keeps ``buf`` alive) or copies it
+    return out
 
 
 def _point_drjit_at_llvm19() -> None:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from fitdata import known_table, published
 
-from gonio.backend import has_llvm
+from gonio.backend import aligned_buffer, has_llvm
 from gonio.errors import GonioError
 from gonio.fit import FitProblem, make_bounds
 from gonio.fit.engine import DrJitCost, NumpyCost
@@ -90,6 +90,45 @@ def test_fast_costs_are_deterministic_and_reuse_one_kernel(rng) -> None:
     jit = [k for k in history if k["type"] == dr.KernelType.JIT]
     assert jit and all(k.get("cache_hit", 0) for k in jit), "a kernel was recompiled"
     assert len({k["hash"] for k in jit}) == 1
+
+
+@needs_llvm
+@pytest.mark.parametrize("model_name", ["thin_film", "abc_rgb"])
+def test_lanes_read_rows_by_packet_gathers(model_name: str, rng) -> None:
+    """The population's parameters, the samples' scalar geometry and the thin film's table
+    reach the lanes as packet gathers (a vector load + transpose per row), none entry by entry:
+    an unaligned buffer (numpy's, mapped where it lies) or a gather per column would show up
+    as ``llvm.masked.gather`` calls. Several tables, so an allocation aligned by chance
+    cannot pass for the rule."""
+    import re
+
+    import drjit as dr
+
+    model = get_model(model_name)
+    wi, wo, _ = capture_geometry(points=30)
+    target = Target.build("m2", np.ones((len(wi), 3)), wi[:, 2])
+    cost = DrJitCost(model, target, wi, wo)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        for P in (3, 5, 7, 9):
+            dr.kernel_history_clear()
+            fr = cost.population_fr(_population(model, rng, P))
+            dr.eval(*fr)
+            jit = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+            irs = [k["ir"].getvalue() for k in jit]
+            assert not any(re.search(r"call <\d+ x float> @llvm\.masked\.gather", ir) for ir in irs)
+            assert max(len(re.findall(r"call fastcc .*@gather_", ir)) for ir in irs) >= 3
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_aligned_buffer_is_aligned_and_equal(dtype) -> None:
+    for n in range(1, 40):
+        values = np.arange(n * 3, dtype=np.float64).reshape(n, 3) / 7.0
+        out = aligned_buffer(values, dtype)
+        assert out.ctypes.data % 64 == 0 and out.dtype == dtype
+        np.testing.assert_array_equal(out, values.ravel().astype(dtype))
 
 
 def test_numpy_engine_and_engine_errors() -> None:

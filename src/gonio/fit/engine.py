@@ -162,9 +162,7 @@ class DrJitCost:
         nothing)."""
         dr, g = self.dr, self._samples
         *scalars, upper = self.ops.gather_rows(self._scalars, s, len(_SCALARS) + 1)
-        vectors = {
-            f: tuple(dr.gather(type(c), c, s) for c in getattr(g, f)) for f in _VECTORS
-        }
+        vectors = {f: tuple(dr.gather(type(c), c, s) for c in getattr(g, f)) for f in _VECTORS}
         return Geometry(**vectors, **dict(zip(_SCALARS, scalars, strict=True)), upper=upper > 0.5)
 
     def _columns(self, X: Array, p: Any) -> dict[str, Any]:
