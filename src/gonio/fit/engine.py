@@ -15,7 +15,9 @@
 Geometry once per sample: the :class:`~gonio.models.Geometry` of the table (half vectors, cosines,
 the V-groove attenuation) depends on the directions only, so it is computed once on the ``N``
 samples and gathered into the lanes; the lanes compute only the parameter-dependent terms, as
-the numpy path does by broadcasting ``(1, N)`` geometry against ``(P, 1)`` parameters.
+the numpy path does by broadcasting ``(1, N)`` geometry against ``(P, 1)`` parameters. An
+individual's parameters and a sample's scalar geometry are each one row of an aligned table,
+read by one packet gather per lane (:meth:`gonio.backend.DrJitOps.gather_rows`).
 
 Kernel reuse: a kernel depends only on the model, the metric, ``N`` and ``P`` (literals);
 parameter values and samples are memory arrays, so one compiled kernel serves every generation
