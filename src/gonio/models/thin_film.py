@@ -248,7 +248,7 @@ def _series_ratio(
     rho2 = re23 * re23 + im23 * im23
     aq = ops.abs(r12) * ops.sqrt(rho2)
     d_k, d_ratio = 1.0 - r12 * r12 * rho2, ops.maximum(1.0 - aq, 1e-6)
-    inv = 1.0 / (d_k * d_ratio)  # one division for both quotients (measured: ~9 % of the model)
+    inv = 1.0 / (d_k * d_ratio)  # one division for both quotients
     k = (1.0 - r12 * r12) * (1.0 - rho2) * d_ratio * inv
     return k, _cmul((-r12 * re23, -r12 * im23), (cos_c, sin_c)), (aq * d_k * inv, aq)
 
