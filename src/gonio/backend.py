@@ -23,7 +23,16 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["NUMPY", "DrJitOps", "NumpyOps", "Ops", "drjit_ops", "has_llvm", "warn_once"]
+__all__ = [
+    "NUMPY",
+    "DrJitOps",
+    "NumpyOps",
+    "Ops",
+    "aligned_buffer",
+    "drjit_ops",
+    "has_llvm",
+    "warn_once",
+]
 
 log = logging.getLogger("gonio")
 _WARNED: set[str] = set()
@@ -263,16 +272,34 @@ class DrJitOps(Ops):
         Float = dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x)
         UInt = dr.uint32_array_t(Float)
         key = (id(table), Float, "rows")
-        if key not in self._tables:  # the table flattened row by row, kept alive with it
-            flat = Float(np.ascontiguousarray(table).ravel())
-            dr.make_opaque(flat)
-            self._tables[key] = (table, [flat])
-        flat = self._tables[key][1][0]
+        if key not in self._tables:  # the table in aligned memory, kept alive with it
+            self._tables[key] = (table, [self.row_table(table, Float)])
+        rows = self._tables[key][1][0]
         t = dr.clip(x * (1.0 / step), 0.0, table.shape[0] - 1.0)
         i = dr.minimum(UInt(dr.floor(t)), table.shape[0] - 2)
+        return t - Float(i), self.gather_rows(rows, i, columns or table.shape[1])
+
+    def row_table(self, rows: np.ndarray, Float: Any) -> tuple[Any, int]:
+        """``(flat, width)``: a numpy table ``(n, k)`` for :meth:`gather_rows`, its rows padded
+        to ``width`` (a power of two), row by row in 64-byte aligned Dr.Jit memory (opaque)."""
+        n, k = rows.shape
+        width = 1 << max(1, (k - 1).bit_length())
+        padded = np.zeros((n, width))
+        padded[:, :k] = rows
+        dtype = np.float64 if self.dr.type_v(Float) == self.dr.VarType.Float64 else np.float32
+        flat = Float(aligned_buffer(padded, dtype))  # maps it (it keeps its buffer alive)
+        self.dr.make_opaque(flat)
+        return flat, width
+
+    def gather_rows(self, table: tuple[Any, int], index: Any, columns: int) -> list[Any]:
+        """The first ``columns`` entries of row ``index`` of a :meth:`row_table`, as arrays:
+        one packet gather per lane (a vector load and a transpose), where one gather per entry
+        costs 2-3x more."""
+        dr, (flat, width) = self.dr, table
+        Float = type(flat)
         ArrayX = getattr(sys.modules[Float.__module__], "ArrayXf" + Float.__name__[5:])
-        rows = dr.gather(ArrayX, flat, i, shape=(table.shape[1], dr.width(i)))  # packet load
-        return t - Float(i), [rows[k] for k in range(columns or table.shape[1])]
+        rows = dr.gather(ArrayX, flat, index, shape=(width, dr.width(index)))
+        return [rows[k] for k in range(columns)]
 
     def _columns(self, table: np.ndarray, Float: Any) -> list[Any]:
         """The columns of a (cached, read-only) table as Dr.Jit arrays of type ``Float``."""
@@ -295,6 +322,20 @@ class DrJitOps(Ops):
 
 
 NUMPY = NumpyOps()
+
+
+def aligned_buffer(values: np.ndarray, dtype: Any) -> np.ndarray:
+    """A flat copy of ``values`` (row by row) of type ``dtype`` whose data is 64-byte aligned.
+
+    Dr.Jit maps a numpy buffer where it lies (``Float(ndarray)``); the LLVM backend marks one
+    that is not vector-aligned and splits every packet gather from it into one gather per
+    entry (2-3x slower; at random, as numpy's allocator places the buffer)."""
+    dtype = np.dtype(dtype)
+    buf = np.empty(values.size + 64 // dtype.itemsize, dtype=dtype)  # room to align
+    start = (-buf.ctypes.data % 64) // dtype.itemsize
+    out = buf[start : start + values.size]
+    out[:] = np.ravel(values)
+    return out
 
 
 def _point_drjit_at_llvm19() -> None:
