@@ -27,7 +27,9 @@ part ``(f(wi, wo) + f(wo, wi)) / 2`` (:func:`gonio.material.reciprocal_material`
 in-plane table is sampled from it (same sweeps, 2 % noise, seed 0). The GCMS spectrum is
 reciprocal (floor 0): its reciprocal rows are its raw rows.
 
-Prints one table per truth (ΔE00 mean / max per model and material, M2 cost, fit time) and
+Prints one table per truth (ΔE00 mean / max per model and material, M2 cost, fit time; the
+time also as a ratio to ``abc``'s fit of the same table in the same run, after one warm-up
+``abc`` fit per table, as in :mod:`bench_table_fit`: the machine is shared and noisy) and
 writes ``benchmarks/results/bench_goniochromatic.json`` with the per-geometry ΔE00 and floors.
 
 Usage: ``python benchmarks/bench_goniochromatic.py [--materials a,b] [--models x,y]
@@ -171,13 +173,18 @@ def run(
 def fit_all(name: str, models: list[str], kind: str, noise_seed: int = 0) -> list[dict[str, Any]]:
     """Every model fitted to ``name``'s in-plane table of truth ``kind``, judged in colour."""
     table, truth, channels = truth_of(name, kind, noise_seed)
+    fit_one(table, truth, channels, "abc")  # warm-up: imports and compiled kernels are not fit time
+    abc_s = fit_one(table, truth, channels, "abc")["fit_s"] if "abc" not in models else None
     rows = []
     for model in models:
         rows.append({"material": name, "truth": kind, **fit_one(table, truth, channels, model)})
         r = rows[-1]
+        abc_s = r["fit_s"] if model == "abc" else abc_s
+        r["abc_s"], r["ratio"] = abc_s, r["fit_s"] / abc_s
         print(
             f"  {name:18s} {kind:10s} {model:10s} dE00 mean {r['dE00_mean']:6.2f} "
-            f"max {r['dE00_max']:6.2f}  M2 {r['m2']:.3e}  {r['fit_s']:6.1f} s",
+            f"max {r['dE00_max']:6.2f}  M2 {r['m2']:.3e}  {r['fit_s']:6.2f} s "
+            f"= {r['ratio']:5.2f} x abc",
             flush=True,
         )
     return rows
@@ -239,6 +246,13 @@ def report(rows: list[dict[str, Any]], floors: dict[str, dict[str, Any]]) -> Non
                 mark = "*" if m == best else " "
                 line += f"{cells[m]['dE00_mean']:8.2f}/{cells[m]['dE00_max']:6.2f}{mark}"
             print(line)
+        print(f"\nfit time / abc's fit time (same table, same run); truth: {kind}")
+        print(f"{'material':24s}" + "".join(f"{m:>12s}" for m in models))
+        for mat in dict.fromkeys(r["material"] for r in rows):
+            cells = {r["model"]: r for r in rows if r["material"] == mat and r["truth"] == kind}
+            abc_s = next(iter(cells.values()))["abc_s"]
+            ratios = "".join(f"{cells[m]['ratio']:12.2f}" for m in models)
+            print(f"{mat:16s} ({abc_s:4.2f}s){ratios}")
 
 
 def main() -> None:

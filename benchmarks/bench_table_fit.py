@@ -39,7 +39,7 @@ from gonio.material import Material
 from gonio.models import get_model
 
 RESULTS = Path(__file__).parent / "results"
-MATERIALS = ("pearl-paint", "cc-ibiza-sunset", "satin-rosaline", "gcms")
+MATERIALS = ("pearl-paint", "cc-ibiza-sunset", "satin-rosaline", "irid-flake-paint1", "gcms")
 MODELS = (
     "abc_rgb",
     "ggx_rgb",
@@ -48,6 +48,8 @@ MODELS = (
     "ggx_table",
     "abc_table2",
     "ggx_table2",
+    "abc_table2f",
+    "ggx_table2f",
 )
 
 
