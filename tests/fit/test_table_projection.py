@@ -103,14 +103,31 @@ def test_box_qp_matches_bvls_and_warm_starts_do_not_change_it(seed: int) -> None
         np.testing.assert_allclose(tp.solve_box_qp(G, h, lo, hi, warm)[0], ref, atol=1e-8)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_primal_active_set_finishes_where_the_fast_iteration_stops(seed: int, monkeypatch) -> None:
+    """With no all-at-once pass allowed (as when it cycles) the one-change-at-a-time primal
+    method answers, from a wrong warm start too, with the BVLS solution; BVLS is not called."""
+    rng = np.random.default_rng(seed)
+    a, b, lo, hi = _random_box_qp(rng, 30)
+    G, h = a.T @ a, a.T @ b
+    ref = lsq_linear(a, b, bounds=(lo, hi), method="bvls", tol=1e-14).x
+    monkeypatch.setattr(tp, "lsq_linear", None)  # calling it would fail the test
+    for warm in (None, np.ones(30, dtype=np.int8), -np.ones(30, dtype=np.int8)):
+        x, status = tp.solve_box_qp(G, h, lo, hi, warm, max_iter=0)
+        np.testing.assert_allclose(x, ref, atol=1e-8)
+        assert (x >= lo).all() and (x <= hi).all()
+        assert (status != 0).sum() >= 2
+
+
 def test_box_qp_fallback_is_bvls_and_clips_its_overshoot(monkeypatch) -> None:
-    """With no active-set pass allowed the BVLS fallback answers; BVLS may end 1e-19 outside its
-    bounds (it did on the demo's colour-changing paint), which the solve clips."""
+    """With neither active-set method allowed to finish the BVLS fallback answers; BVLS may end
+    1e-19 outside its bounds (it did on the demo's colour-changing paint), which the solve clips."""
     rng = np.random.default_rng(7)
     a, b, lo, hi = _random_box_qp(rng, 20)
     G, h = a.T @ a, a.T @ b
     exact = tp.solve_box_qp(G, h, lo, hi)[0]
     real = tp.lsq_linear
+    monkeypatch.setattr(tp, "_primal_active_set", lambda *args: None)
 
     def overshooting(*args, **kwargs):
         sol = real(*args, **kwargs)
@@ -121,6 +138,33 @@ def test_box_qp_fallback_is_bvls_and_clips_its_overshoot(monkeypatch) -> None:
     x, _ = tp.solve_box_qp(G, h, lo, hi, max_iter=0)
     np.testing.assert_allclose(x, exact, atol=1e-7)
     assert (x >= lo).all() and (x <= hi).all()
+
+
+@pytest.mark.parametrize("model_name", ["abc_table2", "ggx_table2f"])
+def test_projection_jacobian_is_the_derivative_of_the_projected_residual(
+    gcms_table, base_fits, model_name
+) -> None:
+    """The variable-projection Jacobian (colours held at their optimum, active set fixed)
+    against central differences of whole projections, shape by shape, at a shape where the
+    bounds are active; the lobe's derivative is by central differences."""
+    m = get_model(model_name)
+    proj, shape = _projection(gcms_table, model_name, base_fits[m.base_model.name[:3]])
+    names = list(shape)
+    r0 = proj.solve([shape])[0][0]
+    assert any(st is not None and st.any() for st in proj._status)  # bounds are active
+    state = proj._last
+    eps = 1e-5
+    plus = [{**shape, k: shape[k] * (1 + eps)} for k in names]
+    minus = [{**shape, k: shape[k] * (1 - eps)} for k in names]
+    lobes = proj.lobes(plus + minus)
+    steps = np.array([2 * eps * shape[k] for k in names])[:, None, None]
+    proj._last = state
+    J = proj.jacobian((lobes[: len(names)] - lobes[len(names) :]) / steps)
+    assert J.shape == (r0.size, len(names))
+    for j, k in enumerate(names):
+        fd = (proj.solve([plus[j]])[0][0] - proj.solve([minus[j]])[0][0]) / (2 * eps * shape[k])
+        scale = np.abs(fd).max()
+        np.testing.assert_allclose(J[:, j] / scale, fd / scale, atol=1e-5, err_msg=k)
 
 
 def test_seeded_table_fits_are_bit_reproducible(gcms_table) -> None:

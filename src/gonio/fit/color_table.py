@@ -12,7 +12,10 @@ the base fit's colour, so the penalty is unit free)::
 The outer search is over ``theta`` only (3 numbers for ABC): it starts from the engine's fit of
 the base model (:func:`gonio.fit.fit`, M2, hybrid) and is polished by ``scipy`` trust-region
 least squares on the projected residual (Golub & Pereyra's variable projection), whose
-forward-difference Jacobian is one batched projection of the ``n + 1`` shifted shapes.
+Jacobian is the projection's own (Eq. CT.4, :meth:`TableProjection.jacobian`: the colours'
+derivative through the normal equations at the solved active set, one Cholesky factor per
+channel), the lobe's derivative by central differences; forward differences of ``n`` more
+projections took 3/4 of the fine tables' fit time.
 
 Each projection solves the normal equations of CT.2 (Eq. CT.3, :mod:`gonio.fit.table_projection`:
 only the cell pairs that share a sample are summed; the unconstrained solution is kept when it
@@ -49,6 +52,7 @@ __all__ = [
 ]
 
 SMOOTHNESS = 1e-6  #: lambda of Eq. CT.2
+_LOBE_STEP = 6e-6  # central differences of the lobe: ~eps^(1/3) of the shape (search units)
 
 
 @dataclass
@@ -132,7 +136,8 @@ def _fit_color_table(
     lo = np.array([search(p, p.lower) for p in shape_p])
     hi = np.array([search(p, p.upper) for p in shape_p])
     sol = _projected_least_squares(
-        lambda Z: proj.solve([to_shape(z) for z in Z])[0],
+        proj,
+        to_shape,
         np.clip(z0, lo, hi),
         lo,
         hi,
@@ -157,31 +162,35 @@ def _fit_color_table(
 
 
 def _projected_least_squares(
-    residuals: Any,
+    proj: TableProjection,
+    to_shape: Any,
     z0: NDArray[np.float64],
     lo: NDArray[np.float64],
     hi: NDArray[np.float64],
     max_nfev: int,
 ) -> Any:
     """scipy's trust-region least squares on the projected residual over the shape ``z``;
-    its forward-difference Jacobian (scipy's default steps) is one batched projection of the
-    ``n + 1`` shapes."""
+    its Jacobian is the projection's own (:meth:`TableProjection.jacobian`, the colours held
+    to their optimum) with the lobe's derivative by central differences in ``z`` (one-sided at
+    a bound), in place of forward differences of ``n`` more projections (3/4 of the time)."""
     cache: dict[bytes, NDArray[np.float64]] = {}
 
     def fun(z: NDArray[np.float64]) -> NDArray[np.float64]:
         key = z.tobytes()
-        if key not in cache:
+        if key not in cache:  # the projection's state is then the one at z (for jac)
             cache.clear()
-            cache[key] = residuals(z[None])[0]
+            cache[key] = proj.solve([to_shape(z)])[0][0]
         return cache[key]
 
     def jac(z: NDArray[np.float64]) -> NDArray[np.float64]:
-        step = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(z))
-        step = np.where(z + step > hi, -step, step)
-        shifted = z[None] + np.diag(step)
-        step = np.diagonal(shifted) - z  # the representable step
-        r = residuals(shifted)
-        return ((r - fun(z)[None]) / step[:, None]).T
+        fun(z)
+        step = _LOBE_STEP * np.maximum(1.0, np.abs(z))
+        eye = np.eye(z.size, dtype=bool)
+        up = np.where(eye & (z + step <= hi)[None], (z + step)[None], z[None])
+        dn = np.where(eye & (z - step >= lo)[None], (z - step)[None], z[None])
+        lobes = proj.lobes([to_shape(v) for v in np.vstack([up, dn])])
+        span = (np.diagonal(up) - np.diagonal(dn))[:, None, None]  # the representable steps
+        return proj.jacobian((lobes[: z.size] - lobes[z.size :]) / span)
 
     return least_squares(fun, z0, jac=jac, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev)
 

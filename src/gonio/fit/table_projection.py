@@ -22,8 +22,12 @@ definite, so one minimiser) is solved by:
    violators fixed, bounds whose multiplier ``(G x - h)_i`` has the wrong sign released),
    warm-started from the last active set of that channel; it stops when the sets no longer
    change, which is the KKT condition of the problem, so the answer is exact;
-3. if that cycles (never seen; a safeguard), BVLS on the equivalent ``2K x 2K`` system
-   ``|| R x - R^-T h ||`` with ``G = R^T R`` (Cholesky).
+3. if that cycles (it does at degenerate bounds: on the fine tables of
+   ``benchmarks/bench_goniochromatic.py``, cc-ibiza-sunset and pearl-paint with ``abc_table2f``),
+   the classical primal active-set method, one bound added or released at a time
+   (:func:`_primal_active_set`), from where it stopped; BVLS on the equivalent ``2K x 2K``
+   system ``|| R x - R^-T h ||`` (``G = R^T R``) only if that does not end (never seen: scipy's
+   BVLS took 1.6-5.5 s on one such 384-cell problem, the primal method milliseconds).
 
 ``tests/fit/test_table_projection.py`` checks the solution against scipy's BVLS on the stacked
 system of Eq. CT.2 (the earlier implementation) and that the bounds hold.
@@ -35,6 +39,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import lsq_linear
 
 from ..backend import NUMPY
@@ -75,8 +80,10 @@ def solve_box_qp(
     """``argmin x^T G x / 2 - h^T x`` over ``lo <= x <= hi`` (``G`` positive definite).
 
     ``status`` (``-1`` at the lower bound, ``+1`` at the upper, ``0`` free) is the warm start;
-    returns ``(x, status)``. Exact at convergence (KKT); BVLS on the Cholesky form when the
-    active set cycles or ``max_iter`` (default ``4 n + 10``) passes do not settle it.
+    returns ``(x, status)``. Exact at convergence (KKT). When the all-at-once active-set
+    iteration cycles or ``max_iter`` (default ``4 n + 10``) passes do not settle it, the
+    one-change-at-a-time primal method (:func:`_primal_active_set`) finishes from its last
+    state; BVLS on the Cholesky form only if that fails too (never seen).
     """
     n = h.size
     if status is None:
@@ -84,13 +91,9 @@ def solve_box_qp(
     status = status.copy()
     seen: set[bytes] = set()
     for _ in range(4 * n + 10 if max_iter is None else max_iter):
-        x = np.where(status < 0, lo, np.where(status > 0, hi, 0.0))
-        free = status == 0
-        if free.any():
-            fixed = ~free
-            rhs = h[free] - G[np.ix_(free, fixed)] @ x[fixed]
-            x[free] = np.linalg.solve(G[np.ix_(free, free)], rhs)
+        x = _fixed_solve(G, h, lo, hi, status)
         grad = G @ x - h  # the multipliers of the cells on a bound
+        free = status == 0
         new = status.copy()
         new[free & (x < lo)] = -1
         new[free & (x > hi)] = 1
@@ -99,16 +102,73 @@ def solve_box_qp(
         if np.array_equal(new, status):
             return np.clip(x, lo, hi), status
         key = new.tobytes()
-        if key in seen:  # cycling: fall back to BVLS
+        if key in seen:  # cycling: change one bound at a time
             break
         seen.add(key)
         status = new
+    out = _primal_active_set(G, h, lo, hi, status)
+    if out is not None:
+        return out
     r = np.linalg.cholesky(G).T  # G = R^T R
     z = np.linalg.solve(r.T, h)
     x = np.clip(lsq_linear(r, z, bounds=(lo, hi), method="bvls").x, lo, hi)
     grad = G @ x - h
     status = np.where((x <= lo) & (grad >= 0), -1, np.where((x >= hi) & (grad <= 0), 1, 0))
     return x, status.astype(np.int8)
+
+
+def _fixed_solve(G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8]) -> Array:
+    """The minimiser with the cells of ``status != 0`` held on their bound (Cholesky)."""
+    x = np.where(status < 0, lo, np.where(status > 0, hi, 0.0))
+    free = status == 0
+    if free.any():
+        fixed = ~free
+        rhs = h[free] - G[np.ix_(free, fixed)] @ x[fixed]
+        x[free] = _spd_solve(G[np.ix_(free, free)], rhs)
+    return x
+
+
+def _spd_solve(a: Array, b: Array) -> Array:
+    """``a x = b`` for a symmetric positive definite ``a`` (Cholesky; LU if it is not)."""
+    try:
+        return cho_solve(cho_factor(a, check_finite=False), b, check_finite=False)
+    except np.linalg.LinAlgError:
+        return np.linalg.solve(a, b)
+
+
+def _primal_active_set(
+    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8]
+) -> tuple[Array, NDArray[np.int8]] | None:
+    """The classical primal active-set method (Nocedal & Wright 2006, Alg. 16.3) for the box
+    QP, from the feasible point ``clip`` of ``status``'s minimiser: step towards the minimiser
+    with the working set held, stopping at the first bound met (added to the set), or, at the
+    minimiser, release the bound whose multiplier has the most wrong sign. One change at a
+    time lowers the objective at every step, so it cannot cycle as the all-at-once iteration
+    can (degenerate bounds). ``None`` when ``10 n + 10`` steps do not end it."""
+    n = h.size
+    x = np.clip(_fixed_solve(G, h, lo, hi, status), lo, hi)
+    work = np.where(x <= lo, -1, np.where(x >= hi, 1, 0)).astype(np.int8)
+    tol = 1e-12 * max(float(np.abs(h).max()), float(np.abs(np.diag(G)).max()), 1e-300)
+    for _ in range(10 * n + 10):
+        target = _fixed_solve(G, h, lo, hi, work)
+        step = target - x
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(step < 0, (lo - x) / step, np.where(step > 0, (hi - x) / step, np.inf))
+        room = np.where(work == 0, room, np.inf)
+        k = int(np.argmin(room))
+        if room[k] < 1.0:  # a bound blocks the step: hold it
+            x = np.clip(x + room[k] * step, lo, hi)
+            x[k] = lo[k] if step[k] < 0 else hi[k]
+            work[k] = -1 if step[k] < 0 else 1
+            continue
+        x = np.clip(target, lo, hi)
+        grad = G @ x - h
+        wrong = np.where(work < 0, -grad, np.where(work > 0, grad, 0.0))
+        k = int(np.argmax(wrong))
+        if wrong[k] <= tol:
+            return x, work
+        work[k] = 0
+    return None
 
 
 def _solve_batch(G: Array, h: Array) -> Array:
@@ -188,25 +248,68 @@ class TableProjection:
         return G, h
 
     def solve(self, shapes: list[dict[str, float]]) -> tuple[Array, Array]:
-        """``(residual vectors (P, R), colours (P, 3, 2K))`` of a batch of shapes (Eq. CT.2)."""
+        """``(residual vectors (P, R), colours (P, 3, 2K))`` of a batch of shapes (Eq. CT.2).
+
+        A channel whose last active set was empty is solved unconstrained first (kept when
+        inside the bounds); the others go straight to :func:`solve_box_qp`, warm-started from
+        their last active set (an unconstrained solve there is wasted: on the fine tables the
+        bounds are active in nearly every solve). The state of the last shape solved is kept
+        for :meth:`jacobian`."""
         lobes = self.lobes(shapes)
         G, h = self.normal_equations(lobes)
         d = 1.0 / np.sqrt(np.maximum(np.diagonal(G, axis1=-2, axis2=-1), 1e-300))  # Jacobi
         Gs = G * d[..., :, None] * d[..., None, :]
         Gs[..., np.arange(2 * self.k), np.arange(2 * self.k)] += _RIDGE
         hs = h * d
-        x = _solve_batch(Gs, hs) * d
+        x = np.zeros_like(hs)
+        status = np.zeros(hs.shape, dtype=np.int8)
+        plain = np.array([st is None or not st.any() for st in self._status])
+        if plain.any():
+            x[:, plain] = _solve_batch(Gs[:, plain], hs[:, plain]) * d[:, plain]
         lo, hi = self.lo, self.hi
         for p in range(len(shapes)):
             for c in range(3):
-                if (x[p, c] >= lo).all() and (x[p, c] <= hi).all():
+                if plain[c] and (x[p, c] >= lo).all() and (x[p, c] <= hi).all():
                     continue
                 self.n_active_set += 1
                 xs, self._status[c] = solve_box_qp(
                     Gs[p, c], hs[p, c], lo / d[p, c], hi / d[p, c], self._status[c]
                 )
+                status[p, c] = self._status[c]
                 x[p, c] = np.clip(xs * d[p, c], lo, hi)
+        self._last = (lobes[-1], d[-1], Gs[-1], x[-1], status[-1])
         return self.residuals(lobes, x), x
+
+    def jacobian(self, dlobes: Array) -> Array:
+        """``d r / d theta`` of the projected residual (Eq. CT.4) at the last shape solved,
+        ``(R, m)`` for lobe derivatives ``dlobes`` ``(m, 3, N)`` (Golub & Pereyra 1973):
+
+            dr = W (B dx_d / pi + (B dx_s) L + (B x_s) dL),   dx_F = G_FF^-1 (dh - dG x)_F
+
+        with the active set of the solve held (``dx = 0`` on the bounds; ``dG``, ``dh``: Eq. CT.3
+        with ``L -> dL``, ``L^2 -> 2 L dL``), one Cholesky factor per channel for all ``m``."""
+        lobe, d, Gs, x, status = self._last
+        k, u, pb = self.k, self._u.T[None], self._pair_basis  # u (1, 3, N)
+        udl = u * dlobes
+        dds = self._sym(udl @ pb) / np.pi  # (m, 3, K, K)
+        dss = self._sym((2.0 * udl * lobe[None]) @ pb)
+        xd, xs = x[:, :k], x[:, k:]  # (3, K)
+        rhs = np.empty((len(dlobes), 3, 2 * k))
+        rhs[..., :k] = -np.einsum("mcij,cj->mci", dds, xs)
+        rhs[..., k:] = (udl * self.y.T[None]) @ self.basis
+        rhs[..., k:] -= np.einsum("mcij,cj->mci", dds, xd) + np.einsum("mcij,cj->mci", dss, xs)
+        dx = np.zeros_like(rhs)
+        for c in range(3):
+            free = status[c] == 0
+            if free.any():
+                b = (d[c, free] * rhs[:, c, free]).T  # (F, m), the Jacobi-scaled system
+                dx[:, c, free] = (d[c, free][:, None] * _spd_solve(Gs[c][np.ix_(free, free)], b)).T
+        bs0 = x[:, k:] @ self.basis.T  # (3, N): B x_s
+        bd = np.einsum("nk,mck->mcn", self.basis, dx[..., :k]) / np.pi
+        bs = np.einsum("nk,mck->mcn", self.basis, dx[..., k:])
+        data = self.w.T[None] * (bd + bs * lobe[None] + bs0[None] * dlobes)  # (m, 3, N)
+        pen = np.stack([np.einsum("rj,mj->mr", self.penalty[c], dx[:, c]) for c in range(3)], 1)
+        return np.concatenate([data, pen], axis=-1).reshape(len(dlobes), -1).T
 
     def residuals(self, lobes: Array, x: Array) -> Array:
         """The stacked residuals of Eq. CT.2 (samples, then penalty rows, per channel)."""
