@@ -1,8 +1,9 @@
 """Hybrid: the GA finds the basin, a float64 local method polishes the minimum.
 
 The default polish (``lm``) is a bounded **Levenberg-Marquardt** on the metric's total for the
-RMS metrics (M1, M2, RMSE, cbrt): one float64 call per iteration gives the residuals and their
-forward-difference Jacobian (the ``n + 1`` shifted vectors form a small population), the
+RMS metrics (M1, M2, RMSE, cbrt): a float64 call gives a trial point's residuals and, once it
+is accepted, one more its forward-difference Jacobian (the ``n`` shifted vectors form a small
+population), the
 Gauss-Newton model weights each channel by ``dT/ds_c`` (so the ``sqrt`` of the RMS metrics and
 its kink at a zero residual need no special care), and a few tens of milliseconds suffice on a
 paper-sized table. Err, which is not a sum of squares, is polished with **L-BFGS-B** within the
@@ -78,9 +79,12 @@ def polish_levenberg_marquardt(
     """Bounded Levenberg-Marquardt on the metric's total, for the RMS metrics.
 
     The total is ``T = combine_c(scale_c sqrt(s_c))`` with ``s_c = ||r_c||^2`` the channel's
-    weighted residual mean (``r = sqrt(w_n) (t(fe) - t(fm))``). Each iteration makes **one**
-    float64 call: the residuals at ``u`` and at ``u + h e_k`` (forward differences, inward at an
-    upper bound), a population of ``n + 1``; the Gauss-Newton model of ``T`` is
+    weighted residual mean (``r = sqrt(w_n) (t(fe) - t(fm))``). A trial step costs the
+    residuals at the trial point (and one for the acceleration); only an accepted point gets
+    its Jacobian, one float64 call at ``u + h e_k`` (forward differences, inward at an upper
+    bound), a population of ``n`` (with the rejected trials' Jacobians, once computed with every
+    trial, 40-60 % of the evaluations of the thin_film and per-channel polishes were wasted:
+    the iterates are the same, bit for bit); the Gauss-Newton model of ``T`` is
     ``sum_c a_c ||r_c + J_c du||^2`` with ``a_c = dT/ds_c`` at ``u``
     (:meth:`~gonio.metrics.Metric.surrogate_weights`), whose stationary points are those of
     ``T``. The step solves ``(H + lam diag H) du = -g`` over the coordinates not held at a bound
@@ -92,13 +96,17 @@ def polish_levenberg_marquardt(
     n = u0.size
     eye = np.eye(n)
 
-    def evaluate(u: Array) -> tuple[float, Array, Array, Array]:
+    def residuals(u: Array) -> tuple[float, Array, Array]:
+        r = problem.residuals_precise(bounds.from_unit(u[None, :]))[0]  # (N, 3)
+        s = np.einsum("nc,nc->c", r, r)
+        return _total(metric, s, scale), r, s
+
+    def jacobian(u: Array, r: Array) -> Array:
+        """Forward differences at ``u`` (``r``: the residuals there), one call of ``n`` rows:
+        only at accepted points (a rejected trial needs its cost only)."""
         step = np.where(u + h <= 1.0, h, -h)
-        U = np.vstack([u[None, :], u[None, :] + step[:, None] * eye])
-        R = problem.residuals_precise(bounds.from_unit(U))  # (n + 1, N, 3)
-        s = np.einsum("nc,nc->c", R[0], R[0])
-        J = (R[1:] - R[0][None]) / step[:, None, None]  # (n, N, 3)
-        return _total(metric, s, scale), R[0], J, s
+        R = problem.residuals_precise(bounds.from_unit(u[None, :] + step[:, None] * eye))
+        return (R - r[None]) / step[:, None, None]  # (n, N, 3)
 
     def accelerate(
         u: Array, u_new: Array, r: Array, J: Array, a: Array, damped: Array, free: Any
@@ -121,7 +129,8 @@ def polish_levenberg_marquardt(
         return np.clip(u_new + 0.5 * acc, 0.0, 1.0)
 
     u = np.clip(np.asarray(u0, dtype=np.float64), 0.0, 1.0)
-    f, r, J, s = evaluate(u)
+    f, r, s = residuals(u)
+    J = jacobian(u, r)
     f0 = f
     lam, nfev, nit, message = 1e-4, n + 1, 0, "reached max_iterations"
     for nit in range(1, max_iterations + 1):  # noqa: B007 -- nit is reported
@@ -135,11 +144,13 @@ def polish_levenberg_marquardt(
             if np.max(np.abs(u_new - u)) < 1e-14:
                 break
             u_new = accelerate(u, u_new, r, J, a, damped, free)
-            f_new, r_new, J_new, s_new = evaluate(u_new)
-            nfev += n + 2
+            f_new, r_new, s_new = residuals(u_new)
+            nfev += 2
             if f_new < f:
                 gain = (f - f_new) / max(f, 1e-300)
-                u, f, r, J, s = u_new, f_new, r_new, J_new, s_new
+                u, f, r, s = u_new, f_new, r_new, s_new
+                J = jacobian(u, r)
+                nfev += n
                 lam = max(lam / 10.0, 1e-12)
                 improved = True
                 break
