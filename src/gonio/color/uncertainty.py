@@ -89,8 +89,16 @@ def _with_vector(material: Any, x: Array) -> Any:
 def _labs_at(material: Any, xs: Array, colors: MultiAngleColors) -> Array:
     """CIELAB ``(K, G, 3)`` of the material with each flat vector of ``xs`` ``(K, n)`` at the
     geometries of ``colors`` (as :func:`material_colors`; one colour conversion for all)."""
+    from ..models.base import Model
+
     wi, wo = geometry_vectors(colors.geometries)
-    beta = np.array([np.pi * _with_vector(material, x).evaluate(wi, wo) for x in xs])
+    model, xs = material.model, np.atleast_2d(np.asarray(xs, dtype=np.float64))
+    if type(model).evaluate is not Model.evaluate:  # its own evaluation (a neural BRDF)
+        beta = np.array([np.pi * _with_vector(material, x).evaluate(wi, wo) for x in xs])
+    else:  # every vector checked as Material.evaluate does, all evaluated in one call
+        for x in xs:
+            model.validate(model.unpack(x))
+        beta = np.pi * model.evaluate_population(xs, wi, wo)
     if not np.all(np.isfinite(beta)):
         raise GonioError(f"material {material.name}: non-finite fr at a multi-angle geometry")
     return colors.space.to_lab(beta)
