@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import cho_factor, cho_solve
+from scipy.sparse import csr_matrix
 from scipy.optimize import lsq_linear
 
 from ..backend import NUMPY
@@ -171,6 +172,12 @@ def _primal_active_set(
     return None
 
 
+def _times(a: Array, sparse_t: Any) -> Array:
+    """``a @ S`` for ``a`` ``(..., N)`` and a sparse ``S^T`` ``(M, N)`` -> ``(..., M)``."""
+    flat = a.reshape(-1, a.shape[-1])
+    return np.asarray(sparse_t @ flat.T).T.reshape(*a.shape[:-1], sparse_t.shape[0])
+
+
 def _solve_batch(G: Array, h: Array) -> Array:
     """``G x = h`` for stacks ``(..., n, n)``, ``(..., n)``; least norm if one is singular."""
     try:
@@ -199,20 +206,22 @@ class TableProjection:
         ki, kj = np.nonzero(np.triu(occupied.T @ occupied) > 0)  # cell pairs sharing a sample
         self._pairs = (ki, kj)
         self._pair_basis = self.basis[:, ki] * self.basis[:, kj]  # (N, pairs)
+        # their transposes as sparse rows: a sample touches <= 4 cells, <= 10 pairs
+        self._pb_t, self._basis_t = csr_matrix(self._pair_basis.T), csr_matrix(self.basis.T)
         u = self.w**2  # (N, 3)
         self._u = u
         d2 = grid_penalty(*model.table_dims)
         self.penalty = []
         self._fixed_g = np.empty((3, 2 * k, 2 * k))
         self._fixed_h = np.empty((3, 2 * k))
-        dd = self._sym(u.T @ self._pair_basis) / np.pi**2  # (3, K, K)
+        dd = self._sym(_times(u.T, self._pb_t)) / np.pi**2  # (3, K, K)
         for c in range(3):
             z = np.zeros_like(d2)
             p = np.sqrt(lam * n) * np.block([[d2 / scale[0, c], z], [z, d2 / scale[1, c]]])
             self.penalty.append(p)
             self._fixed_g[c] = p.T @ p
             self._fixed_g[c, :k, :k] += dd[c]
-            self._fixed_h[c, :k] = self.basis.T @ (u[:, c] * self.y[:, c]) / np.pi
+            self._fixed_h[c, :k] = self._basis_t @ (u[:, c] * self.y[:, c]) / np.pi
         names = [f"{nm}{lab}" for nm in model.table_names for lab in model.table_labels]
         self.lo = np.array([model.parameter(nm).lower for nm in names])
         self.hi = np.array([model.parameter(nm).upper for nm in names])
@@ -239,12 +248,12 @@ class TableProjection:
         u = self._u.T[None]  # (1, 3, N)
         ul = u * lobes
         G = np.broadcast_to(self._fixed_g, (len(lobes), 3, 2 * k, 2 * k)).copy()
-        ds = self._sym(ul @ self._pair_basis) / np.pi
+        ds = self._sym(_times(ul, self._pb_t)) / np.pi
         G[..., :k, k:] += ds
         G[..., k:, :k] += ds
-        G[..., k:, k:] += self._sym((ul * lobes) @ self._pair_basis)
+        G[..., k:, k:] += self._sym(_times(ul * lobes, self._pb_t))
         h = np.broadcast_to(self._fixed_h, (len(lobes), 3, 2 * k)).copy()
-        h[..., k:] = (ul * self.y.T[None]) @ self.basis
+        h[..., k:] = _times(ul * self.y.T[None], self._basis_t)
         return G, h
 
     def solve(self, shapes: list[dict[str, float]]) -> tuple[Array, Array]:
@@ -289,14 +298,14 @@ class TableProjection:
         with the active set of the solve held (``dx = 0`` on the bounds; ``dG``, ``dh``: Eq. CT.3
         with ``L -> dL``, ``L^2 -> 2 L dL``), one Cholesky factor per channel for all ``m``."""
         lobe, d, Gs, x, status = self._last
-        k, u, pb = self.k, self._u.T[None], self._pair_basis  # u (1, 3, N)
+        k, u, pb = self.k, self._u.T[None], self._pb_t  # u (1, 3, N)
         udl = u * dlobes
-        dds = self._sym(udl @ pb) / np.pi  # (m, 3, K, K)
-        dss = self._sym((2.0 * udl * lobe[None]) @ pb)
+        dds = self._sym(_times(udl, pb)) / np.pi  # (m, 3, K, K)
+        dss = self._sym(_times(2.0 * udl * lobe[None], pb))
         xd, xs = x[:, :k], x[:, k:]  # (3, K)
         rhs = np.empty((len(dlobes), 3, 2 * k))
         rhs[..., :k] = -np.einsum("mcij,cj->mci", dds, xs)
-        rhs[..., k:] = (udl * self.y.T[None]) @ self.basis
+        rhs[..., k:] = _times(udl * self.y.T[None], self._basis_t)
         rhs[..., k:] -= np.einsum("mcij,cj->mci", dds, xd) + np.einsum("mcij,cj->mci", dss, xs)
         dx = np.zeros_like(rhs)
         for c in range(3):
@@ -304,9 +313,9 @@ class TableProjection:
             if free.any():
                 b = (d[c, free] * rhs[:, c, free]).T  # (F, m), the Jacobi-scaled system
                 dx[:, c, free] = (d[c, free][:, None] * _spd_solve(Gs[c][np.ix_(free, free)], b)).T
-        bs0 = x[:, k:] @ self.basis.T  # (3, N): B x_s
-        bd = np.einsum("nk,mck->mcn", self.basis, dx[..., :k]) / np.pi
-        bs = np.einsum("nk,mck->mcn", self.basis, dx[..., k:])
+        bs0 = _times(x[:, k:], self._basis_t.T)  # (3, N): B x_s
+        bd = _times(dx[..., :k], self._basis_t.T) / np.pi
+        bs = _times(dx[..., k:], self._basis_t.T)
         data = self.w.T[None] * (bd + bs * lobe[None] + bs0[None] * dlobes)  # (m, 3, N)
         pen = np.stack([np.einsum("rj,mj->mr", self.penalty[c], dx[:, c]) for c in range(3)], 1)
         return np.concatenate([data, pen], axis=-1).reshape(len(dlobes), -1).T
@@ -314,8 +323,8 @@ class TableProjection:
     def residuals(self, lobes: Array, x: Array) -> Array:
         """The stacked residuals of Eq. CT.2 (samples, then penalty rows, per channel)."""
         k = self.k
-        bd = np.einsum("nk,pck->pcn", self.basis, x[..., :k]) / np.pi
-        bs = np.einsum("nk,pck->pcn", self.basis, x[..., k:])
+        bd = _times(x[..., :k], self._basis_t.T) / np.pi
+        bs = _times(x[..., k:], self._basis_t.T)
         data = self.w.T[None] * (bd + bs * lobes - self.y.T[None])  # (P, 3, N)
         pen = np.stack([np.einsum("rj,pj->pr", self.penalty[c], x[:, c]) for c in range(3)], 1)
         return np.concatenate([data, pen], axis=-1).reshape(len(x), -1)
