@@ -39,9 +39,10 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import cho_factor, cho_solve
-from scipy.sparse import csr_matrix
+from scipy.linalg import cho_factor, cho_solve, solveh_banded
 from scipy.optimize import lsq_linear
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from ..backend import NUMPY
 from ..models import Geometry
@@ -77,11 +78,13 @@ def solve_box_qp(
     hi: Array,
     status: NDArray[np.int8] | None = None,
     max_iter: int | None = None,
+    band: int | None = None,
 ) -> tuple[Array, NDArray[np.int8]]:
     """``argmin x^T G x / 2 - h^T x`` over ``lo <= x <= hi`` (``G`` positive definite).
 
     ``status`` (``-1`` at the lower bound, ``+1`` at the upper, ``0`` free) is the warm start;
-    returns ``(x, status)``. Exact at convergence (KKT). When the all-at-once active-set
+    returns ``(x, status)``. ``band``: ``G`` is zero beyond this many diagonals (the solves are
+    then banded Cholesky). Exact at convergence (KKT). When the all-at-once active-set
     iteration cycles or ``max_iter`` (default ``4 n + 10``) passes do not settle it, the
     one-change-at-a-time primal method (:func:`_primal_active_set`) finishes from its last
     state; BVLS on the Cholesky form only if that fails too (never seen).
@@ -92,7 +95,7 @@ def solve_box_qp(
     status = status.copy()
     seen: set[bytes] = set()
     for _ in range(4 * n + 10 if max_iter is None else max_iter):
-        x = _fixed_solve(G, h, lo, hi, status)
+        x = _fixed_solve(G, h, lo, hi, status, band)
         grad = G @ x - h  # the multipliers of the cells on a bound
         free = status == 0
         new = status.copy()
@@ -107,7 +110,7 @@ def solve_box_qp(
             break
         seen.add(key)
         status = new
-    out = _primal_active_set(G, h, lo, hi, status)
+    out = _primal_active_set(G, h, lo, hi, status, band)
     if out is not None:
         return out
     r = np.linalg.cholesky(G).T  # G = R^T R
@@ -118,15 +121,31 @@ def solve_box_qp(
     return x, status.astype(np.int8)
 
 
-def _fixed_solve(G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8]) -> Array:
+def _fixed_solve(
+    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8], band: int | None = None
+) -> Array:
     """The minimiser with the cells of ``status != 0`` held on their bound (Cholesky)."""
     x = np.where(status < 0, lo, np.where(status > 0, hi, 0.0))
     free = status == 0
     if free.any():
-        fixed = ~free
-        rhs = h[free] - G[np.ix_(free, fixed)] @ x[fixed]
-        x[free] = _spd_solve(G[np.ix_(free, free)], rhs)
+        rhs = (h - G @ x)[free]  # x is 0 on the free cells
+        x[free] = _free_solve(G, free, rhs, band)
     return x
+
+
+def _free_solve(G: Array, free: NDArray[np.bool_], b: Array, band: int | None) -> Array:
+    """``G_FF y = b`` on the free cells ``F``; banded Cholesky (LAPACK pbsv) when ``G`` has
+    ``band`` diagonals (a principal submatrix of a band matrix is one, no wider)."""
+    if band is None or band >= int(free.sum()) // 2:
+        return _spd_solve(G[np.ix_(free, free)], b)
+    f = np.flatnonzero(free)
+    ab = np.zeros((band + 1, f.size))
+    for d in range(band + 1):  # upper form: ab[band - d, j] = G[f[j - d], f[j]]
+        ab[band - d, d:] = G[f[: f.size - d], f[d:]]
+    try:
+        return solveh_banded(ab, b, check_finite=False)
+    except np.linalg.LinAlgError:
+        return _spd_solve(G[np.ix_(free, free)], b)
 
 
 def _spd_solve(a: Array, b: Array) -> Array:
@@ -138,7 +157,7 @@ def _spd_solve(a: Array, b: Array) -> Array:
 
 
 def _primal_active_set(
-    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8]
+    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8], band: int | None = None
 ) -> tuple[Array, NDArray[np.int8]] | None:
     """The classical primal active-set method (Nocedal & Wright 2006, Alg. 16.3) for the box
     QP, from the feasible point ``clip`` of ``status``'s minimiser: step towards the minimiser
@@ -147,11 +166,11 @@ def _primal_active_set(
     time lowers the objective at every step, so it cannot cycle as the all-at-once iteration
     can (degenerate bounds). ``None`` when ``10 n + 10`` steps do not end it."""
     n = h.size
-    x = np.clip(_fixed_solve(G, h, lo, hi, status), lo, hi)
+    x = np.clip(_fixed_solve(G, h, lo, hi, status, band), lo, hi)
     work = np.where(x <= lo, -1, np.where(x >= hi, 1, 0)).astype(np.int8)
     tol = 1e-12 * max(float(np.abs(h).max()), float(np.abs(np.diag(G)).max()), 1e-300)
     for _ in range(10 * n + 10):
-        target = _fixed_solve(G, h, lo, hi, work)
+        target = _fixed_solve(G, h, lo, hi, work, band)
         step = target - x
         with np.errstate(divide="ignore", invalid="ignore"):
             room = np.where(step < 0, (lo - x) / step, np.where(step > 0, (hi - x) / step, np.inf))
@@ -170,6 +189,21 @@ def _primal_active_set(
             return x, work
         work[k] = 0
     return None
+
+
+def _band_order(fixed_g: Array, pairs: NDArray[np.bool_]) -> tuple[NDArray[np.intp], int]:
+    """An order of the ``2K`` unknowns in which ``G`` is a band matrix (reverse Cuthill-McKee
+    on its pattern: the penalty's and the cell pairs' in every block) and its half-width."""
+    k = pairs.shape[0]
+    pattern = np.abs(fixed_g).sum(axis=0) > 0
+    pattern[:k, k:] |= pairs
+    pattern[k:, :k] |= pairs
+    pattern[k:, k:] |= pairs
+    order = reverse_cuthill_mckee(csr_matrix(pattern), symmetric_mode=True).astype(np.intp)
+    where = np.empty_like(order)
+    where[order] = np.arange(order.size)
+    i, j = np.nonzero(pattern)
+    return order, int(np.abs(where[i] - where[j]).max())
 
 
 def _times(a: Array, sparse_t: Any) -> Array:
@@ -225,7 +259,8 @@ class TableProjection:
         names = [f"{nm}{lab}" for nm in model.table_names for lab in model.table_labels]
         self.lo = np.array([model.parameter(nm).lower for nm in names])
         self.hi = np.array([model.parameter(nm).upper for nm in names])
-        self._status: list[NDArray[np.int8] | None] = [None, None, None]
+        self._status: list[NDArray[np.int8] | None] = [None, None, None]  # in band order
+        self._perm, self.band = _band_order(self._fixed_g, self._sym(np.ones(ki.size)) > 0)
         self.n_active_set = 0  # problems that needed the active-set iteration
 
     def _sym(self, flat: Array) -> Array:
@@ -275,17 +310,19 @@ class TableProjection:
         plain = np.array([st is None or not st.any() for st in self._status])
         if plain.any():
             x[:, plain] = _solve_batch(Gs[:, plain], hs[:, plain]) * d[:, plain]
-        lo, hi = self.lo, self.hi
+        lo, hi, o = self.lo, self.hi, self._perm
         for p in range(len(shapes)):
             for c in range(3):
                 if plain[c] and (x[p, c] >= lo).all() and (x[p, c] <= hi).all():
                     continue
                 self.n_active_set += 1
+                do = d[p, c, o]
+                G_o, lo_o, hi_o = Gs[p, c][np.ix_(o, o)], lo[o] / do, hi[o] / do
                 xs, self._status[c] = solve_box_qp(
-                    Gs[p, c], hs[p, c], lo / d[p, c], hi / d[p, c], self._status[c]
+                    G_o, hs[p, c, o], lo_o, hi_o, self._status[c], band=self.band
                 )
-                status[p, c] = self._status[c]
-                x[p, c] = np.clip(xs * d[p, c], lo, hi)
+                status[p, c, o] = self._status[c]
+                x[p, c, o] = np.clip(xs * do, lo[o], hi[o])
         self._last = (lobes[-1], d[-1], Gs[-1], x[-1], status[-1])
         return self.residuals(lobes, x), x
 
@@ -308,11 +345,15 @@ class TableProjection:
         rhs[..., k:] = _times(udl * self.y.T[None], self._basis_t)
         rhs[..., k:] -= np.einsum("mcij,cj->mci", dds, xd) + np.einsum("mcij,cj->mci", dss, xs)
         dx = np.zeros_like(rhs)
+        o = self._perm
         for c in range(3):
-            free = status[c] == 0
+            free = status[c, o] == 0  # in band order
             if free.any():
-                b = (d[c, free] * rhs[:, c, free]).T  # (F, m), the Jacobi-scaled system
-                dx[:, c, free] = (d[c, free][:, None] * _spd_solve(Gs[c][np.ix_(free, free)], b)).T
+                f = o[free]
+                b = (d[c, f] * rhs[:, c, f]).T  # (F, m), the Jacobi-scaled system
+                dx[:, c, f] = (
+                    d[c, f][:, None] * _free_solve(Gs[c][np.ix_(o, o)], free, b, self.band)
+                ).T
         bs0 = _times(x[:, k:], self._basis_t.T)  # (3, N): B x_s
         bd = _times(dx[..., :k], self._basis_t.T) / np.pi
         bs = _times(dx[..., k:], self._basis_t.T)
