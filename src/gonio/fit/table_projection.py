@@ -302,28 +302,29 @@ class TableProjection:
         lobes = self.lobes(shapes)
         G, h = self.normal_equations(lobes)
         d = 1.0 / np.sqrt(np.maximum(np.diagonal(G, axis1=-2, axis2=-1), 1e-300))  # Jacobi
+        o = self._perm
         Gs = G * d[..., :, None] * d[..., None, :]
         Gs[..., np.arange(2 * self.k), np.arange(2 * self.k)] += _RIDGE
+        Gs_o = Gs[..., o[:, None], o[None, :]]  # the band order of the active-set solves
         hs = h * d
         x = np.zeros_like(hs)
         status = np.zeros(hs.shape, dtype=np.int8)
         plain = np.array([st is None or not st.any() for st in self._status])
         if plain.any():
             x[:, plain] = _solve_batch(Gs[:, plain], hs[:, plain]) * d[:, plain]
-        lo, hi, o = self.lo, self.hi, self._perm
+        lo, hi = self.lo, self.hi
         for p in range(len(shapes)):
             for c in range(3):
                 if plain[c] and (x[p, c] >= lo).all() and (x[p, c] <= hi).all():
                     continue
                 self.n_active_set += 1
                 do = d[p, c, o]
-                G_o, lo_o, hi_o = Gs[p, c][np.ix_(o, o)], lo[o] / do, hi[o] / do
                 xs, self._status[c] = solve_box_qp(
-                    G_o, hs[p, c, o], lo_o, hi_o, self._status[c], band=self.band
+                    Gs_o[p, c], hs[p, c, o], lo[o] / do, hi[o] / do, self._status[c], self.band
                 )
                 status[p, c, o] = self._status[c]
                 x[p, c, o] = np.clip(xs * do, lo[o], hi[o])
-        self._last = (lobes[-1], d[-1], Gs[-1], x[-1], status[-1])
+        self._last = (lobes[-1], d[-1], Gs_o[-1], x[-1], status[-1])
         return self.residuals(lobes, x), x
 
     def jacobian(self, dlobes: Array) -> Array:
@@ -333,17 +334,15 @@ class TableProjection:
             dr = W (B dx_d / pi + (B dx_s) L + (B x_s) dL),   dx_F = G_FF^-1 (dh - dG x)_F
 
         with the active set of the solve held (``dx = 0`` on the bounds; ``dG``, ``dh``: Eq. CT.3
-        with ``L -> dL``, ``L^2 -> 2 L dL``), one Cholesky factor per channel for all ``m``."""
-        lobe, d, Gs, x, status = self._last
-        k, u, pb = self.k, self._u.T[None], self._pb_t  # u (1, 3, N)
-        udl = u * dlobes
-        dds = self._sym(_times(udl, pb)) / np.pi  # (m, 3, K, K)
-        dss = self._sym(_times(2.0 * udl * lobe[None], pb))
-        xd, xs = x[:, :k], x[:, k:]  # (3, K)
+        with ``L -> dL``, ``L^2 -> 2 L dL``), one Cholesky factor per channel for all ``m``.
+        ``dG x`` is summed over the samples, ``B^T (u dL (B x))``, no ``K x K`` block is formed."""
+        lobe, d, Gs_o, x, status = self._last
+        k, bt = self.k, self._basis_t
+        udl = self._u.T[None] * dlobes  # (m, 3, N)
+        bd0, bs0 = _times(x[:, :k], bt.T) / np.pi, _times(x[:, k:], bt.T)  # (3, N): B x / pi, B x
         rhs = np.empty((len(dlobes), 3, 2 * k))
-        rhs[..., :k] = -np.einsum("mcij,cj->mci", dds, xs)
-        rhs[..., k:] = _times(udl * self.y.T[None], self._basis_t)
-        rhs[..., k:] -= np.einsum("mcij,cj->mci", dds, xd) + np.einsum("mcij,cj->mci", dss, xs)
+        rhs[..., :k] = -_times(udl * bs0[None], bt) / np.pi
+        rhs[..., k:] = _times(udl * (self.y.T - bd0 - 2.0 * lobe * bs0)[None], bt)
         dx = np.zeros_like(rhs)
         o = self._perm
         for c in range(3):
@@ -351,10 +350,7 @@ class TableProjection:
             if free.any():
                 f = o[free]
                 b = (d[c, f] * rhs[:, c, f]).T  # (F, m), the Jacobi-scaled system
-                dx[:, c, f] = (
-                    d[c, f][:, None] * _free_solve(Gs[c][np.ix_(o, o)], free, b, self.band)
-                ).T
-        bs0 = _times(x[:, k:], self._basis_t.T)  # (3, N): B x_s
+                dx[:, c, f] = (d[c, f][:, None] * _free_solve(Gs_o[c], free, b, self.band)).T
         bd = _times(dx[..., :k], self._basis_t.T) / np.pi
         bs = _times(dx[..., k:], self._basis_t.T)
         data = self.w.T[None] * (bd + bs * lobe[None] + bs0[None] * dlobes)  # (m, 3, N)
