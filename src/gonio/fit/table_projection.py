@@ -320,7 +320,7 @@ class TableProjection:
                 self.n_active_set += 1
                 do = d[p, c, o]
                 xs, self._status[c] = solve_box_qp(
-                    Gs_o[p, c], hs[p, c, o], lo[o] / do, hi[o] / do, self._status[c], self.band
+                    Gs_o[p, c], hs[p, c, o], lo[o] / do, hi[o] / do, self._status[c], band=self.band
                 )
                 status[p, c, o] = self._status[c]
                 x[p, c, o] = np.clip(xs * do, lo[o], hi[o])
