@@ -119,6 +119,37 @@ def test_primal_active_set_finishes_where_the_fast_iteration_stops(seed: int, mo
         assert (status != 0).sum() >= 2
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_banded_box_qp_is_the_dense_one(seed: int) -> None:
+    """A band matrix (half-width 6 of 80) solved with ``band``: the dense solution, through
+    the all-at-once iteration and through the primal method."""
+    rng = np.random.default_rng(seed)
+    n, w = 80, 3
+    a = np.triu(np.tril(rng.normal(size=(2 * n, n)), w), -w) * rng.uniform(0.1, 10.0, size=n)
+    G, h = a.T @ a + 1e-3 * np.eye(n), a.T @ (rng.normal(size=2 * n) * 3.0)
+    assert np.abs(np.subtract(*np.nonzero(G))).max() <= 2 * w
+    lo, hi = -rng.uniform(0.0, 0.3, size=n), rng.uniform(0.0, 0.3, size=n)
+    dense, status = tp.solve_box_qp(G, h, lo, hi)
+    assert (status != 0).sum() >= 5
+    for max_iter in (None, 0):
+        x, _ = tp.solve_box_qp(G, h, lo, hi, max_iter=max_iter, band=2 * w)
+        np.testing.assert_allclose(x, dense, atol=1e-9)
+
+
+@pytest.mark.parametrize("model_name", ["ggx_table2", "abc_table2f"])
+def test_the_band_order_holds_every_entry_of_the_normal_equations(
+    gcms_table, base_fits, model_name
+) -> None:
+    """Every non-zero of G (Eq. CT.3) lies within the projection's band in its order: the
+    banded solves drop nothing."""
+    m = get_model(model_name)
+    proj, shape = _projection(gcms_table, model_name, base_fits[m.base_model.name[:3]])
+    G, _ = proj.normal_equations(proj.lobes([shape, {**shape, "eta": 2.0}]))
+    o = proj._perm
+    i, j = np.nonzero(np.abs(G[..., o[:, None], o[None, :]]).max(axis=(0, 1)) > 0)
+    assert np.abs(i - j).max() <= proj.band < proj.k  # a true band, narrower than 2K / 2
+
+
 def test_box_qp_fallback_is_bvls_and_clips_its_overshoot(monkeypatch) -> None:
     """With neither active-set method allowed to finish the BVLS fallback answers; BVLS may end
     1e-19 outside its bounds (it did on the demo's colour-changing paint), which the solve clips."""
