@@ -118,11 +118,8 @@ def _fit_color_table(
     lin = m.table_names
     scale = np.array([np.maximum(np.asarray(base.params[n], float), 1e-3) for n in lin])
     proj = TableProjection(table, m, scale, smoothness)
-    shape_p = [
-        p
-        for p in m.parameters
-        if p.name not in {f"{n}{lab}" for n in lin for lab in m.table_labels}
-    ]
+    cells = {f"{n}{lab}" for n in lin for lab in m.table_labels}
+    shape_p = [p for p in m.parameters if p.name not in cells]
 
     def to_shape(z: NDArray[np.float64]) -> dict[str, float]:
         return {

@@ -257,8 +257,9 @@ class TableProjection:
             self._fixed_g[c, :k, :k] += dd[c]
             self._fixed_h[c, :k] = self._basis_t @ (u[:, c] * self.y[:, c]) / np.pi
         names = [f"{nm}{lab}" for nm in model.table_names for lab in model.table_labels]
-        self.lo = np.array([model.parameter(nm).lower for nm in names])
-        self.hi = np.array([model.parameter(nm).upper for nm in names])
+        by_name = {p.name: p for p in model.parameters}
+        self.lo = np.array([by_name[nm].lower for nm in names])
+        self.hi = np.array([by_name[nm].upper for nm in names])
         self._status: list[NDArray[np.int8] | None] = [None, None, None]  # in band order
         self._perm, self.band = _band_order(self._fixed_g, self._sym(np.ones(ki.size)) > 0)
         self.n_active_set = 0  # problems that needed the active-set iteration
