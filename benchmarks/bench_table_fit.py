@@ -12,7 +12,8 @@ one projection at the base fit's shape is also timed both ways: the normal equat
 
 Prints one table and writes ``benchmarks/results/bench_table_fit.json``.
 
-Usage: ``python benchmarks/bench_table_fit.py [--materials a,b] [--models x,y] [--repeat k]``
+Usage: ``python benchmarks/bench_table_fit.py [--materials a,b] [--models x,y] [--repeat k]
+[--no-bvls]``
 """
 
 from __future__ import annotations
@@ -81,7 +82,9 @@ def projection_times(table: Any, model: str, base: Material) -> dict[str, float]
     return {"normal_eq_s": fast, "bvls_s": ref, "cost_rel_diff": (c_fast - c_ref) / c_ref}
 
 
-def run(materials: list[str], models: list[str], repeat: int) -> list[dict[str, Any]]:
+def run(
+    materials: list[str], models: list[str], repeat: int, bvls: bool = True
+) -> list[dict[str, Any]]:
     rows = []
     for name in materials:
         table, truth, channels = truth_of(name)
@@ -107,7 +110,7 @@ def run(materials: list[str], models: list[str], repeat: int) -> list[dict[str, 
                 "reproducible": bool(all(r[1] == m2 for r in runs)),
                 **{k: v for k, v in extra.items() if isinstance(v, int | float)},
             }
-            if is_color_table(model):
+            if is_color_table(model) and bvls:
                 base = fit(table, get_model(model).base_model.name, "m2", "hybrid", seed=1)
                 row |= projection_times(table, model, base.material)
             rows.append(row)
@@ -142,8 +145,12 @@ def main() -> None:
     ap.add_argument("--materials", default=",".join(MATERIALS))
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument(
+        "--no-bvls", action="store_true", help="skip the BVLS comparison (4-25 s a fine table)"
+    )
     args = ap.parse_args()
-    rows = run(args.materials.split(","), args.models.split(","), max(1, args.repeat))
+    models = args.models.split(",")
+    rows = run(args.materials.split(","), models, max(1, args.repeat), not args.no_bvls)
     report(rows)
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / "bench_table_fit.json"
