@@ -262,7 +262,7 @@ class TableProjection:
         self.hi = np.array([by_name[nm].upper for nm in names])
         self._status: list[NDArray[np.int8] | None] = [None, None, None]  # in band order
         self._perm, self.band = _band_order(self._fixed_g, self._sym(np.ones(ki.size)) > 0)
-        self.n_active_set = 0  # problems that needed the active-set iteration
+        self.n_active_set = 0  # channel problems solved by the active-set iteration
 
     def _sym(self, flat: Array) -> Array:
         """Pair sums ``(..., pairs)`` -> symmetric ``(..., K, K)``."""
