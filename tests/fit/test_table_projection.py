@@ -103,14 +103,62 @@ def test_box_qp_matches_bvls_and_warm_starts_do_not_change_it(seed: int) -> None
         np.testing.assert_allclose(tp.solve_box_qp(G, h, lo, hi, warm)[0], ref, atol=1e-8)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_primal_active_set_finishes_where_the_fast_iteration_stops(seed: int, monkeypatch) -> None:
+    """With no all-at-once pass allowed (as when it cycles) the one-change-at-a-time primal
+    method answers, from a wrong warm start too, with the BVLS solution; BVLS is not called."""
+    rng = np.random.default_rng(seed)
+    a, b, lo, hi = _random_box_qp(rng, 30)
+    G, h = a.T @ a, a.T @ b
+    ref = lsq_linear(a, b, bounds=(lo, hi), method="bvls", tol=1e-14).x
+    monkeypatch.setattr(tp, "lsq_linear", None)  # calling it would fail the test
+    for warm in (None, np.ones(30, dtype=np.int8), -np.ones(30, dtype=np.int8)):
+        x, status = tp.solve_box_qp(G, h, lo, hi, warm, max_iter=0)
+        np.testing.assert_allclose(x, ref, atol=1e-8)
+        assert (x >= lo).all() and (x <= hi).all()
+        assert (status != 0).sum() >= 2
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_banded_box_qp_is_the_dense_one(seed: int) -> None:
+    """A band matrix (half-width 6 of 80) solved with ``band``: the dense solution, through
+    the all-at-once iteration and through the primal method."""
+    rng = np.random.default_rng(seed)
+    n, w = 80, 3
+    a = np.triu(np.tril(rng.normal(size=(2 * n, n)), w), -w) * rng.uniform(0.1, 10.0, size=n)
+    G, h = a.T @ a + 1e-3 * np.eye(n), a.T @ (rng.normal(size=2 * n) * 3.0)
+    assert np.abs(np.subtract(*np.nonzero(G))).max() <= 2 * w
+    lo, hi = -rng.uniform(0.0, 0.3, size=n), rng.uniform(0.0, 0.3, size=n)
+    dense, status = tp.solve_box_qp(G, h, lo, hi)
+    assert (status != 0).sum() >= 5
+    for max_iter in (None, 0):
+        x, _ = tp.solve_box_qp(G, h, lo, hi, max_iter=max_iter, band=2 * w)
+        np.testing.assert_allclose(x, dense, atol=1e-9)
+
+
+@pytest.mark.parametrize("model_name", ["ggx_table2", "abc_table2f"])
+def test_the_band_order_holds_every_entry_of_the_normal_equations(
+    gcms_table, base_fits, model_name
+) -> None:
+    """Every non-zero of G (Eq. CT.3) lies within the projection's band in its order: the
+    banded solves drop nothing."""
+    m = get_model(model_name)
+    proj, shape = _projection(gcms_table, model_name, base_fits[m.base_model.name[:3]])
+    G, _ = proj.normal_equations(proj.lobes([shape, {**shape, "eta": 2.0}]))
+    o = proj._perm
+    i, j = np.nonzero(np.abs(G[..., o[:, None], o[None, :]]).max(axis=(0, 1)) > 0)
+    assert np.abs(i - j).max() <= proj.band < proj.k  # a true band, narrower than 2K / 2
+
+
 def test_box_qp_fallback_is_bvls_and_clips_its_overshoot(monkeypatch) -> None:
-    """With no active-set pass allowed the BVLS fallback answers; BVLS may end 1e-19 outside its
-    bounds (it did on the demo's colour-changing paint), which the solve clips."""
+    """With neither active-set method allowed to finish the BVLS fallback answers; BVLS may end
+    1e-19 outside its bounds (it did on the demo's colour-changing paint), which the solve clips."""
     rng = np.random.default_rng(7)
     a, b, lo, hi = _random_box_qp(rng, 20)
     G, h = a.T @ a, a.T @ b
     exact = tp.solve_box_qp(G, h, lo, hi)[0]
     real = tp.lsq_linear
+    monkeypatch.setattr(tp, "_primal_active_set", lambda *args: None)
 
     def overshooting(*args, **kwargs):
         sol = real(*args, **kwargs)
@@ -121,6 +169,33 @@ def test_box_qp_fallback_is_bvls_and_clips_its_overshoot(monkeypatch) -> None:
     x, _ = tp.solve_box_qp(G, h, lo, hi, max_iter=0)
     np.testing.assert_allclose(x, exact, atol=1e-7)
     assert (x >= lo).all() and (x <= hi).all()
+
+
+@pytest.mark.parametrize("model_name", ["abc_table2", "ggx_table2f"])
+def test_projection_jacobian_is_the_derivative_of_the_projected_residual(
+    gcms_table, base_fits, model_name
+) -> None:
+    """The variable-projection Jacobian (colours held at their optimum, active set fixed)
+    against central differences of whole projections, shape by shape, at a shape where the
+    bounds are active; the lobe's derivative is by central differences."""
+    m = get_model(model_name)
+    proj, shape = _projection(gcms_table, model_name, base_fits[m.base_model.name[:3]])
+    names = list(shape)
+    r0 = proj.solve([shape])[0][0]
+    assert any(st is not None and st.any() for st in proj._status)  # bounds are active
+    state = proj._last
+    eps = 1e-5
+    plus = [{**shape, k: shape[k] * (1 + eps)} for k in names]
+    minus = [{**shape, k: shape[k] * (1 - eps)} for k in names]
+    lobes = proj.lobes(plus + minus)
+    steps = np.array([2 * eps * shape[k] for k in names])[:, None, None]
+    proj._last = state
+    J = proj.jacobian((lobes[: len(names)] - lobes[len(names) :]) / steps)
+    assert J.shape == (r0.size, len(names))
+    for j, k in enumerate(names):
+        fd = (proj.solve([plus[j]])[0][0] - proj.solve([minus[j]])[0][0]) / (2 * eps * shape[k])
+        scale = np.abs(fd).max()
+        np.testing.assert_allclose(J[:, j] / scale, fd / scale, atol=1e-5, err_msg=k)
 
 
 def test_seeded_table_fits_are_bit_reproducible(gcms_table) -> None:

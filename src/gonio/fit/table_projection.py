@@ -22,8 +22,12 @@ definite, so one minimiser) is solved by:
    violators fixed, bounds whose multiplier ``(G x - h)_i`` has the wrong sign released),
    warm-started from the last active set of that channel; it stops when the sets no longer
    change, which is the KKT condition of the problem, so the answer is exact;
-3. if that cycles (never seen; a safeguard), BVLS on the equivalent ``2K x 2K`` system
-   ``|| R x - R^-T h ||`` with ``G = R^T R`` (Cholesky).
+3. if that cycles (it does at degenerate bounds: on the fine tables of
+   ``benchmarks/bench_goniochromatic.py``, cc-ibiza-sunset and pearl-paint with ``abc_table2f``),
+   the classical primal active-set method, one bound added or released at a time
+   (:func:`_primal_active_set`), from where it stopped; BVLS on the equivalent ``2K x 2K``
+   system ``|| R x - R^-T h ||`` (``G = R^T R``) only if that does not end (never seen: scipy's
+   BVLS took 1.6-5.5 s on one such 384-cell problem, the primal method milliseconds).
 
 ``tests/fit/test_table_projection.py`` checks the solution against scipy's BVLS on the stacked
 system of Eq. CT.2 (the earlier implementation) and that the bounds hold.
@@ -35,7 +39,10 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import cho_factor, cho_solve, solveh_banded
 from scipy.optimize import lsq_linear
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from ..backend import NUMPY
 from ..models import Geometry
@@ -71,12 +78,16 @@ def solve_box_qp(
     hi: Array,
     status: NDArray[np.int8] | None = None,
     max_iter: int | None = None,
+    band: int | None = None,
 ) -> tuple[Array, NDArray[np.int8]]:
     """``argmin x^T G x / 2 - h^T x`` over ``lo <= x <= hi`` (``G`` positive definite).
 
     ``status`` (``-1`` at the lower bound, ``+1`` at the upper, ``0`` free) is the warm start;
-    returns ``(x, status)``. Exact at convergence (KKT); BVLS on the Cholesky form when the
-    active set cycles or ``max_iter`` (default ``4 n + 10``) passes do not settle it.
+    returns ``(x, status)``. ``band``: ``G`` is zero beyond this many diagonals (the solves are
+    then banded Cholesky). Exact at convergence (KKT). When the all-at-once active-set
+    iteration cycles or ``max_iter`` (default ``4 n + 10``) passes do not settle it, the
+    one-change-at-a-time primal method (:func:`_primal_active_set`) finishes from its last
+    state; BVLS on the Cholesky form only if that fails too (never seen).
     """
     n = h.size
     if status is None:
@@ -84,13 +95,9 @@ def solve_box_qp(
     status = status.copy()
     seen: set[bytes] = set()
     for _ in range(4 * n + 10 if max_iter is None else max_iter):
-        x = np.where(status < 0, lo, np.where(status > 0, hi, 0.0))
-        free = status == 0
-        if free.any():
-            fixed = ~free
-            rhs = h[free] - G[np.ix_(free, fixed)] @ x[fixed]
-            x[free] = np.linalg.solve(G[np.ix_(free, free)], rhs)
+        x = _fixed_solve(G, h, lo, hi, status, band)
         grad = G @ x - h  # the multipliers of the cells on a bound
+        free = status == 0
         new = status.copy()
         new[free & (x < lo)] = -1
         new[free & (x > hi)] = 1
@@ -99,16 +106,110 @@ def solve_box_qp(
         if np.array_equal(new, status):
             return np.clip(x, lo, hi), status
         key = new.tobytes()
-        if key in seen:  # cycling: fall back to BVLS
+        if key in seen:  # cycling: change one bound at a time
             break
         seen.add(key)
         status = new
+    out = _primal_active_set(G, h, lo, hi, status, band)
+    if out is not None:
+        return out
     r = np.linalg.cholesky(G).T  # G = R^T R
     z = np.linalg.solve(r.T, h)
     x = np.clip(lsq_linear(r, z, bounds=(lo, hi), method="bvls").x, lo, hi)
     grad = G @ x - h
     status = np.where((x <= lo) & (grad >= 0), -1, np.where((x >= hi) & (grad <= 0), 1, 0))
     return x, status.astype(np.int8)
+
+
+def _fixed_solve(
+    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8], band: int | None = None
+) -> Array:
+    """The minimiser with the cells of ``status != 0`` held on their bound (Cholesky)."""
+    x = np.where(status < 0, lo, np.where(status > 0, hi, 0.0))
+    free = status == 0
+    if free.any():
+        rhs = (h - G @ x)[free]  # x is 0 on the free cells
+        x[free] = _free_solve(G, free, rhs, band)
+    return x
+
+
+def _free_solve(G: Array, free: NDArray[np.bool_], b: Array, band: int | None) -> Array:
+    """``G_FF y = b`` on the free cells ``F``; banded Cholesky (LAPACK pbsv) when ``G`` has
+    ``band`` diagonals (a principal submatrix of a band matrix is one, no wider)."""
+    if band is None or band >= int(free.sum()) // 2:
+        return _spd_solve(G[np.ix_(free, free)], b)
+    f = np.flatnonzero(free)
+    ab = np.zeros((band + 1, f.size))
+    for d in range(band + 1):  # upper form: ab[band - d, j] = G[f[j - d], f[j]]
+        ab[band - d, d:] = G[f[: f.size - d], f[d:]]
+    try:
+        return solveh_banded(ab, b, check_finite=False)
+    except np.linalg.LinAlgError:
+        return _spd_solve(G[np.ix_(free, free)], b)
+
+
+def _spd_solve(a: Array, b: Array) -> Array:
+    """``a x = b`` for a symmetric positive definite ``a`` (Cholesky; LU if it is not)."""
+    try:
+        return cho_solve(cho_factor(a, check_finite=False), b, check_finite=False)
+    except np.linalg.LinAlgError:
+        return np.linalg.solve(a, b)
+
+
+def _primal_active_set(
+    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8], band: int | None = None
+) -> tuple[Array, NDArray[np.int8]] | None:
+    """The classical primal active-set method (Nocedal & Wright 2006, Alg. 16.3) for the box
+    QP, from the feasible point ``clip`` of ``status``'s minimiser: step towards the minimiser
+    with the working set held, stopping at the first bound met (added to the set), or, at the
+    minimiser, release the bound whose multiplier has the most wrong sign. One change at a
+    time lowers the objective at every step, so it cannot cycle as the all-at-once iteration
+    can (degenerate bounds). ``None`` when ``10 n + 10`` steps do not end it."""
+    n = h.size
+    x = np.clip(_fixed_solve(G, h, lo, hi, status, band), lo, hi)
+    work = np.where(x <= lo, -1, np.where(x >= hi, 1, 0)).astype(np.int8)
+    tol = 1e-12 * max(float(np.abs(h).max()), float(np.abs(np.diag(G)).max()), 1e-300)
+    for _ in range(10 * n + 10):
+        target = _fixed_solve(G, h, lo, hi, work, band)
+        step = target - x
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(step < 0, (lo - x) / step, np.where(step > 0, (hi - x) / step, np.inf))
+        room = np.where(work == 0, room, np.inf)
+        k = int(np.argmin(room))
+        if room[k] < 1.0:  # a bound blocks the step: hold it
+            x = np.clip(x + room[k] * step, lo, hi)
+            x[k] = lo[k] if step[k] < 0 else hi[k]
+            work[k] = -1 if step[k] < 0 else 1
+            continue
+        x = np.clip(target, lo, hi)
+        grad = G @ x - h
+        wrong = np.where(work < 0, -grad, np.where(work > 0, grad, 0.0))
+        k = int(np.argmax(wrong))
+        if wrong[k] <= tol:
+            return x, work
+        work[k] = 0
+    return None
+
+
+def _band_order(fixed_g: Array, pairs: NDArray[np.bool_]) -> tuple[NDArray[np.intp], int]:
+    """An order of the ``2K`` unknowns in which ``G`` is a band matrix (reverse Cuthill-McKee
+    on its pattern: the penalty's and the cell pairs' in every block) and its half-width."""
+    k = pairs.shape[0]
+    pattern = np.abs(fixed_g).sum(axis=0) > 0
+    pattern[:k, k:] |= pairs
+    pattern[k:, :k] |= pairs
+    pattern[k:, k:] |= pairs
+    order = reverse_cuthill_mckee(csr_matrix(pattern), symmetric_mode=True).astype(np.intp)
+    where = np.empty_like(order)
+    where[order] = np.arange(order.size)
+    i, j = np.nonzero(pattern)
+    return order, int(np.abs(where[i] - where[j]).max())
+
+
+def _times(a: Array, sparse_t: Any) -> Array:
+    """``a @ S`` for ``a`` ``(..., N)`` and a sparse ``S^T`` ``(M, N)`` -> ``(..., M)``."""
+    flat = a.reshape(-1, a.shape[-1])
+    return np.asarray(sparse_t @ flat.T).T.reshape(*a.shape[:-1], sparse_t.shape[0])
 
 
 def _solve_batch(G: Array, h: Array) -> Array:
@@ -139,25 +240,29 @@ class TableProjection:
         ki, kj = np.nonzero(np.triu(occupied.T @ occupied) > 0)  # cell pairs sharing a sample
         self._pairs = (ki, kj)
         self._pair_basis = self.basis[:, ki] * self.basis[:, kj]  # (N, pairs)
+        # their transposes as sparse rows: a sample touches <= 4 cells, <= 10 pairs
+        self._pb_t, self._basis_t = csr_matrix(self._pair_basis.T), csr_matrix(self.basis.T)
         u = self.w**2  # (N, 3)
         self._u = u
         d2 = grid_penalty(*model.table_dims)
         self.penalty = []
         self._fixed_g = np.empty((3, 2 * k, 2 * k))
         self._fixed_h = np.empty((3, 2 * k))
-        dd = self._sym(u.T @ self._pair_basis) / np.pi**2  # (3, K, K)
+        dd = self._sym(_times(u.T, self._pb_t)) / np.pi**2  # (3, K, K)
         for c in range(3):
             z = np.zeros_like(d2)
             p = np.sqrt(lam * n) * np.block([[d2 / scale[0, c], z], [z, d2 / scale[1, c]]])
             self.penalty.append(p)
             self._fixed_g[c] = p.T @ p
             self._fixed_g[c, :k, :k] += dd[c]
-            self._fixed_h[c, :k] = self.basis.T @ (u[:, c] * self.y[:, c]) / np.pi
+            self._fixed_h[c, :k] = self._basis_t @ (u[:, c] * self.y[:, c]) / np.pi
         names = [f"{nm}{lab}" for nm in model.table_names for lab in model.table_labels]
-        self.lo = np.array([model.parameter(nm).lower for nm in names])
-        self.hi = np.array([model.parameter(nm).upper for nm in names])
-        self._status: list[NDArray[np.int8] | None] = [None, None, None]
-        self.n_active_set = 0  # problems that needed the active-set iteration
+        by_name = {p.name: p for p in model.parameters}
+        self.lo = np.array([by_name[nm].lower for nm in names])
+        self.hi = np.array([by_name[nm].upper for nm in names])
+        self._status: list[NDArray[np.int8] | None] = [None, None, None]  # in band order
+        self._perm, self.band = _band_order(self._fixed_g, self._sym(np.ones(ki.size)) > 0)
+        self.n_active_set = 0  # channel problems solved by the active-set iteration
 
     def _sym(self, flat: Array) -> Array:
         """Pair sums ``(..., pairs)`` -> symmetric ``(..., K, K)``."""
@@ -179,40 +284,85 @@ class TableProjection:
         u = self._u.T[None]  # (1, 3, N)
         ul = u * lobes
         G = np.broadcast_to(self._fixed_g, (len(lobes), 3, 2 * k, 2 * k)).copy()
-        ds = self._sym(ul @ self._pair_basis) / np.pi
+        ds = self._sym(_times(ul, self._pb_t)) / np.pi
         G[..., :k, k:] += ds
         G[..., k:, :k] += ds
-        G[..., k:, k:] += self._sym((ul * lobes) @ self._pair_basis)
+        G[..., k:, k:] += self._sym(_times(ul * lobes, self._pb_t))
         h = np.broadcast_to(self._fixed_h, (len(lobes), 3, 2 * k)).copy()
-        h[..., k:] = (ul * self.y.T[None]) @ self.basis
+        h[..., k:] = _times(ul * self.y.T[None], self._basis_t)
         return G, h
 
     def solve(self, shapes: list[dict[str, float]]) -> tuple[Array, Array]:
-        """``(residual vectors (P, R), colours (P, 3, 2K))`` of a batch of shapes (Eq. CT.2)."""
+        """``(residual vectors (P, R), colours (P, 3, 2K))`` of a batch of shapes (Eq. CT.2).
+
+        A channel whose last active set was empty is solved unconstrained first (kept when
+        inside the bounds); the others go straight to :func:`solve_box_qp`, warm-started from
+        their last active set (an unconstrained solve there is wasted: on the fine tables the
+        bounds are active in nearly every solve). The state of the last shape solved is kept
+        for :meth:`jacobian`."""
         lobes = self.lobes(shapes)
         G, h = self.normal_equations(lobes)
         d = 1.0 / np.sqrt(np.maximum(np.diagonal(G, axis1=-2, axis2=-1), 1e-300))  # Jacobi
+        o = self._perm
         Gs = G * d[..., :, None] * d[..., None, :]
         Gs[..., np.arange(2 * self.k), np.arange(2 * self.k)] += _RIDGE
+        Gs_o = Gs[..., o[:, None], o[None, :]]  # the band order of the active-set solves
         hs = h * d
-        x = _solve_batch(Gs, hs) * d
+        x = np.zeros_like(hs)
+        status = np.zeros(hs.shape, dtype=np.int8)
+        plain = np.array([st is None or not st.any() for st in self._status])
+        if plain.any():
+            x[:, plain] = _solve_batch(Gs[:, plain], hs[:, plain]) * d[:, plain]
         lo, hi = self.lo, self.hi
         for p in range(len(shapes)):
             for c in range(3):
-                if (x[p, c] >= lo).all() and (x[p, c] <= hi).all():
+                if plain[c] and (x[p, c] >= lo).all() and (x[p, c] <= hi).all():
                     continue
                 self.n_active_set += 1
+                do = d[p, c, o]
                 xs, self._status[c] = solve_box_qp(
-                    Gs[p, c], hs[p, c], lo / d[p, c], hi / d[p, c], self._status[c]
+                    Gs_o[p, c], hs[p, c, o], lo[o] / do, hi[o] / do, self._status[c], band=self.band
                 )
-                x[p, c] = np.clip(xs * d[p, c], lo, hi)
+                status[p, c, o] = self._status[c]
+                x[p, c, o] = np.clip(xs * do, lo[o], hi[o])
+        self._last = (lobes[-1], d[-1], Gs_o[-1], x[-1], status[-1])
         return self.residuals(lobes, x), x
+
+    def jacobian(self, dlobes: Array) -> Array:
+        """``d r / d theta`` of the projected residual (Eq. CT.4) at the last shape solved,
+        ``(R, m)`` for lobe derivatives ``dlobes`` ``(m, 3, N)`` (Golub & Pereyra 1973):
+
+            dr = W (B dx_d / pi + (B dx_s) L + (B x_s) dL),   dx_F = G_FF^-1 (dh - dG x)_F
+
+        with the active set of the solve held (``dx = 0`` on the bounds; ``dG``, ``dh``: Eq. CT.3
+        with ``L -> dL``, ``L^2 -> 2 L dL``), one Cholesky factor per channel for all ``m``.
+        ``dG x`` is summed over the samples, ``B^T (u dL (B x))``, no ``K x K`` block is formed."""
+        lobe, d, Gs_o, x, status = self._last
+        k, bt = self.k, self._basis_t
+        udl = self._u.T[None] * dlobes  # (m, 3, N)
+        bd0, bs0 = _times(x[:, :k], bt.T) / np.pi, _times(x[:, k:], bt.T)  # (3, N): B x / pi, B x
+        rhs = np.empty((len(dlobes), 3, 2 * k))
+        rhs[..., :k] = -_times(udl * bs0[None], bt) / np.pi
+        rhs[..., k:] = _times(udl * (self.y.T - bd0 - 2.0 * lobe * bs0)[None], bt)
+        dx = np.zeros_like(rhs)
+        o = self._perm
+        for c in range(3):
+            free = status[c, o] == 0  # in band order
+            if free.any():
+                f = o[free]
+                b = (d[c, f] * rhs[:, c, f]).T  # (F, m), the Jacobi-scaled system
+                dx[:, c, f] = (d[c, f][:, None] * _free_solve(Gs_o[c], free, b, self.band)).T
+        bd = _times(dx[..., :k], self._basis_t.T) / np.pi
+        bs = _times(dx[..., k:], self._basis_t.T)
+        data = self.w.T[None] * (bd + bs * lobe[None] + bs0[None] * dlobes)  # (m, 3, N)
+        pen = np.stack([np.einsum("rj,mj->mr", self.penalty[c], dx[:, c]) for c in range(3)], 1)
+        return np.concatenate([data, pen], axis=-1).reshape(len(dlobes), -1).T
 
     def residuals(self, lobes: Array, x: Array) -> Array:
         """The stacked residuals of Eq. CT.2 (samples, then penalty rows, per channel)."""
         k = self.k
-        bd = np.einsum("nk,pck->pcn", self.basis, x[..., :k]) / np.pi
-        bs = np.einsum("nk,pck->pcn", self.basis, x[..., k:])
+        bd = _times(x[..., :k], self._basis_t.T) / np.pi
+        bs = _times(x[..., k:], self._basis_t.T)
         data = self.w.T[None] * (bd + bs * lobes - self.y.T[None])  # (P, 3, N)
         pen = np.stack([np.einsum("rj,pj->pr", self.penalty[c], x[:, c]) for c in range(3)], 1)
         return np.concatenate([data, pen], axis=-1).reshape(len(x), -1)
