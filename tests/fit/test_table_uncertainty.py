@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import gonio.fit.color_table as ct
 from gonio.color import material_colors
@@ -14,16 +15,24 @@ from gonio.models import get_model
 MODEL = "ggx_table2"  # 8 x 6 cells: a few hundred unknowns, fits in a fraction of a second
 
 
-def _truth() -> Material:
+def _truth(model: str = MODEL) -> Material:
     """A colour-shifting table with zero second differences (no penalty bias): the cells
     follow a linear trend in the theta_d knot index, a different one per channel."""
-    m = get_model(MODEL)
-    base = {"kd": [0.30, 0.20, 0.10], "ks": [0.8, 0.9, 1.0], "alpha": 0.12, "eta": 1.6}
+    m = get_model(model)
+    if model.startswith("ggx"):
+        base = {"kd": [0.30, 0.20, 0.10], "ks": [0.8, 0.9, 1.0], "alpha": 0.12, "eta": 1.6}
+    else:  # ABC: its A (the tabulated specular scale) is a log-scaled parameter. The table
+        # absorbs the Fresnel factor's theta_d trend, so the fits take eta to its bound (100):
+        # a truth with eta = 1.6 there would be a biased truth, not a test of the covariance
+        base = {"kd": [0.30, 0.20, 0.10], "A": [2.0, 2.2, 2.4], "B": 300.0, "C": 1.2, "eta": 100.0}
     params = m.from_base(base)
+    spec = m.table_names[1]
     for lab in m.table_labels:
         k = int(lab.split("_")[0])
         params[f"kd{lab}"] = [0.30 - 0.02 * k, 0.20 + 0.02 * k, 0.10 + 0.01 * k]
-        params[f"ks{lab}"] = [0.8 + 0.03 * k, 0.9 - 0.04 * k, 1.0]
+        params[f"{spec}{lab}"] = [
+            v * f for v, f in zip(base[spec], (1 + 0.03 * k, 1 - 0.04 * k, 1), strict=True)
+        ]
     return Material(m, params, channels="srgb_linear")
 
 
@@ -64,17 +73,18 @@ def test_fixed_shape_block_is_the_stacked_systems_sandwich(monkeypatch) -> None:
     assert not unc.cov_z[-2:].any()  # the shape was held fixed
 
 
-def test_colour_radii_hold_refits_of_an_unbiased_table() -> None:
+@pytest.mark.parametrize("model", [MODEL, "abc_table2"])
+def test_colour_radii_hold_refits_of_an_unbiased_table(model: str) -> None:
     """40 noise draws of a table the model can represent without penalty bias: the ΔE00
     radius (95 %) of each fit holds the true colour at the six E2194 geometries about 95 %
     of the time (binomial 3 sigma over 240 checks: 0.91-0.99; a radius 2x too small or too
-    large fails)."""
-    truth = _truth()
+    large fails). ABC's cells are log-scaled parameters: their covariance is in model units."""
+    truth = _truth(model)
     lab_true = material_colors(truth).lab
     held = []
     for seed in range(40):
         table = sample_material(truth, geometry="in-plane", noise=0.02, seed=100 + seed)
-        fit = ct.fit_color_table(table, MODEL, seed=1)
+        fit = ct.fit_color_table(table, model, seed=1)
         rec = fit.material.provenance["uncertainty"]["color"]["geometries"]
         de = delta_e00(material_colors(fit.material).lab, lab_true)
         held += list(de <= np.array([g["dE00"] for g in rec]))
@@ -159,3 +169,16 @@ def test_block_sandwich_equals_the_dense_one() -> None:
         M = np.where(coupled, E.T @ E, 0.0)
         ref = dense_sandwich(H, M)
         assert np.allclose(block_sandwich(H, M, owner), ref, rtol=1e-9, atol=1e-12 * abs(ref).max())
+
+
+def test_colour_jacobian_does_not_step_below_a_physical_limit() -> None:
+    """A diffuse albedo fitted at 1e-9 with a positive variance: the central difference would
+    step to a negative albedo (refused by the model); it goes one-sided there instead."""
+    from gonio.color.uncertainty import color_uncertainty
+
+    m = get_model("abc")
+    params = {"kd": [1e-9, 0.2, 0.1], "A": [1.0, 1.0, 1.0], "B": 300.0, "C": 1.2, "eta": 1.6}
+    mat = Material(m, params, channels="srgb_linear")
+    cov = np.diag(np.full(len(m.flat_names()), 1e-6))
+    cu = color_uncertainty(mat, cov, m.log_mask())
+    assert np.all(np.isfinite(cu.de00)) and np.all(cu.de00 > 0)

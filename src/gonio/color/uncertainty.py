@@ -104,6 +104,17 @@ def _labs_at(material: Any, xs: Array, colors: MultiAngleColors) -> Array:
     return colors.space.to_lab(beta)
 
 
+def _lowest(material: Any, log_mask: Array) -> Array:
+    """The lowest physical value of each flat entry in search coordinates (``-inf`` if none):
+    a central difference must not step below it (an albedo fitted at 1e-7)."""
+    try:
+        lo = np.array([p.physical_limits()[0] for p in material.model.flat_parameters()])
+    except AttributeError:  # not an analytic model
+        return np.full(log_mask.shape, -np.inf)
+    with np.errstate(divide="ignore"):
+        return np.where(log_mask, np.log10(np.maximum(lo, 0.0)), lo)
+
+
 def de00_radius(lab: Array, lab_cov: Array, level: float, seed: int = 0) -> Array:
     """``level`` quantile of ``ΔE00(lab, lab + d)``, ``d ~ N(0, lab_cov)``, per row ``(G,)``."""
     rng = np.random.default_rng(seed)
@@ -158,13 +169,14 @@ def color_uncertainty(
         free = np.intersect1d(free, np.asarray(columns, dtype=np.intp))
     if free.size:
         steps = h * np.maximum(1.0, np.abs(z[free]))
+        down = np.where(z[free] - steps >= _lowest(material, log_mask)[free], steps, 0.0)
         Z = np.repeat(z[None], 2 * free.size, axis=0)
         Z[np.arange(free.size), free] += steps
-        Z[free.size + np.arange(free.size), free] -= steps
+        Z[free.size + np.arange(free.size), free] -= down  # one-sided at a physical limit
         X = Z.copy()  # back to model units (10**z only where z is log10: a film thickness in
         X[:, log_mask] = 10.0 ** Z[:, log_mask]  # nm would overflow the unused branch)
         labs = _labs_at(material, X, colors)  # (2k, G, 3)
-        diff = (labs[: free.size] - labs[free.size :]) / (2.0 * steps)[:, None, None]
+        diff = (labs[: free.size] - labs[free.size :]) / (steps + down)[:, None, None]
         J[:, :, free] = np.moveaxis(diff, 0, -1)
     Jf = J[:, :, free]  # the other columns are zero
     lab_cov = np.einsum("gik,kl,gjl->gij", Jf, cov_z[np.ix_(free, free)], Jf, optimize=True)

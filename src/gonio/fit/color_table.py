@@ -121,6 +121,7 @@ def table_uncertainty_record(
     except (GonioError, np.linalg.LinAlgError) as exc:
         return {"method": None, "note": f"no covariance (Eq. CT.5): {exc}"}
     record = unc.as_dict(covariance=False)  # (6 K + shape)^2 numbers: not for the file
+    record.pop("search")  # one entry per cell: the cells are in model units, the shape as fitted
     cells = {f"{n}{lab}" for n in mat.model.table_names for lab in mat.model.table_labels}
     params = record["parameters"]
     in_table = {k for k in params if k.rsplit("_", 1)[0] in cells}

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from ..errors import GonioError
 from ..models.base import CHANNELS
-from .bounds import make_bounds
+from .bounds import Bounds, make_bounds
 from .table_projection import _RIDGE, TableProjection
 from .uncertainty import ParameterUncertainty
 
@@ -85,6 +85,9 @@ def table_covariance(
     x = np.asarray(model.pack(_params(proj, model, coef, shape)), dtype=np.float64)
     u = bounds.to_unit(bounds.clip(x))
     at_bound = (u <= 1e-7) | (u >= 1.0 - 1e-7)
+    cells = np.ones(x.size, dtype=bool)
+    cells[flat[3 * k2 :]] = False  # the cells are solved (and their covariance) in model units,
+    linear = Bounds(bounds.names, bounds.lower, bounds.upper, bounds.log_mask & ~cells)  # not log
     free = ~at_bound[flat]
     cov_u = np.zeros_like(H)
     if not np.all(np.isfinite(H)):
@@ -96,7 +99,7 @@ def table_covariance(
     return ParameterUncertainty(
         names=tuple(bounds.names),
         x=x,
-        bounds=bounds,
+        bounds=linear,
         cov_z=cov,
         method="sandwich (Eq. CT.5)",
         noise="per-sample residuals (HC2 sandwich)",
