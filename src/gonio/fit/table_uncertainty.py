@@ -57,8 +57,7 @@ def table_covariance(
     log = {p.name: p.log_scale for p in model.parameters}
     z = np.array([np.log10(shape[n]) if log[n] else shape[n] for n in shape_names])
     lobes = proj.lobes([shape])[0]  # (3, N)
-    dlobe = _lobe_derivatives(proj, shape_names, z, log)  # (n_shape, 3, N)
-    # shape_names = []: the shape held fixed (the colours' covariance alone, Eq. CT.2's)
+    dlobe = _lobe_derivatives(proj, shape_names, z, log)  # (n_shape, 3, N); none: shape fixed
     G, _ = proj.normal_equations(lobes[None])
     G = G[0]  # (3, 2K, 2K): data + penalty, Eq. CT.3
     ns = len(shape_names)
@@ -85,9 +84,11 @@ def table_covariance(
     x = np.asarray(model.pack(_params(proj, model, coef, shape)), dtype=np.float64)
     u = bounds.to_unit(bounds.clip(x))
     at_bound = (u <= 1e-7) | (u >= 1.0 - 1e-7)
-    cells = np.ones(x.size, dtype=bool)
-    cells[flat[3 * k2 :]] = False  # the cells are solved (and their covariance) in model units,
-    linear = Bounds(bounds.names, bounds.lower, bounds.upper, bounds.log_mask & ~cells)  # not log
+    # the cells are solved, and their covariance given, in model units even where the search
+    # is in log10 (ABC's A); the shape keeps its search coordinates
+    in_cells = np.ones(x.size, dtype=bool)
+    in_cells[flat[3 * k2 :]] = False
+    linear = Bounds(bounds.names, bounds.lower, bounds.upper, bounds.log_mask & ~in_cells)
     free = ~at_bound[flat]
     cov_u = np.zeros_like(H)
     if not np.all(np.isfinite(H)):
@@ -151,14 +152,8 @@ def block_sandwich(H: Array, M: Array, owner: NDArray[np.intp]) -> Array:
     Z[sh, np.arange(sh.size)] = -1.0
     for b, ai in zip(blocks, Ainv, strict=True):
         Z[b] = ai @ Hs[np.ix_(b, sh)]
-    Sinv = (
-        np.linalg.inv(
-            Hs[np.ix_(sh, sh)]
-            - Hs[np.ix_(sh, np.setdiff1d(np.arange(n), sh))] @ Z[np.setdiff1d(np.arange(n), sh)]
-        )
-        if sh.size
-        else np.zeros((0, 0))
-    )
+    xs = np.flatnonzero(owner != 3)
+    Sinv = np.linalg.inv(Hs[np.ix_(sh, sh)] - Hs[np.ix_(sh, xs)] @ Z[xs])  # Schur complement
     P = np.zeros((n, n))  # A^-1 M: row block c has columns c and the shape
     for b, ai in zip(blocks, Ainv, strict=True):
         cols = np.concatenate([b, sh])
