@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.sparse import csr_matrix, hstack
 
 from ..errors import GonioError
 from ..models.base import CHANNELS
@@ -64,19 +65,22 @@ def table_covariance(
     H = np.zeros((3 * k2 + ns, 3 * k2 + ns))
     M = np.zeros_like(H)  # the sandwich's middle: data rows weighted by their squared residual
     rms = np.empty(3)
+    basis = csr_matrix(proj.basis)  # a sample touches at most 4 cells
     for c in range(3):
-        a = np.hstack([proj.basis / np.pi, proj.basis * lobes[c][:, None]]) * proj.w[:, c : c + 1]
-        r = a @ coef[c] - proj.w[:, c] * proj.y[:, c]
-        lev = _leverage(a, G[c], proj.basis > 0)
+        w = proj.w[:, c]
+        a = hstack([basis / np.pi, basis.multiply(lobes[c][:, None])]).multiply(w[:, None]).tocsr()
+        r = a @ coef[c] - w * proj.y[:, c]
+        lev = _leverage(a.toarray(), G[c], proj.basis > 0)
         e2 = r * r / np.clip(1.0 - lev, 0.05, 1.0)  # HC2 (MacKinnon & White 1985)
         rms[c] = float(np.sqrt(np.mean(r * r)))
-        d = (proj.w[:, c] * (proj.basis @ coef[c, proj.k :]))[None] * dlobe[:, c]  # (ns, N)
+        d = (w * (proj.basis @ coef[c, proj.k :]))[None] * dlobe[:, c]  # (ns, N)
+        ae = a.multiply(e2[:, None]).tocsr()  # diag(e^2) a
         blk, sh = slice(c * k2, (c + 1) * k2), slice(3 * k2, None)
         H[blk, blk] += G[c]
         H[blk, sh] += a.T @ d.T
         H[sh, sh] += d @ d.T
-        M[blk, blk] += (a.T * e2) @ a
-        M[blk, sh] += (a.T * e2) @ d.T
+        M[blk, blk] += (a.T @ ae).toarray()
+        M[blk, sh] += ae.T @ d.T
         M[sh, sh] += (d * e2) @ d.T
     for X in (H, M):
         X[3 * k2 :, : 3 * k2] = X[: 3 * k2, 3 * k2 :].T
