@@ -120,13 +120,15 @@ def table_uncertainty_record(
         unc = table_covariance(proj, shape, coef, names)
     except (GonioError, np.linalg.LinAlgError) as exc:
         return {"method": None, "note": f"no covariance (Eq. CT.5): {exc}"}
-    record = unc.as_dict(covariance=False)  # (6 K + shape)^2 numbers: not for the file
-    record.pop("search")  # one entry per cell: the cells are in model units, the shape as fitted
     cells = {f"{n}{lab}" for n in mat.model.table_names for lab in mat.model.table_labels}
-    params = record["parameters"]
-    in_table = {k for k in params if k.rsplit("_", 1)[0] in cells}
-    record["cells_se"] = {k: params[k]["se"] for k in sorted(in_table, key=list(params).index)}
-    record["parameters"] = {k: v for k, v in params.items() if k not in in_table}
+    in_table = np.array([p.name in cells for p in mat.model.flat_parameters()])
+    # intervals for the shape; the cells' standard errors only (no (6 K + shape)^2 covariance)
+    record = unc.as_dict(covariance=False, only=np.flatnonzero(~in_table))
+    se = unc.se
+    record["cells_se"] = {
+        unc.names[k]: (float(se[k]) if np.isfinite(se[k]) else None)
+        for k in np.flatnonzero(in_table)
+    }
     columns = color_cells(mat.model, "astm-e2194")
     record["color"] = color_record(mat, unc, columns=columns)
     return record

@@ -166,12 +166,17 @@ class ParameterUncertainty:
         lo, hi = self.intervals(level)
         return (truth >= lo) & (truth <= hi)
 
-    def as_dict(self, level: float = 0.95, covariance: bool = True) -> dict[str, Any]:
+    def as_dict(
+        self, level: float = 0.95, covariance: bool = True, only: Any = None
+    ) -> dict[str, Any]:
         """JSON-ready record for the material's provenance (``covariance``: with
-        ``cov_search``, the full matrix)."""
+        ``cov_search``, the full matrix; ``only``: the entries of ``parameters`` and
+        ``search``, default all)."""
         lo, hi = self.intervals(level)
+        keep = range(len(self.names)) if only is None else [int(k) for k in only]
         params = {}
-        for k, name in enumerate(self.names):
+        for k in keep:
+            name = self.names[k]
             se = float(self.se[k])
             params[name] = {
                 "value": float(self.x[k]),
@@ -187,7 +192,7 @@ class ParameterUncertainty:
             "noise": self.noise,
             "scale": float(self.scale),
             "chi2_red": None if self.chi2_red is None else float(self.chi2_red),
-            "search": ["log10" if m else "linear" for m in self.log_mask],
+            "search": ["log10" if self.log_mask[k] else "linear" for k in keep],
             "parameters": params,
             **self.info,
         }
