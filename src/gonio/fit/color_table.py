@@ -52,7 +52,6 @@ __all__ = [
 ]
 
 SMOOTHNESS = 1e-6  #: lambda of Eq. CT.2
-_LOBE_STEP = 6e-6  # central differences of the lobe: ~eps^(1/3) of the shape (search units)
 
 
 @dataclass
@@ -214,13 +213,7 @@ def _projected_least_squares(
 
     def jac(z: NDArray[np.float64]) -> NDArray[np.float64]:
         fun(z)
-        step = _LOBE_STEP * np.maximum(1.0, np.abs(z))
-        eye = np.eye(z.size, dtype=bool)
-        up = np.where(eye & (z + step <= hi)[None], (z + step)[None], z[None])
-        dn = np.where(eye & (z - step >= lo)[None], (z - step)[None], z[None])
-        lobes = proj.lobes([to_shape(v) for v in np.vstack([up, dn])])
-        span = (np.diagonal(up) - np.diagonal(dn))[:, None, None]  # the representable steps
-        return proj.jacobian((lobes[: z.size] - lobes[z.size :]) / span)
+        return proj.jacobian(proj.lobe_derivatives(to_shape, z, lo, hi))
 
     return least_squares(fun, z0, jac=jac, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev)
 

@@ -52,6 +52,7 @@ from ..samples import SampleTable
 __all__ = ["TableProjection", "grid_penalty", "solve_box_qp", "stacked_bvls"]
 
 Array = NDArray[np.float64]
+LOBE_STEP = 6e-6  #: central differences of the lobe: ~eps^(1/3) of the shape (search units)
 _RIDGE = 1e-12  # added to the unit diagonal of the scaled G: keeps a penalty-only cell regular
 
 
@@ -277,6 +278,19 @@ class TableProjection:
         q = {name: np.array([[s[name]] for s in shapes]) for name in shapes[0]}
         lobes = channel_lobes(self.base.lobe(self.model, NUMPY, self.g, q))
         return np.stack([np.broadcast_to(lb, (len(shapes), self.n)) for lb in lobes], axis=1)
+
+    def lobe_derivatives(self, to_shape: Any, z: Array, lo: Array, hi: Array) -> Array:
+        """``dL_c/dz_j`` ``(n, 3, N)`` at the shape ``to_shape(z)`` by central differences in
+        the search coordinates ``z`` (one-sided at a bound ``lo``/``hi``)."""
+        if not z.size:
+            return np.zeros((0, 3, self.n))
+        step = LOBE_STEP * np.maximum(1.0, np.abs(z))
+        eye = np.eye(z.size, dtype=bool)
+        up = np.where(eye & (z + step <= hi)[None], (z + step)[None], z[None])
+        dn = np.where(eye & (z - step >= lo)[None], (z - step)[None], z[None])
+        lobes = self.lobes([to_shape(v) for v in np.vstack([up, dn])])
+        span = (np.diagonal(up) - np.diagonal(dn))[:, None, None]  # the representable steps
+        return (lobes[: z.size] - lobes[z.size :]) / span
 
     def normal_equations(self, lobes: Array) -> tuple[Array, Array]:
         """``(G, h)`` of Eq. CT.3 for lobes ``(P, 3, N)``: ``(P, 3, 2K, 2K)``, ``(P, 3, 2K)``."""

@@ -44,7 +44,6 @@ from .uncertainty import ParameterUncertainty
 __all__ = ["color_cells", "table_covariance"]
 
 Array = NDArray[np.float64]
-_STEP = 1e-5  # central-difference step of the lobe in search coordinates
 
 
 def table_covariance(
@@ -58,7 +57,14 @@ def table_covariance(
     log = {p.name: p.log_scale for p in model.parameters}
     z = np.array([np.log10(shape[n]) if log[n] else shape[n] for n in shape_names])
     lobes = proj.lobes([shape])[0]  # (3, N)
-    dlobe = _lobe_derivatives(proj, shape_names, z, log)  # (n_shape, 3, N); none: shape fixed
+    par = {p.name: p for p in model.parameters}
+    lo = np.array([np.log10(par[n].lower) if log[n] else par[n].lower for n in shape_names])
+    hi = np.array([np.log10(par[n].upper) if log[n] else par[n].upper for n in shape_names])
+
+    def to_shape(v: Array) -> dict[str, float]:
+        return {n: float(10.0**x if log[n] else x) for n, x in zip(shape_names, v, strict=True)}
+
+    dlobe = proj.lobe_derivatives(to_shape, z, lo, hi)  # (n_shape, 3, N); none: shape fixed
     G, _ = proj.normal_equations(lobes[None])
     G = G[0]  # (3, 2K, 2K): data + penalty, Eq. CT.3
     ns = len(shape_names)
@@ -171,25 +177,6 @@ def block_sandwich(H: Array, M: Array, owner: NDArray[np.intp]) -> Array:
     TZ = P @ Z + Z @ (W @ Z)
     out += Z @ WA + (TZ @ Sinv) @ Z.T
     return out * d[:, None] * d[None, :]
-
-
-def _lobe_derivatives(
-    proj: TableProjection, names: list[str], z: Array, log: dict[str, bool]
-) -> Array:
-    """``dL_c/dz_j`` ``(n_shape, 3, N)`` by central differences in search coordinates."""
-    if not names:
-        return np.zeros((0, 3, proj.n))
-    shapes = []
-    for j in range(len(names)):
-        for sgn in (1.0, -1.0):
-            zz = z.copy()
-            zz[j] += sgn * _STEP * max(1.0, abs(z[j]))
-            shapes.append(
-                {n: float(10.0**v if log[n] else v) for n, v in zip(names, zz, strict=True)}
-            )
-    lob = proj.lobes(shapes)  # (2 n, 3, N)
-    steps = 2.0 * _STEP * np.maximum(1.0, np.abs(z))
-    return (lob[0::2] - lob[1::2]) / steps[:, None, None]
 
 
 def _flat_index(proj: TableProjection, model: Any, shape_names: list[str]) -> NDArray[np.intp]:
