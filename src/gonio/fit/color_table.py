@@ -52,6 +52,11 @@ __all__ = [
 ]
 
 SMOOTHNESS = 1e-6  #: lambda of Eq. CT.2
+#: the shape polish stops once a step lowers the projected cost by less than this fraction of
+#: it (scipy's ``ftol``): the E2194 colours of the benchmark fits are then those of 40
+#: evaluations within 0.02 ΔE00 (``benchmarks/bench_goniochromatic.py --noise-seed 0-4``)
+POLISH_FTOL = 1e-4
+POLISH_MAX_NFEV = 20  #: at most this many projections in the tensor tables' shape polish
 
 
 @dataclass
@@ -166,7 +171,7 @@ def _fit_color_table(
         np.clip(z0, lo, hi),
         lo,
         hi,
-        max_nfev=200 if m.table_dims[1] == 1 else 40,
+        max_nfev=200 if m.table_dims[1] == 1 else POLISH_MAX_NFEV,
     )
     shape = to_shape(sol.x)
     coef = proj.solve([shape])[1][0]
@@ -175,10 +180,12 @@ def _fit_color_table(
         for k, lab in enumerate(m.table_labels):
             params[f"{n}{lab}"] = [float(coef[c, j * proj.k + k]) for c in range(3)]
     mat = Material(m, params, name=f"{model}-fit", channels=table.channels)
+    t_record = time.perf_counter()
     if uncertainty:
         mat.provenance["uncertainty"] = table_uncertainty_record(
             proj, shape, coef, [p.name for p in shape_p], mat
         )
+    t_record = time.perf_counter() - t_record
     m2 = float(score(mat, table)["M2"])
     return ColorTableFit(
         mat,
@@ -186,7 +193,12 @@ def _fit_color_table(
         base,
         knot_coverage(table),
         time.perf_counter() - t0,
-        {"nfev": int(sol.nfev), "smoothness": smoothness, "active_set": proj.n_active_set},
+        {
+            "nfev": int(sol.nfev),
+            "smoothness": smoothness,
+            "active_set": proj.n_active_set,
+            "uncertainty_s": t_record,
+        },
     )
 
 
@@ -215,7 +227,9 @@ def _projected_least_squares(
         fun(z)
         return proj.jacobian(proj.lobe_derivatives(to_shape, z, lo, hi))
 
-    return least_squares(fun, z0, jac=jac, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev)
+    return least_squares(
+        fun, z0, jac=jac, bounds=(lo, hi), x_scale="jac", ftol=POLISH_FTOL, max_nfev=max_nfev
+    )
 
 
 def is_color_table(model: Any) -> bool:

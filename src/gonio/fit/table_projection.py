@@ -94,9 +94,10 @@ def solve_box_qp(
     if status is None:
         status = np.zeros(n, dtype=np.int8)
     status = status.copy()
+    banded = _Band(G, band) if band is not None and band < n // 2 else None
     seen: set[bytes] = set()
     for _ in range(4 * n + 10 if max_iter is None else max_iter):
-        x = _fixed_solve(G, h, lo, hi, status, band)
+        x = _fixed_solve(G, h, lo, hi, status, banded)
         grad = G @ x - h  # the multipliers of the cells on a bound
         free = status == 0
         new = status.copy()
@@ -111,7 +112,7 @@ def solve_box_qp(
             break
         seen.add(key)
         status = new
-    out = _primal_active_set(G, h, lo, hi, status, band)
+    out = _primal_active_set(G, h, lo, hi, status, banded)
     if out is not None:
         return out
     r = np.linalg.cholesky(G).T  # G = R^T R
@@ -123,7 +124,7 @@ def solve_box_qp(
 
 
 def _fixed_solve(
-    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8], band: int | None = None
+    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8], band: _Band | None = None
 ) -> Array:
     """The minimiser with the cells of ``status != 0`` held on their bound (Cholesky)."""
     x = np.where(status < 0, lo, np.where(status > 0, hi, 0.0))
@@ -134,17 +135,39 @@ def _fixed_solve(
     return x
 
 
-def _free_solve(G: Array, free: NDArray[np.bool_], b: Array, band: int | None) -> Array:
+class _Band:
+    """A symmetric ``G`` with ``width`` non-zero diagonals on each side, in LAPACK's upper band
+    form (``ab[width - d, j] = G[j - d, j]``), built once for all the solves of one problem."""
+
+    def __init__(self, G: Array, width: int) -> None:
+        n = G.shape[0]
+        self.width = width
+        self.ab = np.zeros((width + 1, n))
+        for d in range(width + 1):
+            self.ab[width - d, d:] = np.diagonal(G, d)
+        j = np.arange(n)[None, :]
+        d = width - np.arange(width + 1)[:, None]
+        self._partner = np.maximum(j - d, 0)  # the row of entry ab[., j]
+        self._inside = j >= d
+
+    def solve_free(self, free: NDArray[np.bool_], b: Array) -> Array:
+        """``G_FF y = b`` on the free cells ``F``: the full band system with the other cells'
+        rows and columns replaced by the identity (so ``y`` is exact on ``F``), one ``pbsv``."""
+        keep = self._inside & free[None, :] & free[self._partner]
+        ab = np.where(keep, self.ab, 0.0)
+        ab[self.width, ~free] = 1.0
+        rhs = np.zeros((free.size, *b.shape[1:]))
+        rhs[free] = b
+        return solveh_banded(ab, rhs, check_finite=False)[free]
+
+
+def _free_solve(G: Array, free: NDArray[np.bool_], b: Array, band: _Band | None) -> Array:
     """``G_FF y = b`` on the free cells ``F``; banded Cholesky (LAPACK pbsv) when ``G`` has
     ``band`` diagonals (a principal submatrix of a band matrix is one, no wider)."""
-    if band is None or band >= int(free.sum()) // 2:
+    if band is None or band.width >= int(free.sum()) // 2:
         return _spd_solve(G[np.ix_(free, free)], b)
-    f = np.flatnonzero(free)
-    ab = np.zeros((band + 1, f.size))
-    for d in range(band + 1):  # upper form: ab[band - d, j] = G[f[j - d], f[j]]
-        ab[band - d, d:] = G[f[: f.size - d], f[d:]]
     try:
-        return solveh_banded(ab, b, check_finite=False)
+        return band.solve_free(free, b)
     except np.linalg.LinAlgError:
         return _spd_solve(G[np.ix_(free, free)], b)
 
@@ -158,7 +181,7 @@ def _spd_solve(a: Array, b: Array) -> Array:
 
 
 def _primal_active_set(
-    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8], band: int | None = None
+    G: Array, h: Array, lo: Array, hi: Array, status: NDArray[np.int8], band: _Band | None = None
 ) -> tuple[Array, NDArray[np.int8]] | None:
     """The classical primal active-set method (Nocedal & Wright 2006, Alg. 16.3) for the box
     QP, from the feasible point ``clip`` of ``status``'s minimiser: step towards the minimiser
@@ -365,7 +388,8 @@ class TableProjection:
             if free.any():
                 f = o[free]
                 b = (d[c, f] * rhs[:, c, f]).T  # (F, m), the Jacobi-scaled system
-                dx[:, c, f] = (d[c, f][:, None] * _free_solve(Gs_o[c], free, b, self.band)).T
+                banded = _Band(Gs_o[c], self.band) if self.band < free.size // 2 else None
+                dx[:, c, f] = (d[c, f][:, None] * _free_solve(Gs_o[c], free, b, banded)).T
         bd = _times(dx[..., :k], self._basis_t.T) / np.pi
         bs = _times(dx[..., k:], self._basis_t.T)
         data = self.w.T[None] * (bd + bs * lobe[None] + bs0[None] * dlobes)  # (m, 3, N)
