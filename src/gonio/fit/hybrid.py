@@ -75,6 +75,7 @@ def polish_levenberg_marquardt(
     h: float = 1e-7,
     max_iterations: int = 60,
     ftol: float = 1e-8,
+    creep: tuple[int, float] = (10, 1e-5),
 ) -> dict[str, Any]:
     """Bounded Levenberg-Marquardt on the metric's total, for the RMS metrics.
 
@@ -90,7 +91,11 @@ def polish_levenberg_marquardt(
     ``T``. The step solves ``(H + lam diag H) du = -g`` over the coordinates not held at a bound
     (:func:`_box_step`) and is kept only if ``T`` decreases; ``lam`` adapts. It stops when an
     iteration lowers ``T`` by less than ``ftol`` (relative): on the ABC fits what remains is a
-    creep along the nearly degenerate ``A``-``eta`` valley worth ~1e-8 of the cost.
+    creep along the nearly degenerate ``A``-``eta`` valley worth ~1e-8 of the cost. It also
+    stops when the last ``creep[0]`` iterations together lowered ``T`` by less than
+    ``creep[1]`` (relative): thin_film's second restart on cc-ibiza-sunset
+    (``benchmarks/bench_table_fit.py``) crept 2e-5 of its cost in iterations 10-60, half its
+    fit time.
     """
     bounds, metric, scale = problem.bounds, problem.metric, problem.target.scale
     n = u0.size
@@ -133,6 +138,7 @@ def polish_levenberg_marquardt(
     J = jacobian(u, r)
     f0 = f
     lam, nfev, nit, message = 1e-4, n + 1, 0, "reached max_iterations"
+    accepted = [f]  # the cost after each iteration
     for nit in range(1, max_iterations + 1):  # noqa: B007 -- nit is reported
         a = metric.surrogate_weights(s, scale)  # dT/ds_c at u
         H, g = _newton_model(J, r, a)
@@ -160,6 +166,11 @@ def polish_levenberg_marquardt(
             break
         if gain < ftol:
             message = f"converged: relative decrease < {ftol:g}"
+            break
+        accepted.append(f)
+        window, tol = creep
+        if len(accepted) > window and accepted[-1 - window] - f < tol * f:
+            message = f"converged: {window} iterations lowered the cost by < {tol:g}"
             break
         if f <= 1e-12 * f0:  # noise-free data: the residuals are zero to float64 precision
             message = "converged: cost 1e-12 of the start"
