@@ -60,6 +60,36 @@ def test_fit_writes_a_material(table: Path, tmp_path: Path) -> None:
     assert prov["bounds"]["C"] == [0.5, 2.5] and prov["bounds"]["kd_r"] == [0.0, 0.410883]
     assert np.allclose(mat.vector, summary["x"])
     assert str(table) in prov["data"]
+    # where the fitted captures (0 and -40 only) reach, in the JSON and the material
+    assert summary["coverage"] == prov["coverage"]
+    assert set(prov["coverage"]["astm-e2194"]) == {
+        "45as-15",
+        "45as15",
+        "45as25",
+        "45as45",
+        "45as75",
+        "45as110",
+    }
+    assert "45as-15" in prov["coverage"]["extrapolated_geometries"]
+
+
+def test_fit_says_where_a_colour_table_is_extrapolated(tmp_path: Path) -> None:
+    from gonio.material import Material, sample_material
+    from gonio.models import get_model
+
+    truth = Material(
+        get_model("ggx"), {"kd": [0.2, 0.3, 0.4], "ks": [1, 1, 1], "alpha": 0.2, "eta": 1.5}
+    )
+    path = sample_material(truth, geometry="in-plane", noise=0.0, seed=0).write(tmp_path / "t.csv")
+    res = runner.invoke(
+        app, ["fit", str(path), "--model", "ggx_table2", "-o", str(tmp_path / "m.json")]
+    )
+    assert res.exit_code == 0, res.output
+    cov = load_material(tmp_path / "m.json").provenance["coverage"]
+    k, n = cov["table_cells_with_data"], cov["table_cells"]
+    assert 0 < k < n
+    assert f"colour table: {k} of {n} cells have data" in res.stdout
+    assert "extrapolated): 45as-15" in res.stdout
 
 
 def _bad_tables(tmp_path: Path, good: Path) -> dict[str, Path]:

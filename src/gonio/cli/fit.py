@@ -17,7 +17,7 @@ from .common import (
     print_json,
     progress_bar,
 )
-from .intervals import print_intervals, print_warnings, uncertainty_summary
+from .intervals import print_coverage, print_intervals, print_warnings, uncertainty_summary
 
 
 @guarded
@@ -203,6 +203,8 @@ def fit_command(
         if output is None:
             summary["material"] = result.material.to_dict()
         summary.update(uncertainty_summary(result.material.provenance))
+        if "coverage" in result.material.provenance:
+            summary["coverage"] = result.material.provenance["coverage"]
         print_json(summary)
         return
     if output is None:  # the fit is the output: the material JSON on stdout, notes on stderr
@@ -224,6 +226,7 @@ def fit_command(
                 highlight=False,
             )
         print_intervals(result.material.provenance, say)
+        print_coverage(result.material.provenance, say)
     print_warnings(result.material.provenance)
 
 

@@ -62,6 +62,27 @@ def print_intervals(provenance: Mapping[str, Any], out: Console = console) -> No
             out.print(f"  {color['note']}", highlight=False)
 
 
+def print_coverage(provenance: Mapping[str, Any], out: Console = console) -> None:
+    """Which E2194 geometries lie beyond the fitted data, and a table's cells without data."""
+    cov = provenance.get("coverage") or {}
+    if not cov:
+        return
+    beyond = cov.get("extrapolated_geometries") or []
+    between = [n for n, c in (cov.get("astm-e2194") or {}).items() if c == "interpolated"]
+    text = "  E2194 geometries beyond the data's (θh, θd) reach (extrapolated): "
+    text += ", ".join(beyond) if beyond else "none"
+    if between:
+        text += f"; between sweeps or captures: {', '.join(between)}"
+    out.print(text, highlight=False)
+    if "table_cells" in cov:
+        n, k = cov["table_cells"], cov["table_cells_with_data"]
+        out.print(
+            f"  colour table: {k} of {n} cells have data; the other {n - k} are set by the "
+            "smoothness penalty alone (extrapolated; list in provenance.coverage)",
+            highlight=False,
+        )
+
+
 def _interval_text(p: Mapping[str, Any]) -> str:
     if not p:
         return "\u2013"

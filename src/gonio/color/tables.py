@@ -27,11 +27,12 @@ from .colorimetry import ColorSpace, color_space, xyz_to_lab
 from .geometry import AngleGeometry, geometry_vectors, parse_geometries
 from .multiangle import MultiAngleColors
 
-__all__ = ["NEIGHBOURS", "rig_coverage", "spectral_colors", "table_colors"]
+__all__ = ["NEIGHBOURS", "geometry_coverage", "rig_coverage", "spectral_colors", "table_colors"]
 
 Array = NDArray[np.float64]
 NEIGHBOURS = 4
 DEFAULT_TOLERANCE_DEG = 2.0
+HULL_EPS_DEG = 1e-6  # a geometry on the hull's edge is inside
 
 
 def _hd_deg(wi: ArrayLike, wo: ArrayLike) -> Array:
@@ -205,3 +206,34 @@ def rig_coverage(
             }
         )
     return out
+
+
+def geometry_coverage(
+    table: Any, geometries: Any = "astm-e2194", *, tolerance_deg: float = DEFAULT_TOLERANCE_DEG
+) -> list[str]:
+    """Per geometry: ``measured``, ``interpolated`` or ``extrapolated`` from the valid samples
+    of ``table``, in the isotropic half/difference plane ``(theta_h, theta_d)``:
+    ``extrapolated`` outside the convex hull of the samples' ``(theta_h, theta_d)``;
+    ``measured`` inside, with a sample within ``tolerance_deg`` (:func:`table_colors` reaches
+    it); ``interpolated`` inside, with no sample that near (between two captures or sweeps)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    from .colorimetry import color_space
+    from .geometry import geometry_vectors, parse_geometries
+
+    geos = parse_geometries(geometries)
+    ok = np.asarray(table.mask, dtype=bool)
+    hd = _hd_deg(table.wi[ok], table.wo[ok])
+    measured = table_colors(
+        table, geos, color_space("srgb_linear"), tolerance_deg=tolerance_deg
+    ).measured  # only where it reaches matters here, not the colour
+    ghd = _hd_deg(*geometry_vectors(geos))
+    try:
+        hull = ConvexHull(hd)  # equations: unit outward normals n, offsets c (n.x + c <= 0)
+        inside = np.all(ghd @ hull.equations[:, :2].T + hull.equations[:, 2] <= HULL_EPS_DEG, 1)
+    except (QhullError, ValueError):  # fewer than 3 samples or all on one line
+        inside = np.zeros(len(geos), dtype=bool)
+    return [
+        "extrapolated" if not i else "measured" if m else "interpolated"
+        for m, i in zip(measured, inside, strict=True)
+    ]

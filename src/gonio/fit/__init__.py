@@ -65,7 +65,7 @@ from ..metrics import Metric
 from ..models import Model, get_model
 from ..samples import SampleTable
 from .bounds import Bounds, make_bounds, parse_bounds_spec
-from .diagnostics import attach_uncertainty
+from .diagnostics import attach_uncertainty, data_coverage
 from .footprint import FOOTPRINT_COLUMNS, correct_table, footprint_bias, has_footprint
 from .ga import GAOptions, GAState, run_ga
 from .hybrid import polish
@@ -447,6 +447,7 @@ def _fit(
     )
     if uncertainty:
         attach_uncertainty(problem, x, material)
+        material.provenance["coverage"] = data_coverage(problem.table)
     return FitResult(
         x=x,
         params=material.params,

@@ -56,7 +56,7 @@ SMOOTHNESS = 1e-6  #: lambda of Eq. CT.2
 #: it (scipy's ``ftol``): the E2194 colours of the benchmark fits are then those of 40
 #: evaluations within 0.02 ΔE00 (``benchmarks/bench_goniochromatic.py --noise-seed 0-4``)
 POLISH_FTOL = 1e-4
-POLISH_MAX_NFEV = 20  #: at most this many projections in the tensor tables' shape polish
+POLISH_MAX_NFEV = 10  #: at most this many projections in the tensor tables' shape polish
 
 
 @dataclass
@@ -182,9 +182,12 @@ def _fit_color_table(
     mat = Material(m, params, name=f"{model}-fit", channels=table.channels)
     t_record = time.perf_counter()
     if uncertainty:
+        from .diagnostics import data_coverage
+
         mat.provenance["uncertainty"] = table_uncertainty_record(
             proj, shape, coef, [p.name for p in shape_p], mat
         )
+        mat.provenance["coverage"] = data_coverage(table, m)
     t_record = time.perf_counter() - t_record
     m2 = float(score(mat, table)["M2"])
     return ColorTableFit(

@@ -35,12 +35,14 @@ __all__ = [
     "RIDGE_SPAN",
     "attach_uncertainty",
     "bootstrap_fit",
+    "data_coverage",
     "fit_warnings",
     "independent_geometries",
     "ridge_warnings",
     "uncertainty_record",
 ]
 
+CELL_DATA_WEIGHT = 1e-3  #: summed basis weight from which a table cell has data
 RIDGE_SPAN = 0.05  # standard error along a direction, as a fraction of the search range
 NULL_MEMBER = 0.25  # component (of the largest) of an exact ridge above which a name is given
 MEMBER = 0.7  # correlation of a parameter with a wide direction above which it is named
@@ -296,3 +298,39 @@ def bootstrap_fit(
     record["color"] = color_record(mat, unc, level)
     prov["bootstrap"] = record
     return unc
+
+
+def data_coverage(table: Any, model: Any = None) -> dict[str, Any]:
+    """Where the fitted data reach, for the provenance: each ASTM E2194 geometry ``measured``,
+    ``interpolated`` or ``extrapolated`` in ``(theta_h, theta_d)``
+    (:func:`gonio.color.tables.geometry_coverage`), and for a colour-table model the cells
+    with no sample under their basis function (their colours are set by the smoothness penalty
+    of Eq. CT.2 alone: extrapolated), as ``[theta_d, theta_h]`` knots in degrees. A cell has
+    data when its samples' basis weights add up to :data:`CELL_DATA_WEIGHT` (a sample on the
+    edge of its support, weight ~1e-9 by rounding, does not count)."""
+    from ..backend import NUMPY
+    from ..color.geometry import parse_geometries
+    from ..color.tables import geometry_coverage
+    from ..models import Geometry
+
+    names = [g.name for g in parse_geometries("astm-e2194")]
+    status = geometry_coverage(table)
+    out: dict[str, Any] = {
+        "astm-e2194": dict(zip(names, status, strict=True)),
+        "extrapolated_geometries": [
+            n for n, c in zip(names, status, strict=True) if c == "extrapolated"
+        ],
+    }
+    if model is not None and hasattr(model, "table_basis"):
+        t = table.valid_only()
+        basis = np.stack(model.table_basis(NUMPY, Geometry.from_vectors(t.wi, t.wo)), -1)
+        rows = basis.sum(axis=0) >= CELL_DATA_WEIGHT
+        n_h = model.table_dims[1]
+        knots = [
+            [model.d_knots[i // n_h]] + ([model.h_knots[i % n_h]] if model.h_knots else [])
+            for i in range(rows.size)
+        ]
+        out["table_cells"] = int(rows.size)
+        out["table_cells_with_data"] = int(rows.sum())
+        out["extrapolated_cells_deg"] = [knots[i] for i in np.flatnonzero(~rows)]
+    return out

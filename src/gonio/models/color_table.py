@@ -26,7 +26,8 @@ Parameters (model ``abc_table``): ``kd0 .. kd7`` and ``A0 .. A7`` (per channel; 
 (:data:`H_KNOTS_DEG`), cells ``kd{k}_{j}``, ``A{k}_{j}`` (``ks{k}_{j}``): knot ``k`` of
 ``theta_d``, ``j`` of ``theta_h``. In-plane data lie on the lines ``theta_h + theta_d =
 theta_i`` and ``|theta_d - theta_h| = theta_i``, so many cells are reached only through the
-smoothness penalty (:func:`gonio.fit.color_table.knot_coverage`).
+smoothness penalty: :func:`gonio.fit.diagnostics.data_coverage` lists them, per fit, in the
+material's ``provenance["coverage"]`` (``gonio fit`` prints how many).
 ``abc_table2f`` / ``ggx_table2f``: the same tensor tables on the finer ``theta_h`` knots
 :data:`H_FINE_KNOTS_DEG` (1 deg apart up to 10 deg): near the peak the colour of the measured
 paints changes within 2-3 deg of ``theta_h`` (``benchmarks/bench_goniochromatic.py``), which

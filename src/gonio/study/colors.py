@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from ..color.tables import DEFAULT_TOLERANCE_DEG
+from ..color.tables import geometry_coverage as coverage
 from ..errors import GonioError
 
 __all__ = [
@@ -46,8 +48,7 @@ __all__ = [
 ]
 
 GEOMETRIES = "astm-e2194"
-TOLERANCE_DEG = 2.0  # = gonio.color.tables.DEFAULT_TOLERANCE_DEG
-HULL_EPS_DEG = 1e-6  # a geometry on the hull's edge is inside
+TOLERANCE_DEG = DEFAULT_TOLERANCE_DEG
 
 
 def _geometry_names() -> list[str]:
@@ -73,35 +74,6 @@ def truth_material(spec: Any) -> Any | None:
 
     ref = spec.reference or material_spec(spec)
     return load_material(ref) if ref else None
-
-
-def coverage(
-    table: Any, geometries: str = GEOMETRIES, *, tolerance_deg: float = TOLERANCE_DEG
-) -> list[str]:
-    """Per geometry: ``measured``, ``interpolated`` or ``extrapolated`` (module docstring)
-    from the valid samples of ``table``."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    from ..color.colorimetry import color_space
-    from ..color.geometry import geometry_vectors, parse_geometries
-    from ..color.tables import _hd_deg, table_colors
-
-    geos = parse_geometries(geometries)
-    ok = np.asarray(table.mask, dtype=bool)
-    hd = _hd_deg(table.wi[ok], table.wo[ok])
-    measured = table_colors(
-        table, geos, color_space("srgb_linear"), tolerance_deg=tolerance_deg
-    ).measured  # only where it reaches matters here, not the colour
-    ghd = _hd_deg(*geometry_vectors(geos))
-    try:
-        hull = ConvexHull(hd)  # equations: unit outward normals n, offsets c (n.x + c <= 0)
-        inside = np.all(ghd @ hull.equations[:, :2].T + hull.equations[:, 2] <= HULL_EPS_DEG, 1)
-    except (QhullError, ValueError):  # fewer than 3 samples or all on one line
-        inside = np.zeros(len(geos), dtype=bool)
-    return [
-        "extrapolated" if not i else "measured" if m else "interpolated"
-        for m, i in zip(measured, inside, strict=True)
-    ]
 
 
 def angle_scores(material: Any, truth: Any, table: Any) -> dict[str, Any] | None:

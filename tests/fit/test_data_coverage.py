@@ -1,0 +1,72 @@
+"""Where the fitted data reach: E2194 geometries and colour-table cells (provenance.coverage)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gonio.directions import half_diff_from_vectors
+from gonio.fit.diagnostics import data_coverage
+from gonio.material import Material, sample_material
+from gonio.models import get_model
+
+
+@pytest.fixture(scope="module")
+def in_plane_table():
+    """The paper's in-plane sweeps (incidences 0, 20, 30, 40 deg and the retro slice)."""
+    mat = Material(
+        get_model("ggx"), {"kd": [0.2, 0.3, 0.4], "ks": [1, 1, 1], "alpha": 0.2, "eta": 1.5}
+    )
+    return sample_material(mat, geometry="in-plane", noise=0.0, seed=0)
+
+
+def _support(knots: tuple[float, ...], i: int) -> tuple[float, float]:
+    lo = knots[i - 1] if i > 0 else -1.0
+    hi = knots[i + 1] if i + 1 < len(knots) else 91.0
+    return lo, hi
+
+
+@pytest.mark.parametrize("name", ["abc_table2f", "ggx_table2", "abc_table"])
+def test_cells_without_data_match_a_count_in_degrees(in_plane_table, name):
+    """The cells reported without data are those whose hat support (open interval between the
+    neighbouring knots, in theta_d and theta_h) holds no sample: counted here in degrees from
+    the samples' own half/difference angles, not through the model's basis."""
+    model = get_model(name)
+    cov = data_coverage(in_plane_table, model)
+    t = in_plane_table.valid_only()
+    th, _, td, _ = half_diff_from_vectors(t.wi, t.wo)
+    th, td = np.degrees(th), np.degrees(td)
+    h_knots = model.h_knots or (0.0,)
+    empty = []
+    for k in range(len(model.d_knots)):
+        dlo, dhi = _support(model.d_knots, k)
+        for j in range(len(h_knots)):
+            hlo, hhi = _support(h_knots, j) if model.h_knots else (-1.0, 91.0)
+            e = 0.01  # a sample on a support's edge has (nearly) zero weight there
+            inside = (td > dlo + e) & (td < dhi - e) & (th > hlo + e) & (th < hhi - e)
+            if not inside.any():
+                empty.append([model.d_knots[k]] + ([h_knots[j]] if model.h_knots else []))
+    assert cov["table_cells"] == len(model.d_knots) * len(h_knots)
+    assert cov["extrapolated_cells_deg"] == empty
+    assert cov["table_cells_with_data"] == cov["table_cells"] - len(empty)
+    if model.h_knots:  # the sweeps leave tensor cells empty, not all; theta_d knots all reached
+        assert 0 < len(empty) < cov["table_cells"]
+
+
+def test_e2194_geometries_beyond_the_sweeps(in_plane_table):
+    """45as-15 (theta_d 52.5, theta_h 7.5) lies beyond the incidences <= 40 deg; 45as45 is on
+    the 0 deg sweep (theta_i 0, theta_r 45 by reciprocity) and so is measured."""
+    cov = data_coverage(in_plane_table)
+    assert cov["astm-e2194"]["45as-15"] == "extrapolated"
+    assert cov["astm-e2194"]["45as45"] == "measured"
+    assert "45as-15" in cov["extrapolated_geometries"]
+    assert "table_cells" not in cov  # not a colour-table model
+
+
+def test_fit_provenance_carries_the_coverage(in_plane_table):
+    from gonio.fit import fit
+
+    res = fit(in_plane_table, "ggx", "m2", "hybrid", seed=1, max_generations=5)
+    assert res.material.provenance["coverage"] == data_coverage(in_plane_table)
+    quiet = fit(in_plane_table, "ggx", "m2", "hybrid", seed=1, max_generations=5, uncertainty=False)
+    assert "coverage" not in quiet.material.provenance
