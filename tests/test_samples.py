@@ -119,8 +119,15 @@ class TestValidation:
         with pytest.raises(SampleTableError, match=r"row 3, column R: 'abc' is not a number"):
             read_table(p)
         (tmp_path / "m.csv").write_text("wi_x,wi_y\n0,0\n")
-        with pytest.raises(SampleTableError, match="missing column"):
+        with pytest.raises(SampleTableError, match="missing column") as plain:
             read_table(tmp_path / "m.csv")
+        assert "gonio gcms" not in str(plain.value)
+
+    def test_a_spectral_file_is_pointed_to_gonio_gcms(self) -> None:
+        """The shipped GCMS example read as a sample table: the error names the converter."""
+        gcms = Path(__file__).parents[1] / "examples" / "gcms_example.csv"
+        with pytest.raises(SampleTableError, match=r"missing column.*convert it with `gonio gcms"):
+            read_table(gcms)
 
     def test_empty_and_missing_file(self, tmp_path: Path) -> None:
         (tmp_path / "e.csv").write_text("")

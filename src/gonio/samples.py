@@ -472,12 +472,22 @@ def _first_bad(
         raise SampleTableError(f"{origin}: row {i + 1}, column {column} {what}{extra}{more}")
 
 
+def _hint(cols: Mapping[str, Any]) -> str:
+    """What a table with the wrong columns probably is, and the command that converts it."""
+    if {"theta_i", "theta_r"} <= set(cols):
+        return (
+            "; this looks like goniospectrophotometer data (theta_i, theta_r, spectra): "
+            "convert it with `gonio gcms FILE -o table.csv` first"
+        )
+    return ""
+
+
 def _from_columns(
     cols: Mapping[str, NDArray[Any]], meta: dict[str, Any], origin: str
 ) -> SampleTable:
     missing = [c for c in VECTOR_COLUMNS + RGB_COLUMNS if c not in cols]
     if missing:
-        raise SampleTableError(f"{origin}: missing column(s) {', '.join(missing)}")
+        raise SampleTableError(f"{origin}: missing column(s) {', '.join(missing)}{_hint(cols)}")
     n = np.asarray(cols["wi_x"]).size
     if n == 0:
         raise SampleTableError(f"{origin}: the table has no rows")
