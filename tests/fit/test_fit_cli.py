@@ -11,6 +11,7 @@ from fitdata import known_table, published
 from typer.testing import CliRunner
 
 from gonio.cli.main import app
+from gonio.color.geometry import parse_geometries
 from gonio.material import load_material
 from gonio.samples import SampleTable
 
@@ -62,14 +63,8 @@ def test_fit_writes_a_material(table: Path, tmp_path: Path) -> None:
     assert str(table) in prov["data"]
     # where the fitted captures (0 and -40 only) reach, in the JSON and the material
     assert summary["coverage"] == prov["coverage"]
-    assert set(prov["coverage"]["astm-e2194"]) == {
-        "45as-15",
-        "45as15",
-        "45as25",
-        "45as45",
-        "45as75",
-        "45as110",
-    }
+    names = [g.name for g in parse_geometries("astm-e2194")]
+    assert list(prov["coverage"]["astm-e2194"]) == names
     assert "45as-15" in prov["coverage"]["extrapolated_geometries"]
 
 
