@@ -99,6 +99,9 @@ def test_report_shows_intervals_colour_and_warnings(fitted, tmp_path) -> None:
         assert f"<th>{g['name']}</th>" in text
     for w in mat.provenance["warnings"]:
         assert f"Warning: {w}" in text
+    beyond = mat.provenance["coverage"]["extrapolated_geometries"]
+    assert beyond  # the capture geometry does not reach 45as-15
+    assert f"(extrapolated): {', '.join(beyond)}." in text
 
 
 @pytest.mark.parametrize(

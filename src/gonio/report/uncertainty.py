@@ -44,8 +44,22 @@ def _color_rows(rec: Mapping[str, Any], label: str) -> str:
     )
 
 
+def _coverage_note(cov: Mapping[str, Any]) -> str:
+    """Where the fitted data reach (``provenance["coverage"]``, :mod:`gonio.fit.diagnostics`)."""
+    if not cov:
+        return ""
+    beyond = cov.get("extrapolated_geometries") or []
+    text = "E2194 geometries beyond the fitted data's (θh, θd) reach (extrapolated): "
+    text += ", ".join(beyond) if beyond else "none"
+    if "table_cells" in cov:
+        n, k = cov["table_cells"], cov["table_cells_with_data"]
+        text += f". Colour table: {k} of {n} cells have data, {n - k} follow the smoothness alone"
+    return f"<p class=note>{_e(text)}.</p>"
+
+
 def uncertainty_html(provenance: Mapping[str, Any]) -> str:
-    """Intervals (delta method and bootstrap), ΔE00 radii and warnings as an HTML fragment."""
+    """Intervals (delta method and bootstrap), ΔE00 radii, the data's reach and warnings as an
+    HTML fragment."""
     delta = provenance.get("uncertainty") or {}
     boot = provenance.get("bootstrap") or {}
     dp, bp = delta.get("parameters") or {}, boot.get("parameters") or {}
@@ -74,5 +88,6 @@ def uncertainty_html(provenance: Mapping[str, Any]) -> str:
         if rec:
             parts.append(_color_rows(rec, label))
     parts.append("</div>")
+    parts.append(_coverage_note(provenance.get("coverage") or {}))
     parts += [f"<p class=note>Warning: {_e(w)}</p>" for w in warnings]
     return "\n".join(parts)
