@@ -277,6 +277,21 @@ CASES: list[Case] = [
     ),
     Case("fit-seed-neg", ("fit", "t.csv", "--seed", "-1"), ("--seed -1", ">= 0")),
     Case(
+        "fit-table-model-bounds",
+        ("fit", "t.csv", "--model", "ggx_table2", "--bounds", "merl", "-o", "m.json"),
+        ("colour-table model ggx_table2", "bounds"),
+    ),
+    Case(
+        "fit-table-model-nelder-mead",
+        ("fit", "t.csv", "--model", "abc_table", "--optimizer", "nelder-mead", "-o", "m.json"),
+        ("colour-table model abc_table", "optimizer 'nelder-mead'"),
+    ),
+    Case(
+        "fit-table-model-theta-l-absent",
+        ("fit", "t.csv", "--model", "abc_table", "--theta-l", "-33", "-o", "m.json"),
+        ("theta_l -33", "the table has theta_l"),
+    ),
+    Case(
         "fit-population-huge",
         ("fit", "t.csv", "--population", "100000000000"),
         ("population 100000000000", "memory budget"),

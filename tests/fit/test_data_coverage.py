@@ -70,3 +70,19 @@ def test_fit_provenance_carries_the_coverage(in_plane_table):
     assert res.material.provenance["coverage"] == data_coverage(in_plane_table)
     quiet = fit(in_plane_table, "ggx", "m2", "hybrid", seed=1, max_generations=5, uncertainty=False)
     assert "coverage" not in quiet.material.provenance
+
+
+def test_a_colour_table_fits_only_the_theta_l_subset(in_plane_table):
+    """``theta_l`` selects the sweeps a colour table is fitted to (it was ignored before): the
+    fit sees only their samples, and its coverage is that of the subset."""
+    from gonio.fit import fit
+
+    sub = in_plane_table.subset_theta_l([0, 40])
+    res = fit(in_plane_table, "ggx_table2", "m2", "hybrid", seed=1, theta_l=[0, 40])
+    prov = res.material.provenance
+    assert prov["subset_theta_l"] == [0.0, 40.0]
+    assert res.n_samples == int(sub.mask.sum()) < int(in_plane_table.mask.sum())
+    assert prov["coverage"] == data_coverage(sub, get_model("ggx_table2"))
+    assert prov["coverage"] != data_coverage(in_plane_table, get_model("ggx_table2"))
+    numpy = fit(in_plane_table, "ggx_table2", seed=1, theta_l=[0, 40], engine="numpy")
+    assert numpy.engine == "numpy"  # the base fit's options reach it

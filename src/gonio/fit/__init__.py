@@ -190,7 +190,25 @@ def fit(
     from .color_table import is_color_table, table_fit_result
 
     if is_color_table(model):  # Eq. CT.2: its own variable projection (gonio.fit.color_table)
-        return table_fit_result(table, model, metric, seed, uncertainty=uncertainty)
+        _check_table_options(model, optimizer, bounds, x0, footprint, starts, separable)
+        base = {
+            "population": population,
+            "max_generations": max_generations,
+            "stall_generations": stall_generations,
+            "tol": tol,
+            "engine": engine,
+            "restarts": restarts,
+            "retry_at_bound": retry_at_bound,
+        }
+        if theta_l is not None:
+            theta_l = [float(t) for t in theta_l]
+            if not theta_l:
+                raise GonioError("the theta_l subset is empty")
+            table = table.subset_theta_l(theta_l)
+        with _one_blas_thread():
+            res = table_fit_result(table, model, metric, seed, uncertainty, base, progress)
+        res.material.provenance["subset_theta_l"] = theta_l
+        return res
     if restarts is None:
         per_channel = getattr(
             get_model(model) if isinstance(model, str) else model, "per_channel_shape", None
@@ -226,6 +244,29 @@ def fit(
             footprint=footprint,
             retry_at_bound=retry_at_bound,
         )
+
+
+def _check_table_options(
+    model: Any, optimizer: str, bounds: Any, x0: Any, footprint: Any, starts: int, separable: Any
+) -> None:
+    """A colour table's fit is the base model's hybrid fit, then the projection (Eq. CT.2):
+    options that cannot apply are refused, not ignored."""
+    name = model if isinstance(model, str) else model.name
+    refused = []
+    if _optimizer_name(optimizer) not in ("ga", "hybrid"):
+        refused.append(f"optimizer {optimizer!r} (the base fit is the GA + LM hybrid)")
+    if bounds is not None:
+        refused.append("bounds (the cells keep the model's own bounds: `gonio models`)")
+    if x0 is not None:
+        refused.append("x0")
+    if footprint:
+        refused.append("the footprint correction")
+    if starts != 1:
+        refused.append("starts (Nelder-Mead only)")
+    if separable is False:
+        refused.append("the paper's GA without the projection (--paper-ga)")
+    if refused:
+        raise GonioError(f"colour-table model {name}: not supported: {'; '.join(refused)}")
 
 
 @contextmanager

@@ -96,20 +96,26 @@ def fit_color_table(
     seed: int | None = 1,
     smoothness: float | None = None,
     uncertainty: bool = True,
+    base_options: dict[str, Any] | None = None,
+    progress: Any = None,
 ) -> ColorTableFit:
     """Fit Eq. CT.1 to ``table``: base-model fit, then variable projection (Eq. CT.2).
 
     ``smoothness`` (``lambda``) defaults to the model's ``default_smoothness``
     (:data:`SMOOTHNESS` for the coarse tables, 1e-7 for the fine ``*_table2f``).
     ``uncertainty``: put the intervals and ΔE00 radii of Eq. CT.5
-    (:mod:`gonio.fit.table_uncertainty`) in the material's provenance."""
+    (:mod:`gonio.fit.table_uncertainty`) in the material's provenance. ``base_options``
+    (keyword arguments of :func:`gonio.fit.fit`: GA size and stopping, engine, restarts) and
+    ``progress`` go to the base model's fit."""
     from . import _one_blas_thread
 
     if smoothness is None:
         m = get_model(model) if isinstance(model, str) else model
         smoothness = float(getattr(m, "default_smoothness", SMOOTHNESS))
     with _one_blas_thread():
-        return _fit_color_table(table, model, seed, smoothness, uncertainty)
+        return _fit_color_table(
+            table, model, seed, smoothness, uncertainty, dict(base_options or {}), progress
+        )
 
 
 def table_uncertainty_record(
@@ -139,7 +145,13 @@ def table_uncertainty_record(
 
 
 def _fit_color_table(
-    table: SampleTable, model: str, seed: int | None, smoothness: float, uncertainty: bool
+    table: SampleTable,
+    model: str,
+    seed: int | None,
+    smoothness: float,
+    uncertainty: bool,
+    base_options: dict[str, Any],
+    progress: Any,
 ) -> ColorTableFit:
     from . import fit
 
@@ -147,7 +159,16 @@ def _fit_color_table(
     m = get_model(model)
     if not hasattr(m, "table_names"):
         raise GonioError(f"model {model!r} is not a colour-table model (abc_table, ggx_table)")
-    base = fit(table, m.base_model.name, "m2", "hybrid", seed=seed, uncertainty=False)
+    base = fit(
+        table,
+        m.base_model.name,
+        "m2",
+        "hybrid",
+        seed=seed,
+        uncertainty=False,
+        progress=progress,
+        **base_options,
+    )
     lin = m.table_names
     scale = np.array([np.maximum(np.asarray(base.params[n], float), 1e-3) for n in lin])
     proj = TableProjection(table, m, scale, smoothness)
@@ -242,18 +263,32 @@ def is_color_table(model: Any) -> bool:
 
 
 def table_fit_result(
-    table: SampleTable, model: Any, metric: str, seed: int | None, uncertainty: bool = True
+    table: SampleTable,
+    model: Any,
+    metric: str,
+    seed: int | None,
+    uncertainty: bool = True,
+    base_options: dict[str, Any] | None = None,
+    progress: Any = None,
 ) -> FitResult:
     """:func:`fit_color_table` as the :class:`~gonio.fit.result.FitResult` of :func:`gonio.fit.fit`.
 
-    Only the M2 metric (the one CT.2 linearises) is supported.
+    Only the M2 metric (the one CT.2 linearises) is supported. ``base_options`` (GA size and
+    stopping, engine, restarts) and ``progress`` go to the base model's fit.
     """
     name = model if isinstance(model, str) else model.name
     if str(metric).lower() != "m2":
         raise GonioError(
             f"colour-table model {name}: only the m2 metric is supported, not {metric}"
         )
-    res = fit_color_table(table, name, seed=seed, uncertainty=uncertainty)
+    res = fit_color_table(
+        table,
+        name,
+        seed=seed,
+        uncertainty=uncertainty,
+        base_options=base_options,
+        progress=progress,
+    )
     m = res.material.model
     return FitResult(
         x=m.pack(res.material.params),
