@@ -53,10 +53,11 @@ __all__ = [
 
 SMOOTHNESS = 1e-6  #: lambda of Eq. CT.2
 #: the shape polish stops once a step lowers the projected cost by less than this fraction of
-#: it (scipy's ``ftol``): the E2194 colours of the benchmark fits are then those of 40
-#: evaluations within 0.02 ΔE00 (``benchmarks/bench_goniochromatic.py --noise-seed 0-4``)
+#: it (scipy's ``ftol``): on the fine tables of ``benchmarks/bench_goniochromatic.py --truth
+#: reciprocal --noise-seed 0-4`` the E2194 ΔE00 then differ from those of 40 evaluations by at
+#: most 0.04 (max) and 0.01 (mean); a cap of 10 evaluations moved them by up to 0.9
 POLISH_FTOL = 1e-4
-POLISH_MAX_NFEV = 10  #: at most this many projections in the tensor tables' shape polish
+POLISH_MAX_NFEV = 20  #: at most this many projections in the tensor tables' shape polish
 
 
 @dataclass
