@@ -240,7 +240,10 @@ def _run_gonio(name: str, table: SampleTable, model: str, metric: str, seed: int
 
     # the search alone, as for the peers: no post-fit intervals (docs/uncertainty.md)
     kw: dict[str, Any] = {
-        "seed": seed, "progress": progress, "bounds": BOUNDS, "uncertainty": False
+        "seed": seed,
+        "progress": progress,
+        "bounds": BOUNDS,
+        "uncertainty": False,
     }
     if name == "paper-ga":  # the paper's GA: every parameter searched, no projection
         res = fit(table, model, metric, "ga", separable=False, **kw)

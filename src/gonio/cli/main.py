@@ -14,7 +14,16 @@ import typer
 from .. import __version__
 
 COMMAND_MODULES = [
-    "core", "fit", "gcms", "merl", "report", "render", "export", "measure", "study", "color"
+    "core",
+    "fit",
+    "gcms",
+    "merl",
+    "report",
+    "render",
+    "export",
+    "measure",
+    "study",
+    "color",
 ]
 
 app = typer.Typer(

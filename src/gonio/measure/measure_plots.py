@@ -20,6 +20,7 @@ if TYPE_CHECKING:
 
 __all__ = ["plot_files", "write_plots"]
 
+
 def write_plots(result: MeasureResult, out_dir: str | Path) -> list[Path]:
     """Measured G-channel curves per capture and an overlay of the pixels used per photo.
 

@@ -617,5 +617,4 @@ class _Reader:
         return out
 
 
-
 from .rig_toml import rig_to_dict, rig_to_toml  # noqa: E402  (re-exported writer)

@@ -269,7 +269,13 @@ class ThinFilmGGX(Model):
         Parameter("alpha", "1", False, 0.005, 1.0, True, "GGX roughness"),
         Parameter("d", "nm", False, 10.0, _D_MAX, False, "film thickness"),
         Parameter(
-            "eta_film", "1", False, 1.0, _ETA_FILM_MAX, False, "film refractive index",
+            "eta_film",
+            "1",
+            False,
+            1.0,
+            _ETA_FILM_MAX,
+            False,
+            "film refractive index",
             minimum=1.0,  # a dielectric film: n >= 1 (n = 0 makes the Airy series NaN)
         ),
         Parameter("eta", "1", False, 1.0, 4.0, False, "base refractive index (real part)"),

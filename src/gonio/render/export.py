@@ -34,7 +34,12 @@ __all__ = ["dict_to_xml", "export_material", "scene_for_export"]
 EXPORT_SUFFIXES = (".xml", ".py", ".brdf")
 _TAGS = {
     "bsdf": {
-        "diffuse", "roughconductor", "conductor", "plastic", "roughplastic", "principled",
+        "diffuse",
+        "roughconductor",
+        "conductor",
+        "plastic",
+        "roughplastic",
+        "principled",
         "blendbsdf",
     },
     "shape": {"sphere", "ply", "obj", "rectangle", "disk", "cylinder", "cube"},
