@@ -86,3 +86,13 @@ def test_a_colour_table_fits_only_the_theta_l_subset(in_plane_table):
     assert prov["coverage"] != data_coverage(in_plane_table, get_model("ggx_table2"))
     numpy = fit(in_plane_table, "ggx_table2", seed=1, theta_l=[0, 40], engine="numpy")
     assert numpy.engine == "numpy"  # the base fit's options reach it
+
+
+def test_the_table_fit_passes_its_own_basis(in_plane_table):
+    """The fit hands its projection's basis over (no second N x K basis): same record."""
+    from gonio.fit.color_table import fit_color_table
+
+    res = fit_color_table(in_plane_table, "ggx_table2", seed=1)
+    assert res.material.provenance["coverage"] == data_coverage(
+        in_plane_table, get_model("ggx_table2")
+    )

@@ -186,6 +186,12 @@ def fit(
     earlier (150, 10, 1e-4): it only has to find the basin, the float64 polish does the rest
     (measured on ``benchmarks/bench_fit.py``: stall 5-8 sometimes ends in another basin, 25
     only costs time); ``thin_film``'s at 30 generations (:data:`HYBRID_GENERATIONS`).
+
+    Colour-table models (``abc_table*``, ``ggx_table*``; :mod:`gonio.fit.color_table`): a
+    hybrid fit of the base model (with this call's GA options, engine, restarts and
+    ``progress``) on the ``theta_l`` subset, then the projection of Eq. CT.2. ``bounds``,
+    Nelder-Mead, ``x0``, the footprint correction and ``separable=False`` raise
+    :class:`GonioError` (they would be ignored); the metric must be M2.
     """
     from .color_table import is_color_table, table_fit_result
 

@@ -209,7 +209,7 @@ def _fit_color_table(
         mat.provenance["uncertainty"] = table_uncertainty_record(
             proj, shape, coef, [p.name for p in shape_p], mat
         )
-        mat.provenance["coverage"] = data_coverage(table, m)
+        mat.provenance["coverage"] = data_coverage(table, m, basis=proj.basis)
     t_record = time.perf_counter() - t_record
     m2 = float(score(mat, table)["M2"])
     return ColorTableFit(

@@ -300,14 +300,15 @@ def bootstrap_fit(
     return unc
 
 
-def data_coverage(table: Any, model: Any = None) -> dict[str, Any]:
+def data_coverage(table: Any, model: Any = None, basis: Any = None) -> dict[str, Any]:
     """Where the fitted data reach, for the provenance: each ASTM E2194 geometry ``measured``,
     ``interpolated`` or ``extrapolated`` in ``(theta_h, theta_d)``
     (:func:`gonio.color.tables.geometry_coverage`), and for a colour-table model the cells
     with no sample under their basis function (their colours are set by the smoothness penalty
     of Eq. CT.2 alone: extrapolated), as ``[theta_d, theta_h]`` knots in degrees. A cell has
     data when its samples' basis weights add up to :data:`CELL_DATA_WEIGHT` (a sample on the
-    edge of its support, weight ~1e-9 by rounding, does not count)."""
+    edge of its support, weight ~1e-9 by rounding, does not count). ``basis``: the cells'
+    basis at the valid samples, ``(N, K)``, when the caller has it (the table fit does)."""
     from ..backend import NUMPY
     from ..color.geometry import parse_geometries
     from ..color.tables import geometry_coverage
@@ -322,9 +323,10 @@ def data_coverage(table: Any, model: Any = None) -> dict[str, Any]:
         ],
     }
     if model is not None and hasattr(model, "table_basis"):
-        t = table.valid_only()
-        basis = np.stack(model.table_basis(NUMPY, Geometry.from_vectors(t.wi, t.wo)), -1)
-        rows = basis.sum(axis=0) >= CELL_DATA_WEIGHT
+        if basis is None:
+            t = table.valid_only()
+            basis = np.stack(model.table_basis(NUMPY, Geometry.from_vectors(t.wi, t.wo)), -1)
+        rows = np.asarray(basis).sum(axis=0) >= CELL_DATA_WEIGHT
         n_h = model.table_dims[1]
         knots = [
             [model.d_knots[i // n_h]] + ([model.h_knots[i % n_h]] if model.h_knots else [])
