@@ -76,6 +76,8 @@ def test_eval_prints_the_intervals_and_warnings(fitted) -> None:
         if not p["at_bound"]:
             assert f"[{p['lower']:.4g}, {p['upper']:.4g}]" in row, row
     assert "ΔE00 at 95% (delta)" in res.stdout
+    beyond = ", ".join(prov["coverage"]["extrapolated_geometries"])
+    assert f"beyond the fitted data's (θh, θd) reach (extrapolated): {beyond}" in res.stdout
     warned = [line for line in res.stderr.splitlines() if line.startswith("gonio: warning:")]
     assert len(warned) == len(prov["warnings"]) >= 1
     js = json.loads(runner.invoke(app, ["eval", str(out), str(table), "--json"]).stdout)

@@ -71,7 +71,7 @@ def eval_command(
     from ..material import load_material
     from ..metrics import score
     from ..samples import read_table
-    from .intervals import print_intervals, print_warnings, uncertainty_summary
+    from .intervals import print_coverage, print_intervals, print_warnings, uncertainty_summary
 
     check_table_suffix(predict)
     check_outputs([material, *table_files(table)], table_files(predict))
@@ -103,6 +103,7 @@ def eval_command(
     console.print(out)
     print_eval_colors(colors, said)
     print_intervals(mat.provenance)
+    print_coverage(mat.provenance)
     print_warnings(mat.provenance)
 
 

@@ -13,7 +13,7 @@ from rich.table import Table
 
 from .common import console, err_console
 
-__all__ = ["print_intervals", "print_warnings", "uncertainty_summary"]
+__all__ = ["print_coverage", "print_intervals", "print_warnings", "uncertainty_summary"]
 
 
 def uncertainty_summary(provenance: Mapping[str, Any]) -> dict[str, Any]:
@@ -69,7 +69,7 @@ def print_coverage(provenance: Mapping[str, Any], out: Console = console) -> Non
         return
     beyond = cov.get("extrapolated_geometries") or []
     between = [n for n, c in (cov.get("astm-e2194") or {}).items() if c == "interpolated"]
-    text = "  E2194 geometries beyond the data's (θh, θd) reach (extrapolated): "
+    text = "  E2194 geometries beyond the fitted data's (θh, θd) reach (extrapolated): "
     text += ", ".join(beyond) if beyond else "none"
     if between:
         text += f"; between sweeps or captures: {', '.join(between)}"
