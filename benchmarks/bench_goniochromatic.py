@@ -32,7 +32,8 @@ time also as a ratio to ``abc``'s fit of the same table in the same run, after o
 ``abc`` fit per table, as in :mod:`bench_table_fit`: the machine is shared and noisy) and
 writes ``benchmarks/results/bench_goniochromatic.json`` with the per-geometry ΔE00 and floors.
 
-``--noise-seed 0-4`` (or ``0,2,3``) repeats every fit on tables with other noise draws and adds
+``--noise-seed 0-4`` (or ``0,2,3``) repeats every fit on tables with other noise draws (the GCMS
+table draws none: it is fitted once and its rows repeated) and adds
 a table of the worst ΔE00 mean / max over the draws, with the model whose worst max is least.
 
 Usage: ``python benchmarks/bench_goniochromatic.py [--materials a,b] [--models x,y]
@@ -169,8 +170,17 @@ def run(
             if kind == "reciprocal" and name == "gcms" and "raw" in truths:
                 rows += [{**r, "truth": kind} for r in rows if r["material"] == name]
                 continue
+            if name == "gcms":  # its own sweeps, no noise drawn: the same fits for every seed
+                key = (kind, tuple(models))
+                if key not in _GCMS_ROWS:
+                    _GCMS_ROWS[key] = fit_all(name, models, kind, noise_seed)
+                rows += [dict(r) for r in _GCMS_ROWS[key]]
+                continue
             rows += fit_all(name, models, kind, noise_seed)
     return [{**r, "noise_seed": noise_seed} for r in rows]
+
+
+_GCMS_ROWS: dict[tuple[str, tuple[str, ...]], list[dict[str, Any]]] = {}
 
 
 def parse_seeds(text: str) -> list[int]:
