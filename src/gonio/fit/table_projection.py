@@ -79,7 +79,7 @@ def solve_box_qp(
     hi: Array,
     status: NDArray[np.int8] | None = None,
     max_iter: int | None = None,
-    band: int | None = None,
+    band: int | _Band | None = None,
 ) -> tuple[Array, NDArray[np.int8]]:
     """``argmin x^T G x / 2 - h^T x`` over ``lo <= x <= hi`` (``G`` positive definite).
 
@@ -94,7 +94,7 @@ def solve_box_qp(
     if status is None:
         status = np.zeros(n, dtype=np.int8)
     status = status.copy()
-    banded = _Band(G, band) if band is not None and band < n // 2 else None
+    banded = band if isinstance(band, _Band) or band is None else _Band.of(G, band)
     seen: set[bytes] = set()
     for _ in range(4 * n + 10 if max_iter is None else max_iter):
         x = _fixed_solve(G, h, lo, hi, status, banded)
@@ -138,6 +138,12 @@ def _fixed_solve(
 class _Band:
     """A symmetric ``G`` with ``width`` non-zero diagonals on each side, in LAPACK's upper band
     form (``ab[width - d, j] = G[j - d, j]``), built once for all the solves of one problem."""
+
+    @classmethod
+    def of(cls, G: Array, width: int) -> _Band | None:
+        """The band form of ``G``, or ``None`` where the band is too wide to pay (the solves
+        are then dense)."""
+        return cls(G, width) if width < G.shape[0] // 2 else None
 
     def __init__(self, G: Array, width: int) -> None:
         n = G.shape[0]
@@ -351,18 +357,21 @@ class TableProjection:
         if plain.any():
             x[:, plain] = _solve_batch(Gs[:, plain], hs[:, plain]) * d[:, plain]
         lo, hi = self.lo, self.hi
+        bands: list[_Band | None] = [None, None, None]  # the last shape's, for jacobian
         for p in range(len(shapes)):
+            bands = [None, None, None]
             for c in range(3):
                 if plain[c] and (x[p, c] >= lo).all() and (x[p, c] <= hi).all():
                     continue
                 self.n_active_set += 1
                 do = d[p, c, o]
+                bands[c] = _Band.of(Gs_o[p, c], self.band)
                 xs, self._status[c] = solve_box_qp(
-                    Gs_o[p, c], hs[p, c, o], lo[o] / do, hi[o] / do, self._status[c], band=self.band
+                    Gs_o[p, c], hs[p, c, o], lo[o] / do, hi[o] / do, self._status[c], band=bands[c]
                 )
                 status[p, c, o] = self._status[c]
                 x[p, c, o] = np.clip(xs * do, lo[o], hi[o])
-        self._last = (lobes[-1], d[-1], Gs_o[-1], x[-1], status[-1])
+        self._last = (lobes[-1], d[-1], Gs_o[-1], x[-1], status[-1], bands)
         return self.residuals(lobes, x), x
 
     def jacobian(self, dlobes: Array) -> Array:
@@ -374,7 +383,7 @@ class TableProjection:
         with the active set of the solve held (``dx = 0`` on the bounds; ``dG``, ``dh``: Eq. CT.3
         with ``L -> dL``, ``L^2 -> 2 L dL``), one Cholesky factor per channel for all ``m``.
         ``dG x`` is summed over the samples, ``B^T (u dL (B x))``, no ``K x K`` block is formed."""
-        lobe, d, Gs_o, x, status = self._last
+        lobe, d, Gs_o, x, status, bands = self._last
         k, bt = self.k, self._basis_t
         udl = self._u.T[None] * dlobes  # (m, 3, N)
         bd0, bs0 = _times(x[:, :k], bt.T) / np.pi, _times(x[:, k:], bt.T)  # (3, N): B x / pi, B x
@@ -388,8 +397,8 @@ class TableProjection:
             if free.any():
                 f = o[free]
                 b = (d[c, f] * rhs[:, c, f]).T  # (F, m), the Jacobi-scaled system
-                banded = _Band(Gs_o[c], self.band) if self.band < free.size // 2 else None
-                dx[:, c, f] = (d[c, f][:, None] * _free_solve(Gs_o[c], free, b, banded)).T
+                band = bands[c] or _Band.of(Gs_o[c], self.band)  # built by solve, if it ran
+                dx[:, c, f] = (d[c, f][:, None] * _free_solve(Gs_o[c], free, b, band)).T
         bd = _times(dx[..., :k], self._basis_t.T) / np.pi
         bs = _times(dx[..., k:], self._basis_t.T)
         data = self.w.T[None] * (bd + bs * lobe[None] + bs0[None] * dlobes)  # (m, 3, N)
