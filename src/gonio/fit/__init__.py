@@ -70,7 +70,7 @@ from .footprint import FOOTPRINT_COLUMNS, correct_table, footprint_bias, has_foo
 from .ga import GAOptions, GAState, run_ga
 from .hybrid import polish
 from .nelder_mead import run_nelder_mead
-from .problem import FitProblem
+from .problem import FitProblem, theta_l_subset
 from .result import FitResult
 from .separable import is_exact
 
@@ -206,14 +206,9 @@ def fit(
             "restarts": restarts,
             "retry_at_bound": retry_at_bound,
         }
-        if theta_l is not None:
-            theta_l = [float(t) for t in theta_l]
-            if not theta_l:
-                raise GonioError("the theta_l subset is empty")
-            table = table.subset_theta_l(theta_l)
-        with _one_blas_thread():
-            res = table_fit_result(table, model, metric, seed, uncertainty, base, progress)
-        res.material.provenance["subset_theta_l"] = theta_l
+        table, subset = theta_l_subset(table, theta_l)
+        res = table_fit_result(table, model, metric, seed, uncertainty, base, progress)
+        res.material.provenance["subset_theta_l"] = subset
         return res
     if restarts is None:
         per_channel = getattr(

@@ -28,11 +28,24 @@ from ..samples import SampleTable
 from .bounds import Bounds, make_bounds
 from .engine import DrJitCost, NumpyCost, make_cost
 
-__all__ = ["FitProblem"]
+__all__ = ["FitProblem", "theta_l_subset"]
 
 log = logging.getLogger("gonio")
 
 Array = NDArray[np.float64]
+
+
+def theta_l_subset(
+    table: SampleTable, theta_l: Iterable[float] | None
+) -> tuple[SampleTable, list[float] | None]:
+    """``(the rows of these capture directions, the subset as floats)``; ``theta_l=None``: the
+    whole table. An empty subset, or a value the table does not have, is an error."""
+    if theta_l is None:
+        return table, None
+    subset = [float(t) for t in theta_l]
+    if not subset:
+        raise GonioError("the theta_l subset is empty")
+    return table.subset_theta_l(subset), subset
 
 
 class FitProblem:
@@ -54,11 +67,7 @@ class FitProblem:
         self.bounds = make_bounds(self.model, bounds)
         if len(table) == 0:
             raise GonioError("the sample table is empty")
-        self.subset = None if theta_l is None else [float(t) for t in theta_l]
-        if self.subset is not None:
-            if not self.subset:
-                raise GonioError("the theta_l subset is empty")
-            table = table.subset_theta_l(self.subset)
+        table, self.subset = theta_l_subset(table, theta_l)
         self.table = table
         if not table.mask.any():
             raise GonioError(f"all {len(table)} samples of the table are masked (valid=0/weight=0)")
