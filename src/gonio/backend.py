@@ -25,12 +25,15 @@ import numpy as np
 
 __all__ = [
     "NUMPY",
+    "DrJitCells",
     "DrJitOps",
+    "NumpyCells",
     "NumpyOps",
     "Ops",
     "aligned_buffer",
     "drjit_ops",
     "has_llvm",
+    "interval_bins",
     "warn_once",
 ]
 
@@ -114,6 +117,47 @@ class Ops:
         One gather of a whole row: tables that store a value and its increment per row
         interpolate as ``value + f * increment``."""
         raise NotImplementedError
+
+    def interval(self, knots: tuple[float, ...], x: Any) -> tuple[Any, Any]:
+        """``(i, f)`` per lane: the knot interval ``knots[i] <= x < knots[i + 1]`` (an integer,
+        clamped to ``0 .. n - 2``) and ``f = (x - knots[i]) / (knots[i + 1] - knots[i])``
+        clipped to ``[0, 1]``: the two non-zero hat functions of a piecewise-linear
+        interpolant on increasing ``knots`` are ``1 - f`` at ``i`` and ``f`` at ``i + 1``."""
+        raise NotImplementedError
+
+    def cells(self, values: np.ndarray, lanes: Any = None, Float: Any = None) -> Any:
+        """Per-lane access to a table of cells: ``values`` ``(K, W)`` (one table) or
+        ``(P, K, W)`` (one per individual; ``lanes``: the individual of each Dr.Jit lane, numpy
+        broadcasts ``P`` on the leading axis). ``cells(...).rows(k)`` gives the ``W`` entries of
+        cell ``k`` (an integer per lane) as arrays. ``Float``: the Dr.Jit array type."""
+        raise NotImplementedError
+
+
+class NumpyCells:
+    """:meth:`Ops.cells` on numpy: ``values`` ``(K, W)`` or ``(P, K, W)``."""
+
+    def __init__(self, values: np.ndarray) -> None:
+        self.values = np.asarray(values)
+
+    def rows(self, k: Any) -> list[Any]:
+        v, k = self.values, np.asarray(k)
+        if v.ndim == 2:
+            out = v[k]
+        else:  # individual p on the leading axis, broadcast against the samples of k
+            p = np.arange(v.shape[0]).reshape((-1,) + (1,) * max(k.ndim - 1, 0))
+            out = v[p, k]
+        return [out[..., j] for j in range(v.shape[-1])]
+
+
+class DrJitCells:
+    """:meth:`Ops.cells` on Dr.Jit: one packet gather of a cell's row per lane."""
+
+    def __init__(self, ops: DrJitOps, table: tuple[Any, int], base: Any, width: int) -> None:
+        self.ops, self.table, self.base, self.width = ops, table, base, width
+
+    def rows(self, k: Any) -> list[Any]:
+        index = k if self.base is None else self.base + k
+        return self.ops.gather_rows(self.table, index, self.width)
 
 
 _TRANSPOSED: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -202,6 +246,14 @@ class NumpyOps(Ops):
         cols = _transposed(table)
         return t - i, [cols[k].take(i) for k in range(columns or table.shape[1])]
 
+    def interval(self, knots: tuple[float, ...], x: Any) -> tuple[Any, Any]:
+        c = np.asarray(knots, dtype=np.float64)
+        i = np.clip(np.searchsorted(c, x, side="right") - 1, 0, c.size - 2)
+        return i, np.clip((x - c[i]) / (c[i + 1] - c[i]), 0.0, 1.0)
+
+    def cells(self, values: np.ndarray, lanes: Any = None, Float: Any = None) -> NumpyCells:
+        return NumpyCells(values)
+
 
 class DrJitOps(Ops):
     """Dr.Jit arrays of any backend (LLVM fitting arrays, Mitsuba variant arrays)."""
@@ -279,6 +331,39 @@ class DrJitOps(Ops):
         i = dr.minimum(UInt(dr.floor(t)), table.shape[0] - 2)
         return t - Float(i), self.gather_rows(rows, i, columns or table.shape[1])
 
+    def interval(self, knots: tuple[float, ...], x: Any) -> tuple[Any, Any]:
+        """One packet gather per lane from :func:`interval_bins` (the bin of ``sqrt x``) and
+        one comparison with the bin's next knot; knots outside ``[0, 1]``: counted instead."""
+        dr = self.dr
+        if not dr.is_array_v(x):  # a Python scalar (scalar Mitsuba variants)
+            return NUMPY.interval(knots, x)
+        Float = dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x)
+        UInt = dr.uint32_array_t(Float)
+        key = (knots, Float, "interval")
+        if key not in self._tables:
+            rows = interval_bins(knots)
+            self._tables[key] = (rows, [self.row_table(rows, Float)])
+        rows = self._tables[key][0]
+        bins = rows.shape[0]
+        t = dr.sqrt(dr.clip(x, 0.0, 1.0))
+        r = dr.minimum(UInt(t * float(bins)), bins - 1)
+        i0, nxt, lo0, inv0, lo1, inv1 = self.gather_rows(self._tables[key][1][0], r, 6)
+        up = x >= nxt
+        i = UInt(i0) + dr.select(up, UInt(1), UInt(0))
+        lo, inv = dr.select(up, lo1, lo0), dr.select(up, inv1, inv0)
+        return i, dr.clip((x - lo) * inv, 0.0, 1.0)
+
+    def cells(self, values: np.ndarray, lanes: Any = None, Float: Any = None) -> Any:
+        """Rows of ``values`` in aligned Dr.Jit memory (``Float``; numpy when it is the
+        Python ``float`` of a scalar Mitsuba variant); lane ``l`` reads individual
+        ``lanes[l]``'s cells."""
+        if Float is None or Float is float:
+            return NumpyCells(values)
+        values = np.asarray(values, dtype=np.float64)
+        K, W = values.shape[-2:]
+        table = self.row_table(values.reshape(-1, W), Float)
+        return DrJitCells(self, table, None if lanes is None else lanes * K, W)
+
     def row_table(self, rows: np.ndarray, Float: Any) -> tuple[Any, int]:
         """``(flat, width)``: a numpy table ``(n, k)`` for :meth:`gather_rows`, its rows padded
         to ``width`` (a power of two), row by row in 64-byte aligned Dr.Jit memory (opaque)."""
@@ -336,6 +421,23 @@ def aligned_buffer(values: np.ndarray, dtype: Any) -> np.ndarray:
     out = buf[start : start + values.size]
     out[:] = np.ravel(values)
     return out
+
+
+def interval_bins(knots: tuple[float, ...]) -> np.ndarray:
+    """The lookup of :meth:`DrJitOps.interval` for increasing ``knots`` in ``[0, 1]``: bins of
+    equal width in ``t = sqrt x``, so narrow that each holds at most one knot; row ``r``: the
+    interval ``i`` of the bin's start, the next knot (``inf`` after the last interval) and
+    ``(knots[i], 1 / width)`` of intervals ``i`` and ``i + 1``."""
+    c = np.asarray(knots, dtype=np.float64)
+    if c[0] < 0.0 or c[-1] > 1.0 or np.any(np.diff(c) <= 0.0):
+        raise ValueError(f"interval knots must increase within [0, 1], got {knots}")
+    bins = 1 << int(np.ceil(np.log2(1.01 / np.diff(np.sqrt(c)).min())))
+    start = (np.arange(bins) / bins) ** 2
+    i = np.clip(np.searchsorted(c, start, side="right") - 1, 0, c.size - 2)
+    inv = np.r_[1.0 / np.diff(c), 0.0]
+    nxt = np.where(i + 1 < c.size - 1, c[np.minimum(i + 1, c.size - 1)], np.inf)
+    j = np.minimum(i + 1, c.size - 2)
+    return np.stack([i, nxt, c[i], inv[i], c[j], inv[j]], axis=1)
 
 
 def _point_drjit_at_llvm19() -> None:

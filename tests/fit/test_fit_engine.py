@@ -24,7 +24,7 @@ def _population(model, rng: np.random.Generator, P: int = 24) -> np.ndarray:
 
 
 @needs_llvm
-@pytest.mark.parametrize("model_name", FITTABLE)
+@pytest.mark.parametrize("model_name", [*FITTABLE, "ggx_table", "abc_table2f"])
 @pytest.mark.parametrize("metric", list(METRICS))
 def test_fast_path_equals_reference(model_name: str, metric: str, rng) -> None:
     model = get_model(model_name)
@@ -93,7 +93,7 @@ def test_fast_costs_are_deterministic_and_reuse_one_kernel(rng) -> None:
 
 
 @needs_llvm
-@pytest.mark.parametrize("model_name", ["thin_film", "abc_rgb"])
+@pytest.mark.parametrize("model_name", ["thin_film", "abc_rgb", "abc_table2f"])
 def test_lanes_read_rows_by_packet_gathers(model_name: str, rng) -> None:
     """The population's parameters, the samples' scalar geometry and the thin film's table
     reach the lanes as packet gathers (a vector load + transpose per row), none entry by entry:
@@ -120,6 +120,34 @@ def test_lanes_read_rows_by_packet_gathers(model_name: str, rng) -> None:
             assert max(len(re.findall(r"call fastcc .*@gather_", ir)) for ir in irs) >= 3
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
+
+
+@needs_llvm
+@pytest.mark.parametrize("deg", [(0.0, 10.0, 20.0, 70.0), (0.0, 1.0, 2.0, 9.0, 10.0, 75.0, 90.0)])
+def test_drjit_interval_lookup_equals_numpys_search(deg, rng) -> None:
+    """The fast path's knot interval (a bin of sqrt x and one comparison) against numpy's
+    ``searchsorted``, at random points, at every knot and just either side of it."""
+    import drjit as dr
+
+    from gonio.backend import NUMPY, drjit_ops
+
+    knots = tuple(np.sin(np.radians(deg)) ** 2)
+    c = np.asarray(knots, dtype=np.float32).astype(np.float64)
+    x = np.r_[rng.random(5000), c, np.nextafter(c, -1.0), np.nextafter(c, 2.0), 1.0]
+    x = np.clip(x, 0.0, 1.0).astype(np.float32).astype(np.float64)
+    i, f = drjit_ops().interval(knots, dr.llvm.Float(x))
+    ri, rf = NUMPY.interval(tuple(c), x)
+    np.testing.assert_array_equal(i.numpy(), ri)
+    np.testing.assert_allclose(f.numpy(), rf, atol=2e-6)
+
+
+def test_interval_bins_refuse_knots_outside_the_unit_interval() -> None:
+    from gonio.backend import interval_bins
+
+    with pytest.raises(ValueError, match="increase within"):
+        interval_bins((0.0, 0.5, 1.5))
+    with pytest.raises(ValueError, match="increase within"):
+        interval_bins((0.0, 0.5, 0.5))
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from gonio.backend import NUMPY
+from gonio.backend import NUMPY, has_llvm
 from gonio.color import compare_colors, material_colors
 from gonio.color.multiangle import MultiAngleColors
 from gonio.color.tables import synthetic_colors
@@ -16,7 +15,7 @@ from gonio.errors import GonioError
 from gonio.fit import fit
 from gonio.fit.color_table import fit_color_table, knot_coverage
 from gonio.models import Geometry, get_model
-from gonio.models.color_table import KNOTS_DEG, hat_basis, sin2_d
+from gonio.models.color_table import KNOTS_DEG
 from gonio.sources.spectral import read_gcms_csv
 from gonio_testing import random_upper_dirs
 
@@ -33,29 +32,90 @@ def test_tensor_basis_is_a_partition_of_unity(name: str, theta_h_knots: int) -> 
     model = get_model(name)
     rng = np.random.default_rng(3)
     g = Geometry.from_vectors(random_upper_dirs(rng, 2000), random_upper_dirs(rng, 2000))
-    b = np.stack(model.table_basis(NUMPY, g), -1)
+    b = model.table_basis(g)
     assert b.shape[1] == len(model.table_labels) == 8 * theta_h_knots
     np.testing.assert_allclose(b.sum(axis=1), 1.0, atol=1e-12)
 
 
-def test_hat_basis_is_a_partition_of_unity_and_interpolates_at_knots() -> None:
-    theta = np.linspace(0.0, 90.0, 901)
-    b = np.stack(hat_basis(NUMPY, np.sin(np.radians(theta)) ** 2), -1)
-    np.testing.assert_allclose(b.sum(axis=1), 1.0, atol=1e-12)
-    assert (b >= 0).all()
-    knots = np.stack(hat_basis(NUMPY, np.sin(np.radians(KNOTS_DEG)) ** 2), -1)
-    np.testing.assert_allclose(knots, np.eye(len(KNOTS_DEG)), atol=1e-12)
-    # linear in sin^2 theta_d between two knots (closed form)
-    s, s1, s2 = (math.sin(math.radians(t)) ** 2 for t in (15.0, 10.0, 20.0))
-    got = hat_basis(NUMPY, np.array([s]))
-    assert got[1][0] == pytest.approx((s2 - s) / (s2 - s1))
+def _interp_basis(knots_deg: tuple[float, ...], s: np.ndarray) -> np.ndarray:
+    """Hat functions in ``s = sin^2`` by numpy's own linear interpolation (constant beyond the
+    last knot): the independent reference for ``table_cells``."""
+    knots = np.sin(np.radians(knots_deg)) ** 2
+    eye = np.eye(len(knots))
+    return np.stack([np.interp(s, knots, eye[k]) for k in range(len(knots))], -1)
+
+
+@pytest.mark.parametrize("name", ["abc_table", "ggx_table2", "abc_table2f"])
+def test_table_basis_is_numpys_linear_interpolation(name: str) -> None:
+    model = get_model(name)
+    rng = np.random.default_rng(4)
+    wi, wo = random_upper_dirs(rng, 3000), random_upper_dirs(rng, 3000)
+    wi[:40], wo[:40] = wo[:40], wo[:40]  # theta_d = 0: the first knot exactly
+    g = Geometry.from_vectors(wi, wo)
+    want = _interp_basis(model.d_knots, g.sin2_d)
+    if model.h_knots:
+        bh = _interp_basis(model.h_knots, g.sin2_h)
+        want = (want[:, :, None] * bh[:, None, :]).reshape(len(wi), -1)
+    np.testing.assert_allclose(model.table_basis(g), want, atol=1e-12)
+    theta = np.linspace(0.0, 90.0, 901)  # theta_d only: every angle, knots included
+    s = np.sin(np.radians(np.r_[theta, KNOTS_DEG])) ** 2
+    i, f = NUMPY.interval(tuple(np.sin(np.radians(KNOTS_DEG)) ** 2), s)
+    dense = np.zeros((s.size, len(KNOTS_DEG)))
+    dense[np.arange(s.size), i] += 1.0 - f
+    dense[np.arange(s.size), i + 1] += f
+    np.testing.assert_allclose(dense, _interp_basis(KNOTS_DEG, s), atol=1e-12)
+    np.testing.assert_allclose(dense[-len(KNOTS_DEG) :], np.eye(len(KNOTS_DEG)), atol=1e-12)
+
+
+def _random_table(model, rng: np.random.Generator) -> dict:
+    lo, hi = model.default_bounds()
+    hi = np.minimum(hi, 5.0)
+    return model.unpack(lo + (hi - lo) * rng.random(lo.size))
+
+
+@pytest.mark.parametrize("name", ["abc_table", "ggx_table2", "abc_table2f", "ggx_table2f"])
+def test_sparse_evaluation_equals_the_dense_sum_over_every_cell(name: str) -> None:
+    """Eq. CT.1 evaluated on the 2 or 4 non-zero cells equals the sum over all K cells of the
+    scattered basis times each cell's colour (the fit's design matrix), on random colours."""
+    model = get_model(name)
+    rng = np.random.default_rng(5)
+    wi, wo = random_upper_dirs(rng, 1500), random_upper_dirs(rng, 1500)
+    params = _random_table(model, rng)
+    g = Geometry.from_vectors(wi, wo)
+    basis = model.table_basis(g)
+    lobe = model.base_model.lobe(model, NUMPY, g, params)
+    cells = model.cell_values(params)  # (K, 6)
+    dense = basis @ cells[:, :3] / np.pi + (basis @ cells[:, 3:]) * lobe[:, None]
+    dense *= g.upper[:, None]
+    np.testing.assert_allclose(model.evaluate(wi, wo, params), dense, rtol=1e-12, atol=1e-14)
+    X = np.stack([model.pack(params), model.pack(_random_table(model, rng))])
+    pop = model.evaluate_population(X, wi, wo)
+    np.testing.assert_allclose(pop[0], dense, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(pop[1], model.evaluate(wi, wo, model.unpack(X[1])), rtol=1e-12)
+
+
+@pytest.mark.skipif(not has_llvm(), reason="needs the Dr.Jit LLVM backend")
+@pytest.mark.parametrize("name", ["ggx_table", "abc_table2f"])
+def test_drjit_lanes_gather_each_individuals_cells(name: str) -> None:
+    """The fast path (per-lane cell gathers of a population) against numpy float64."""
+    from gonio.fit.engine import DrJitCost
+    from gonio.metrics import Target
+
+    model = get_model(name)
+    rng = np.random.default_rng(6)
+    wi, wo = random_upper_dirs(rng, 700), random_upper_dirs(rng, 700)
+    X = np.stack([model.pack(_random_table(model, rng)) for _ in range(3)])
+    want = model.evaluate_population(X, wi, wo)
+    cost = DrJitCost(model, Target.build("m2", want[0], wi[:, 2]), wi, wo)
+    got = np.stack([c.numpy().reshape(3, -1) for c in cost.population_fr(X)], -1)
+    np.testing.assert_allclose(got, want, rtol=2e-4, atol=1e-6 * want.max())
 
 
 def test_sin2_d_is_the_difference_angle() -> None:
     rng = np.random.default_rng(2)
     wi, wo = random_upper_dirs(rng, 500), random_upper_dirs(rng, 500)
     g = Geometry.from_vectors(wi, wo)
-    np.testing.assert_allclose(sin2_d(NUMPY, g), 1.0 - g.cos_d**2, atol=1e-12)
+    np.testing.assert_allclose(g.sin2_d, 1.0 - g.cos_d**2, atol=1e-12)
 
 
 @pytest.mark.parametrize("name", sorted(BASES))

@@ -309,7 +309,6 @@ def data_coverage(table: Any, model: Any = None, basis: Any = None) -> dict[str,
     data when its samples' basis weights add up to :data:`CELL_DATA_WEIGHT` (a sample on the
     edge of its support, weight ~1e-9 by rounding, does not count). ``basis``: the cells'
     basis at the valid samples, ``(N, K)``, when the caller has it (the table fit does)."""
-    from ..backend import NUMPY
     from ..color.geometry import parse_geometries
     from ..color.tables import geometry_coverage
     from ..models import Geometry
@@ -325,7 +324,7 @@ def data_coverage(table: Any, model: Any = None, basis: Any = None) -> dict[str,
     if model is not None and hasattr(model, "table_basis"):
         if basis is None:
             t = table.valid_only()
-            basis = np.stack(model.table_basis(NUMPY, Geometry.from_vectors(t.wi, t.wo)), -1)
+            basis = model.table_basis(Geometry.from_vectors(t.wi, t.wo))
         rows = np.asarray(basis).sum(axis=0) >= CELL_DATA_WEIGHT
         n_h = model.table_dims[1]
         knots = [

@@ -47,7 +47,8 @@ _CHUNK_LANES = 4_000_000  # numpy path: population rows x samples per chunk
 _LOOP_LANES = 2048  # Dr.Jit sums: lanes (individual x sample chunk) per kernel, at least
 _MIN_CHUNK = 32  # ... and samples per chunk, at least
 _VECTORS = ("wi", "wo", "h")
-#: the scalar fields of a Geometry: gathered into the lanes as one row of 8 (with ``upper``)
+#: the scalar fields of a Geometry: gathered into the lanes as one row of 8 (``upper`` is
+#: ``cos_i > 0 and cos_o > 0``, as in ``Geometry.from_components``)
 _SCALARS = tuple(f.name for f in fields(Geometry) if f.name not in (*_VECTORS, "upper"))
 SampleTerms = Callable[[Geometry, dict[str, Any], Any], list[Any]]
 
@@ -143,7 +144,7 @@ class DrJitCost:
         self._samples = Geometry.from_components(self.ops, wi_d, wo_d)
         dr.eval(*self._mt, self._w, self._root_w, *_leaves(self._samples))
         g = self._samples
-        rows = [getattr(g, f).numpy() for f in _SCALARS] + [g.upper.numpy()]
+        rows = [getattr(g, f).numpy() for f in _SCALARS]
         self._scalars = self.ops.row_table(np.stack(rows, axis=1).astype(np.float64), F)
         self._index: dict[int, tuple[Any, Any]] = {}
 
@@ -163,14 +164,15 @@ class DrJitCost:
         one packet gather of a row of 8, the vectors by one gather each (unused ones cost
         nothing)."""
         dr, g = self.dr, self._samples
-        *scalars, upper = self.ops.gather_rows(self._scalars, s, len(_SCALARS) + 1)
+        row = self.ops.gather_rows(self._scalars, s, len(_SCALARS))
+        scalars = dict(zip(_SCALARS, row, strict=True))
         vectors = {f: tuple(dr.gather(type(c), c, s) for c in getattr(g, f)) for f in _VECTORS}
-        return Geometry(**vectors, **dict(zip(_SCALARS, scalars, strict=True)), upper=upper > 0.5)
+        upper = (scalars["cos_i"] > 0.0) & (scalars["cos_o"] > 0.0)
+        return Geometry(**vectors, **scalars, upper=upper)
 
     def _columns(self, X: Array, p: Any) -> dict[str, Any]:
         """The population's parameters gathered into the lanes, grouped by name."""
-        table = self.ops.row_table(X, self.Float)
-        return self.model.group_flat(self.ops.gather_rows(table, p, X.shape[1]))
+        return self.model.lane_params(self.ops, X, p, self.Float)
 
     def population_fr(self, X: ArrayLike) -> tuple[Any, Any, Any]:
         """fr of a population on ``P x N`` lanes, per channel (lazy Dr.Jit arrays)."""

@@ -263,7 +263,7 @@ class TableProjection:
         y = t.rgb * np.maximum(cos_i, 0.0)[:, None]
         self.w = w[:, None] * np.maximum(cos_i, 0.0)[:, None] / (1.0 + y)  # linearised M2 (N, 3)
         self.y = y / np.maximum(cos_i, 1e-12)[:, None]  # the measured fr where w > 0
-        self.basis = np.stack(model.table_basis(NUMPY, Geometry.from_vectors(t.wi, t.wo)), -1)
+        self.basis = model.table_basis(Geometry.from_vectors(t.wi, t.wo))
         n, k = self.basis.shape
         self.k, self.n = k, n
         occupied = (self.basis > 0).astype(np.float64)

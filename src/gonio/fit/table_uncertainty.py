@@ -202,12 +202,11 @@ def _params(proj: TableProjection, model: Any, coef: Array, shape: dict[str, flo
 def color_cells(model: Any, geometries: Any) -> NDArray[np.intp]:
     """Flat-vector entries that can move the colour at ``geometries`` (the cells whose basis is
     non-zero there, every channel, and the shape): the columns of the colour Jacobian."""
-    from ..backend import NUMPY
     from ..color.geometry import geometry_vectors, parse_geometries
     from ..models import Geometry
 
     wi, wo = geometry_vectors(parse_geometries(geometries))
-    basis = np.stack(model.table_basis(NUMPY, Geometry.from_vectors(wi, wo)), -1)  # (G, K)
+    basis = model.table_basis(Geometry.from_vectors(wi, wo))  # (G, K)
     labels = model.table_labels
     cells = {f"{lin}{labels[k]}" for lin in model.table_names for k in range(len(labels))}
     used = {f"{lin}{labels[k]}" for lin in model.table_names for k in np.flatnonzero(basis.any(0))}

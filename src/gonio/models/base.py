@@ -113,6 +113,7 @@ class Geometry:
     sin2_h: Any  # 1 - (n.h)^2 = hx^2 + hy^2, without cancellation
     one_minus_cos_h: Any  # 1 - n.h = sin2_h / (1 + n.h), stable in float32 near the peak
     cos_d: Any  # v.h = l.h
+    sin2_d: Any  # 1 - (v.h)^2 = |v x h|^2, without cancellation near theta_d = 0
     attenuation: Any  # G / ((n.l)(n.v)) of Eq. 5: parameter-free, shared by the micro-facet models
     upper: Any  # both directions above the horizon
 
@@ -127,6 +128,7 @@ class Geometry:
         sin2_h = ops.minimum(hx * hx + hy * hy, 1.0)
         cos_h = ops.clip(hz, 0.0, 1.0)
         cos_d = ops.clip(ox * hx + oy * hy + oz * hz, 0.0, 1.0)
+        cx, cy, cz = oy * hz - oz * hy, oz * hx - ox * hz, ox * hy - oy * hx
         return cls(
             wi=(ix, iy, iz),
             wo=(ox, oy, oz),
@@ -137,6 +139,7 @@ class Geometry:
             sin2_h=sin2_h,
             one_minus_cos_h=sin2_h / (1.0 + cos_h),
             cos_d=cos_d,
+            sin2_d=ops.minimum(cx * cx + cy * cy + cz * cz, 1.0),
             attenuation=attenuation_over_cosines(ops, cos_h, oz, iz, cos_d),
             upper=(iz > 0.0) & (oz > 0.0),
         )
@@ -296,10 +299,26 @@ class Model:
         return cls._group(cols)
 
     @classmethod
-    def _group(cls, cols: Sequence[Any]) -> dict[str, Any]:
+    def lane_params(
+        cls, ops: Ops, X: NDArray[np.float64], lanes: Any, Float: Any
+    ) -> dict[str, Any]:
+        """Population ``(P, n)`` -> parameter set on Dr.Jit lanes (``Float`` arrays): lane ``l``
+        reads individual ``lanes[l]`` (one packet gather of its row)."""
+        return cls.group_flat(ops.gather_rows(ops.row_table(X, Float), lanes, X.shape[1]))
+
+    @classmethod
+    def split_cells(cls, params: Mapping[str, Any]) -> tuple[dict[str, Any], Any]:
+        """``(scalars, cells)``: a table model's cells ``(K, W)`` apart from its other
+        parameters (for :meth:`Ops.cells`); ``cells`` is ``None`` for the other models."""
+        return dict(params), None
+
+    @classmethod
+    def _group(
+        cls, cols: Sequence[Any], parameters: Sequence[Parameter] | None = None
+    ) -> dict[str, Any]:
         out: dict[str, Any] = {}
         k = 0
-        for p in cls.parameters:
+        for p in cls.parameters if parameters is None else parameters:
             if p.per_channel:
                 out[p.name] = tuple(cols[k : k + 3])
                 k += 3

@@ -7,8 +7,8 @@ v.h``)::
     fr_c = sum_k B_k(cos theta_d) (d_ck / pi + s_ck L(g; theta))                    (CT.1)
 
 ``B_k`` are the piecewise-linear "hat" functions on the knots :data:`KNOTS_DEG` (``theta_d``
-= 0, 10, ..., 70 deg; linear interpolation between knots, constant beyond
-the last one; in ``s = sin^2 theta_d = |v x h|^2``, which float32 resolves near
+= 0, 10, ..., 70 deg; linear interpolation between knots, constant beyond the last one; in
+``s = sin^2 theta_d = |v x h|^2`` (``Geometry.sin2_d``), which float32 resolves near
 ``theta_d = 0``): ``sum_k B_k = 1``, so equal colours at every knot give the base model exactly
 (``tests/models/test_color_table.py``). ``L`` is the base's lobe (not restated). Every
 ``d_ck``, ``s_ck`` enters linearly; for a given shape ``theta`` they are solved by bounded
@@ -43,12 +43,15 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from ..backend import Ops
+import numpy as np
+
+from ..backend import NUMPY, Ops
 from .abc_microfacet import ABCMicrofacet
 from .base import Geometry, Model, Parameter, channel_lobes
 from .ggx import GGX
 
 __all__ = [
+    "CELLS",
     "H_FINE_KNOTS_DEG",
     "H_KNOTS_DEG",
     "KNOTS_DEG",
@@ -59,36 +62,12 @@ __all__ = [
     "GGXColorTable2D",
     "GGXColorTable2DFine",
     "color_table_model",
-    "hat_basis",
-    "sin2_d",
 ]
 
+#: key of a parameter set's cells table (:meth:`gonio.backend.Ops.cells`) in table models
+CELLS = "cells"
 KNOTS_DEG = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0)
 _KNOTS_S = tuple(math.sin(math.radians(t)) ** 2 for t in KNOTS_DEG)  # increasing
-
-
-def sin2_d(ops: Ops, g: Geometry) -> Any:
-    """``sin^2 theta_d = |v x h|^2``: no cancellation near ``theta_d = 0`` (float32 safe)."""
-    (ox, oy, oz), (hx, hy, hz) = g.wo, g.h
-    cx, cy, cz = oy * hz - oz * hy, oz * hx - ox * hz, ox * hy - oy * hx
-    return ops.minimum(cx * cx + cy * cy + cz * cz, 1.0)
-
-
-def hat_basis(ops: Ops, s: Any, knots: tuple[float, ...] = _KNOTS_S) -> list[Any]:
-    """``B_k(s)`` of Eq. CT.1 on increasing ``knots`` of ``s`` (default: ``sin^2`` of
-    :data:`KNOTS_DEG`, ``s = sin^2 theta_d``); one array per knot, they sum to 1."""
-    c, n = knots, len(knots)
-    out = []
-    for k in range(n):
-        up = 1.0 if k == 0 else (s - c[k - 1]) * (1.0 / (c[k] - c[k - 1]))
-        down = 1.0 if k == n - 1 else (c[k + 1] - s) * (1.0 / (c[k + 1] - c[k]))
-        if k == 0:
-            out.append(ops.clip(down, 0.0, 1.0))
-        elif k == n - 1:
-            out.append(ops.clip(up, 0.0, 1.0))
-        else:
-            out.append(ops.clip(ops.minimum(up, down), 0.0, 1.0))
-    return out
 
 
 def color_table_model(
@@ -137,26 +116,74 @@ def color_table_model(
         default_smoothness = smoothness
 
         @staticmethod
-        def table_basis(ops: Ops, g: Geometry) -> list[Any]:
-            """The cells' basis functions, in :attr:`table_labels` order."""
-            bd = hat_basis(ops, sin2_d(ops, g), d_s)
+        def table_cells(ops: Ops, g: Geometry) -> list[tuple[Any, Any]]:
+            """``(k, B_k)`` per lane for the cells whose basis function is non-zero (2 on
+            ``theta_d``, 4 on the tensor table; Eq. CT.1's hats): the only ones evaluated."""
+            i, f = ops.interval(d_s, g.sin2_d)
             if not h_deg:
-                return bd
-            bh = hat_basis(ops, g.sin2_h, h_s)
-            return [bd[k] * bh[j] for k, j in cells]
+                return [(i, 1.0 - f), (i + 1, f)]
+            j, e = ops.interval(h_s, g.sin2_h)
+            n, k = len(h_deg), i * len(h_deg) + j
+            return [(k, (1.0 - f) * (1.0 - e)), (k + 1, (1.0 - f) * e), (k + n, f * (1.0 - e)),
+                    (k + n + 1, f * e)]  # fmt: skip
+
+        @classmethod
+        def table_basis(cls, g: Geometry) -> np.ndarray:
+            """All cells' ``B_k`` (numpy) as ``(..., K)``, in :attr:`table_labels` order: the
+            non-zero ones of :meth:`table_cells`, scattered (the fit's design matrix)."""
+            pairs = [(np.asarray(k), np.asarray(w)) for k, w in cls.table_cells(NUMPY, g)]
+            shape = np.broadcast_shapes(*[a.shape for pair in pairs for a in pair])
+            out = np.zeros((math.prod(shape), len(cells)))
+            rows = np.arange(out.shape[0])
+            for k, w in pairs:
+                out[rows, np.broadcast_to(k, shape).ravel()] += np.broadcast_to(w, shape).ravel()
+            return out.reshape(*shape, len(cells))
 
         def rgb(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> tuple[Any, Any, Any]:
-            """Eq. CT.1."""
+            """Eq. CT.1, summed over the non-zero cells only (:meth:`table_cells`)."""
             lobes = channel_lobes(base.lobe(self, ops, g, q))
-            basis = self.table_basis(ops, g)
-            out = []
-            for c in range(3):
-                acc: Any = 0.0
-                for label, b in zip(labels, basis, strict=True):
-                    d, s = q[f"{lin[0]}{label}"][c], q[f"{lin[1]}{label}"][c]
-                    acc = acc + b * (d / ops.pi + s * lobes[c])
-                out.append(acc)
-            return out[0], out[1], out[2]
+            table = q[CELLS] if CELLS in q else ops.cells(self.cell_values(q))
+            mix: list[Any] = [0.0] * 6  # d_rgb, s_rgb interpolated at this lane's angles
+            for k, w in self.table_cells(ops, g):
+                mix = [m + w * v for m, v in zip(mix, table.rows(k), strict=True)]
+            return tuple(mix[c] / ops.pi + mix[3 + c] * lobes[c] for c in range(3))  # type: ignore[return-value]
+
+        @classmethod
+        def cell_values(cls, params: Mapping[str, Any]) -> np.ndarray:
+            """The cells of a parameter set as ``(K, 6)``: ``d_rgb, s_rgb`` per cell (a set of
+            ``(P, 1)`` population columns gives ``(P, K, 6)``)."""
+            rows = [[*params[f"{lin[0]}{lab}"], *params[f"{lin[1]}{lab}"]] for lab in labels]
+            out = np.asarray(rows)
+            return out if out.ndim == 2 else np.moveaxis(out.reshape(*out.shape[:2], -1), -1, 0)
+
+        @classmethod
+        def population_cells(cls, X: np.ndarray) -> np.ndarray:
+            """The cells of a population ``(P, n)`` as ``(P, K, 6)`` (flat layout: ``lin[0]``'s
+            cells r, g, b, then ``lin[1]``'s, then the shape)."""
+            K = len(cells)
+            d, s = X[:, : 3 * K], X[:, 3 * K : 6 * K]
+            return np.concatenate([d.reshape(-1, K, 3), s.reshape(-1, K, 3)], axis=-1)
+
+        @classmethod
+        def population_params(cls, X: Any, ops: Ops = NUMPY) -> dict[str, Any]:
+            X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+            q = cls._group([X[:, k : k + 1] for k in range(6 * len(cells), X.shape[1])], shape)
+            q[CELLS] = NUMPY.cells(cls.population_cells(X))
+            return q
+
+        @classmethod
+        def lane_params(cls, ops: Ops, X: np.ndarray, lanes: Any, Float: Any) -> dict[str, Any]:
+            """The shape by one packet gather per lane, the cells as a table (:meth:`rgb`
+            gathers the 2 or 4 it needs)."""
+            rest = np.ascontiguousarray(X[:, 6 * len(cells) :])
+            cols = ops.gather_rows(ops.row_table(rest, Float), lanes, rest.shape[1])
+            q = cls._group(cols, shape)
+            q[CELLS] = ops.cells(cls.population_cells(X), lanes, Float)
+            return q
+
+        @classmethod
+        def split_cells(cls, params: Mapping[str, Any]) -> tuple[dict[str, Any], Any]:
+            return {p.name: params[p.name] for p in shape}, cls.cell_values(params)
 
         @classmethod
         def from_base(cls, params: Mapping[str, Any]) -> dict[str, Any]:

@@ -32,6 +32,7 @@ import numpy as np
 from ..backend import NUMPY, drjit_ops
 from ..errors import GonioError
 from ..models import MODELS, Geometry, Model
+from ..models.color_table import CELLS
 from ..models.terms import ggx_distribution
 from .variant import use_mitsuba
 
@@ -180,7 +181,10 @@ def _make_class(mi: Any, model: Model | None) -> type:
                 else specular_share(self.model, self.params, self.alpha)
             )
             # opaque JIT inputs: one compiled kernel serves every parameter value of a model
-            self.q = _opaque(mi, self.params)
+            scalars, cells = self.model.split_cells(self.params)
+            self.q = _opaque(mi, scalars)
+            if cells is not None:  # a table model: its cells in one opaque array
+                self.q[CELLS] = ops.cells(cells, Float=mi.Float)
             self.p_spec_jit = _opaque(mi, self.p_spec)
             alpha_jit = _opaque(mi, self.alpha)
             self.distr = mi.MicrofacetDistribution(mi.MicrofacetType.GGX, alpha_jit, True)
