@@ -125,6 +125,10 @@ class Ops:
         interpolant on increasing ``knots`` are ``1 - f`` at ``i`` and ``f`` at ``i + 1``."""
         raise NotImplementedError
 
+    def index(self, x: Any) -> Any:
+        """An integer per lane from integers or integral floats (a precomputed index)."""
+        raise NotImplementedError
+
     def cells(self, values: np.ndarray, lanes: Any = None, Float: Any = None) -> Any:
         """Per-lane access to a table of cells: ``values`` ``(K, W)`` (one table) or
         ``(P, K, W)`` (one per individual; ``lanes``: the individual of each Dr.Jit lane, numpy
@@ -251,6 +255,10 @@ class NumpyOps(Ops):
         i = np.clip(np.searchsorted(c, x, side="right") - 1, 0, c.size - 2)
         return i, np.clip((x - c[i]) / (c[i + 1] - c[i]), 0.0, 1.0)
 
+    def index(self, x: Any) -> Any:
+        x = np.asarray(x)
+        return x if np.issubdtype(x.dtype, np.integer) else x.astype(np.int64)
+
     def cells(self, values: np.ndarray, lanes: Any = None, Float: Any = None) -> NumpyCells:
         return NumpyCells(values)
 
@@ -352,6 +360,14 @@ class DrJitOps(Ops):
         i = UInt(i0) + dr.select(up, UInt(1), UInt(0))
         lo, inv = dr.select(up, lo1, lo0), dr.select(up, inv1, inv0)
         return i, dr.clip((x - lo) * inv, 0.0, 1.0)
+
+    def index(self, x: Any) -> Any:
+        dr = self.dr
+        if not dr.is_array_v(x):
+            return NUMPY.index(x)
+        if dr.is_integral_v(x):
+            return x
+        return dr.uint32_array_t(dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x))(x)
 
     def cells(self, values: np.ndarray, lanes: Any = None, Float: Any = None) -> Any:
         """Rows of ``values`` in aligned Dr.Jit memory (``Float``; numpy when it is the

@@ -49,7 +49,9 @@ _MIN_CHUNK = 32  # ... and samples per chunk, at least
 _VECTORS = ("wi", "wo", "h")
 #: the scalar fields of a Geometry: gathered into the lanes as one row of 8 (``upper`` is
 #: ``cos_i > 0 and cos_o > 0``, as in ``Geometry.from_components``)
-_SCALARS = tuple(f.name for f in fields(Geometry) if f.name not in (*_VECTORS, "upper"))
+_SCALARS = tuple(
+    f.name for f in fields(Geometry) if f.name not in (*_VECTORS, "upper", "model_terms")
+)
 SampleTerms = Callable[[Geometry, dict[str, Any], Any], list[Any]]
 
 
@@ -146,6 +148,11 @@ class DrJitCost:
         g = self._samples
         rows = [getattr(g, f).numpy() for f in _SCALARS]
         self._scalars = self.ops.row_table(np.stack(rows, axis=1).astype(np.float64), F)
+        terms = model.sample_terms(self.ops, g)  # the model's own per-sample terms, once
+        self._terms = None
+        if terms is not None:
+            cols = [np.broadcast_to(np.asarray(t.numpy(), np.float64), (self.n,)) for t in terms]
+            self._terms = (self.ops.row_table(np.stack(cols, axis=1), F), len(cols))
         self._index: dict[int, tuple[Any, Any]] = {}
 
     def _lanes(self, P: int) -> tuple[Any, Any]:
@@ -168,7 +175,13 @@ class DrJitCost:
         scalars = dict(zip(_SCALARS, row, strict=True))
         vectors = {f: tuple(dr.gather(type(c), c, s) for c in getattr(g, f)) for f in _VECTORS}
         upper = (scalars["cos_i"] > 0.0) & (scalars["cos_o"] > 0.0)
-        return Geometry(**vectors, **scalars, upper=upper)
+        terms = None if self._terms is None else self._gather_terms(s)
+        return Geometry(**vectors, **scalars, upper=upper, model_terms=terms)
+
+    def _gather_terms(self, s: Any) -> tuple[Any, ...]:
+        """The model's precomputed per-sample terms (``Geometry.model_terms``) at sample ``s``."""
+        table, n = self._terms
+        return tuple(self.ops.gather_rows(table, s, n))
 
     def _columns(self, X: Array, p: Any) -> dict[str, Any]:
         """The population's parameters gathered into the lanes, grouped by name."""
@@ -290,7 +303,7 @@ def _leaves(g: Geometry) -> list[Any]:
     out: list[Any] = []
     for f in fields(g):
         v = getattr(g, f.name)
-        out.extend(v if isinstance(v, tuple) else [v])
+        out.extend(v if isinstance(v, tuple) else [] if v is None else [v])
     return out
 
 

@@ -116,6 +116,9 @@ class Geometry:
     sin2_d: Any  # 1 - (v.h)^2 = |v x h|^2, without cancellation near theta_d = 0
     attenuation: Any  # G / ((n.l)(n.v)) of Eq. 5: parameter-free, shared by the micro-facet models
     upper: Any  # both directions above the horizon
+    #: a model's own parameter-free per-sample terms (:meth:`Model.sample_terms`) when the
+    #: fast path has precomputed them; ``None``: the model computes them from the fields
+    model_terms: tuple[Any, ...] | None = None
 
     @classmethod
     def from_components(cls, ops: Ops, wi: Sequence[Any], wo: Sequence[Any]) -> Geometry:
@@ -207,6 +210,12 @@ class Model:
         shape (:mod:`gonio.models.per_channel`); :func:`channel_lobes` gives the 3-tuple.
         """
         raise NotImplementedError
+
+    def sample_terms(self, ops: Ops, g: Geometry) -> tuple[Any, ...] | None:
+        """Parameter-free per-sample terms of :meth:`rgb` beyond the :class:`Geometry` fields
+        (e.g. a colour table's knot intervals), or ``None``. The fast fitting path computes
+        them once per sample, like the geometry, and hands them back as ``g.model_terms``."""
+        return None
 
     def fr(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> tuple[Any, Any, Any]:
         """:meth:`rgb` with directions below (or on) the horizon set to 0."""

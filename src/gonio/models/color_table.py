@@ -115,23 +115,30 @@ def color_table_model(
         d_knots = d_deg
         default_smoothness = smoothness
 
-        @staticmethod
-        def table_cells(ops: Ops, g: Geometry) -> list[tuple[Any, Any]]:
-            """``(k, B_k)`` per lane for the cells whose basis function is non-zero (2 on
-            ``theta_d``, 4 on the tensor table; Eq. CT.1's hats): the only ones evaluated."""
+        def sample_terms(self, ops: Ops, g: Geometry) -> tuple[Any, ...]:
+            """``(k, f[, e])``: the first cell ``k`` of the lane and the fractions ``f`` along
+            ``theta_d`` (and ``e`` along ``theta_h``) within its knot intervals."""
             i, f = ops.interval(d_s, g.sin2_d)
             if not h_deg:
-                return [(i, 1.0 - f), (i + 1, f)]
+                return i, f
             j, e = ops.interval(h_s, g.sin2_h)
-            n, k = len(h_deg), i * len(h_deg) + j
+            return i * len(h_deg) + j, f, e
+
+        def table_cells(self, ops: Ops, g: Geometry) -> list[tuple[Any, Any]]:
+            """``(k, B_k)`` per lane for the cells whose basis function is non-zero (2 on
+            ``theta_d``, 4 on the tensor table; Eq. CT.1's hats): the only ones evaluated."""
+            terms = g.model_terms if g.model_terms is not None else self.sample_terms(ops, g)
+            k, f = ops.index(terms[0]), terms[1]
+            if not h_deg:
+                return [(k, 1.0 - f), (k + 1, f)]
+            e, n = terms[2], len(h_deg)
             return [(k, (1.0 - f) * (1.0 - e)), (k + 1, (1.0 - f) * e), (k + n, f * (1.0 - e)),
                     (k + n + 1, f * e)]  # fmt: skip
 
-        @classmethod
-        def table_basis(cls, g: Geometry) -> np.ndarray:
+        def table_basis(self, g: Geometry) -> np.ndarray:
             """All cells' ``B_k`` (numpy) as ``(..., K)``, in :attr:`table_labels` order: the
             non-zero ones of :meth:`table_cells`, scattered (the fit's design matrix)."""
-            pairs = [(np.asarray(k), np.asarray(w)) for k, w in cls.table_cells(NUMPY, g)]
+            pairs = [(np.asarray(k), np.asarray(w)) for k, w in self.table_cells(NUMPY, g)]
             shape = np.broadcast_shapes(*[a.shape for pair in pairs for a in pair])
             out = np.zeros((math.prod(shape), len(cells)))
             rows = np.arange(out.shape[0])
