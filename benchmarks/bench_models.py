@@ -22,7 +22,12 @@ Each is run once to warm up (tracing, compilation or kernel-cache hit), then ``-
 the best time is reported (the machine is shared). Targets: ABC >= 1e9 ch-eval/s on the fast
 path and >= 30x numpy.
 
-Usage: ``python benchmarks/bench_models.py [--population 100] [--samples 50000] [--repeat 5]``
+The Dr.Jit path runs at the engine's LLVM packet width (:data:`gonio.backend.WIDE_PACKET` = 16
+lanes on AVX2, two 8-float vectors per instruction); ``--packet-width 8`` (the default) also
+times it at Dr.Jit's own AVX2 width, in the same run, and prints the ratio.
+
+Usage: ``python benchmarks/bench_models.py [--population 100] [--samples 50000] [--repeat 5]
+[--packet-width 8]``
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gonio.backend import NUMPY, has_llvm
+from gonio.backend import NUMPY, engine_packet_width, has_llvm, set_engine_packet_width
 from gonio.fit.bounds import make_bounds
 from gonio.fit.engine import DrJitCost
 from gonio.metrics import Target
@@ -64,7 +69,9 @@ def _best(fn, repeat: int) -> tuple[float, float]:
     return cold, best
 
 
-def bench_model(name: str, P: int, N: int, repeat: int, rng: np.random.Generator) -> dict:
+def bench_model(
+    name: str, P: int, N: int, repeat: int, rng: np.random.Generator, other_width: int = 0
+) -> dict:
     model = MODELS[name]
     b = make_bounds(model)
     X = b.from_unit(rng.random((P, b.n)))
@@ -104,6 +111,15 @@ def bench_model(name: str, P: int, N: int, repeat: int, rng: np.random.Generator
 
     cold, best = _best(run_drjit, repeat)
     out.update(drjit_cold_s=cold, drjit_s=best, drjit_rate=ch / best)
+    width = engine_packet_width()
+    out["packet_width"] = width
+    if other_width and width and other_width != width:
+        set_engine_packet_width(other_width)
+        try:  # the same kernel compiled for other_width-lane packets, in the same run
+            cold, best = _best(run_drjit, repeat)
+        finally:
+            set_engine_packet_width(None)
+        out.update(other_width=other_width, other_width_rate=ch / best)
     threads = dr.thread_count()
     dr.set_thread_count(1)
     try:
@@ -125,10 +141,16 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=50_000)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--models", default=",".join(m for m in MODELS if MODELS[m].fittable))
+    ap.add_argument(
+        "--packet-width",
+        type=int,
+        default=8,
+        help="also time the Dr.Jit path at this LLVM packet width (0: no)",
+    )
     args = ap.parse_args()
     rng = np.random.default_rng(1)
     rows = [
-        bench_model(name, args.population, args.samples, args.repeat, rng)
+        bench_model(name, args.population, args.samples, args.repeat, rng, args.packet_width)
         for name in args.models.split(",")
     ]
     print(
@@ -146,6 +168,16 @@ def main() -> None:
             f"{r['fused_speedup_vs_numpy']:8.1f} {r['numpy32_rate']:12.3e} "
             f"{r['drjit1_rate']:12.3e} {r['drjit1_speedup_vs_numpy32']:9.1f}"
         )
+    widths = [r for r in rows if r.get("other_width_rate")]
+    if widths:
+        w, o = widths[0]["packet_width"], widths[0]["other_width"]
+        print(f"\nDr.Jit ch/s by LLVM packet width (gonio's {w} against {o}, same run):")
+        for r in widths:
+            ratio = r["drjit_rate"] / r["other_width_rate"]
+            print(
+                f"{r['model']:18s} {w:>3d}: {r['drjit_rate']:10.3e}  {o:>3d}: "
+                f"{r['other_width_rate']:10.3e}  {w}/{o} = {ratio:.2f}"
+            )
     print(
         "x numpy: Dr.Jit f32 on all threads vs numpy f64, 1 thread, geometry per chunk; "
         "x numpy32: both 1 thread, float32, geometry once (like with like)"

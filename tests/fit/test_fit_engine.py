@@ -183,3 +183,72 @@ def test_numpy_fallback_without_llvm(monkeypatch, caplog) -> None:
     assert sum("numpy float64 path" in r.message for r in caplog.records) == 1  # said once
     with pytest.raises(GonioError, match="LLVM backend is unavailable"):
         FitProblem(table, "abc", "m2", engine="drjit")
+
+
+@needs_llvm
+def test_engine_packet_width_follows_the_environment() -> None:
+    """Default: 16 lanes where Dr.Jit picks 8 (AVX2); ``GONIO_LLVM_WIDTH`` overrides it, and
+    a malformed value is refused by name with the default kept. Dr.Jit's own width (what
+    Mitsuba renders with) is left as it was."""
+    import os
+    import subprocess
+    import sys
+
+    from gonio.backend import engine_packet_width
+
+    if engine_packet_width() is None:
+        pytest.skip("this drjit build does not expose its LLVM target")
+    code = (
+        "from gonio.backend import engine_packet_width as e, llvm_packet_width as w\n"
+        "print(e(), w())"
+    )
+
+    def widths(value: str | None) -> tuple[int, int, str]:
+        env = {k: v for k, v in os.environ.items() if k != "GONIO_LLVM_WIDTH"}
+        if value is not None:
+            env["GONIO_LLVM_WIDTH"] = value
+        run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+        engine, own = run.stdout.split()[-2:]
+        return int(engine), int(own), run.stderr
+
+    default, native, _ = widths(None)
+    assert default == (16 if native == 8 else native)
+    assert widths("8")[:2] == (8, native) and widths("32")[:2] == (32, native)
+    assert widths("0")[:2] == (native, native)
+    bad, _, err = widths("12")
+    assert bad == default and "GONIO_LLVM_WIDTH='12' is not 0 or a power of two" in err
+
+
+@needs_llvm
+@pytest.mark.parametrize("model_name", ["abc_rgb", "thin_film", "abc_table2f"])
+def test_packet_width_does_not_change_the_numbers(model_name: str, rng) -> None:
+    """The same lanes compiled for 8- and 16-lane packets (seen in the kernels' IR) give the
+    same fr and the same fitting sums, and Dr.Jit's own width is restored afterwards."""
+    import drjit as dr
+
+    from gonio.backend import engine_packet_width, llvm_packet_width, set_engine_packet_width
+
+    if engine_packet_width() is None:
+        pytest.skip("this drjit build does not expose its LLVM target")
+    own = llvm_packet_width()
+    model = get_model(model_name)
+    wi, wo, _ = capture_geometry(points=30)
+    X = _population(model, rng, 5)
+    target = Target.build("m2", model.evaluate(wi, wo, model.unpack(X[0])), wi[:, 2])
+    cost = DrJitCost(model, target, wi, wo)
+    out = {}
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        for w in (8, 16):
+            set_engine_packet_width(w)
+            dr.kernel_history_clear()
+            fr = np.stack([c.numpy() for c in cost.population_fr(X)], -1)
+            out[w] = fr, cost(X)
+            irs = [k["ir"].getvalue() for k in dr.kernel_history() if "ir" in k]
+            assert any(f"<{w} x float>" in ir for ir in irs)
+            assert llvm_packet_width() == own
+    finally:
+        set_engine_packet_width(None)
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    np.testing.assert_allclose(out[8][0], out[16][0], rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(out[8][1], out[16][1], rtol=1e-5)

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..backend import NUMPY, drjit_ops, has_llvm, warn_once
+from ..backend import NUMPY, drjit_ops, engine_packets, has_llvm, warn_once
 from ..errors import GonioError
 from ..metrics import Target
 from ..models import Geometry, Model
@@ -188,10 +188,13 @@ class DrJitCost:
         return self.model.lane_params(self.ops, X, p, self.Float)
 
     def population_fr(self, X: ArrayLike) -> tuple[Any, Any, Any]:
-        """fr of a population on ``P x N`` lanes, per channel (lazy Dr.Jit arrays)."""
+        """fr of a population on ``P x N`` lanes, per channel (evaluated Dr.Jit arrays)."""
         X = self._check(X)
         p, s = self._lanes(X.shape[0])
-        return self.model.fr(self.ops, self._geometry(s), self._columns(X, p))
+        fr = self.model.fr(self.ops, self._geometry(s), self._columns(X, p))
+        with engine_packets():
+            self.dr.eval(*fr)
+        return fr
 
     def _check(self, X: ArrayLike) -> Array:
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
@@ -209,7 +212,8 @@ class DrJitCost:
         fr = self.model.fr(self.ops, g, self._columns(X, p))
         root_w = dr.gather(F, self._root_w, s)
         diffs = [d * root_w for d in self._differences(fr, g.cos_i, s)]
-        dr.eval(*diffs)
+        with engine_packets():
+            dr.eval(*diffs)
         out = np.empty((P, self.n, 3))
         for c, d in enumerate(diffs):
             out[:, :, c] = d.numpy().reshape(P, self.n)
@@ -247,8 +251,9 @@ class DrJitCost:
             return (j + 1, *[a + self.Float64(v) for a, v in zip(acc, values, strict=True)])
 
         zero = [dr.zeros(self.Float64, P * K) for _ in range(n_terms)]
-        out = dr.while_loop((first, *zero), lambda j, *acc: j < end, body)[1:]
-        dr.eval(*out)
+        with engine_packets():  # the loop is traced and compiled here
+            out = dr.while_loop((first, *zero), lambda j, *acc: j < end, body)[1:]
+            dr.eval(*out)
         parts = np.stack([np.asarray(o.numpy(), dtype=np.float64) for o in out], axis=-1)
         return parts.reshape(K, P, n_terms).sum(axis=0)
 
