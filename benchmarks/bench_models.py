@@ -22,7 +22,7 @@ Each is run once to warm up (tracing, compilation or kernel-cache hit), then ``-
 the best time is reported (the machine is shared). Targets: ABC >= 1e9 ch-eval/s on the fast
 path and >= 30x numpy.
 
-The Dr.Jit path runs at the engine's LLVM packet width (:data:`gonio.backend.WIDE_PACKET` = 16
+The Dr.Jit path runs at the engine's LLVM packet width (:data:`gonio.packets.WIDE_PACKET` = 16
 lanes on AVX2, two 8-float vectors per instruction); ``--packet-width 8`` (the default) also
 times it at Dr.Jit's own AVX2 width, in the same run, and prints the ratio.
 
@@ -40,11 +40,12 @@ from pathlib import Path
 
 import numpy as np
 
-from gonio.backend import NUMPY, engine_packet_width, has_llvm, set_engine_packet_width
+from gonio.backend import NUMPY, has_llvm
 from gonio.fit.bounds import make_bounds
 from gonio.fit.engine import DrJitCost
 from gonio.metrics import Target
 from gonio.models import MODELS, Geometry
+from gonio.packets import engine_packet_width, set_engine_packet_width
 
 RESULTS = Path(__file__).parent / "results"
 

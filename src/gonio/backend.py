@@ -14,13 +14,11 @@ is ``False`` and gonio uses numpy (and Mitsuba's ``scalar_rgb``), saying so once
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import glob
 import logging
 import os
 import sys
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -34,12 +32,8 @@ __all__ = [
     "Ops",
     "aligned_buffer",
     "drjit_ops",
-    "engine_packet_width",
-    "engine_packets",
     "has_llvm",
     "interval_bins",
-    "llvm_packet_width",
-    "set_engine_packet_width",
     "warn_once",
 ]
 
@@ -502,107 +496,6 @@ def has_llvm() -> bool:
         )
         return False
     return True
-
-
-#: LLVM packet width of the fitting engine's kernels where Dr.Jit picks 8 lanes (AVX2): 16,
-#: two vectors per instruction, measured 1.2-1.3x faster on the models here
-#: (``benchmarks/bench_models.py``, which times both); Mitsuba renders keep Dr.Jit's own width
-#: (16 lanes render ~1.2x slower, ``benchmarks/bench_render.py`` with ``GONIO_LLVM_WIDTH``)
-WIDE_PACKET = 16
-
-
-def _llvm_target_api(dr: Any) -> tuple[Any, Any, Any, Any] | None:
-    """``(width, cpu, features, set_target)`` of drjit-core's C++ API via ctypes (drjit 1.5
-    does not bind ``jit_llvm_set_target`` in Python); ``None`` in a build without them."""
-    import ctypes
-
-    try:
-        lib = ctypes.CDLL(os.path.join(os.path.dirname(dr.__file__), "libdrjit-core.so"))
-        api = (
-            lib._Z21jit_llvm_vector_widthv,
-            lib._Z19jit_llvm_target_cpuv,
-            lib._Z24jit_llvm_target_featuresv,
-            lib._Z19jit_llvm_set_targetPKcS0_j,
-        )
-    except (OSError, AttributeError):
-        return None
-    api[0].restype = ctypes.c_uint32
-    api[1].restype = api[2].restype = ctypes.c_char_p
-    api[3].argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_uint32]
-    return api
-
-
-@functools.cache
-def _api() -> tuple[tuple[Any, Any, Any, Any], int] | None:
-    """The target API and Dr.Jit's own width (read once, before gonio changes it)."""
-    if not has_llvm():
-        return None
-    import drjit as dr
-
-    api = _llvm_target_api(dr)
-    return None if api is None else (api, int(api[0]()))
-
-
-_ENGINE_WIDTH: list[int] = []  # set_engine_packet_width's override, if any
-
-
-def engine_packet_width() -> int | None:
-    """The packet width of the fitting engine's kernels: ``GONIO_LLVM_WIDTH`` (a power of two;
-    ``0``: Dr.Jit's own), else :data:`WIDE_PACKET` where Dr.Jit picks 8, else Dr.Jit's own
-    (or :func:`set_engine_packet_width`'s). ``None`` without LLVM or the target API."""
-    default = _default_engine_width()
-    return _ENGINE_WIDTH[-1] if _ENGINE_WIDTH and default is not None else default
-
-
-def set_engine_packet_width(width: int | None) -> None:
-    """Override :func:`engine_packet_width` (``None``: back to the default); benchmarks time
-    the engine at another width with it."""
-    _ENGINE_WIDTH.clear()
-    if width is not None:
-        _ENGINE_WIDTH.append(int(width))
-
-
-@functools.cache
-def _default_engine_width() -> int | None:
-    found = _api()
-    if found is None:
-        return None
-    native = found[1]
-    raw = os.environ.get("GONIO_LLVM_WIDTH") or None
-    if raw is not None:
-        if raw.strip().isdigit() and not int(raw) & (int(raw) - 1):
-            return int(raw) or native
-        warn_once("llvm-width", f"GONIO_LLVM_WIDTH={raw!r} is not 0 or a power of two: ignored")
-    return WIDE_PACKET if native == 8 else native
-
-
-def llvm_packet_width() -> int | None:
-    """The LLVM packet width Dr.Jit compiles for now (``None`` without LLVM or the API)."""
-    found = _api()
-    return None if found is None else int(found[0][0]())
-
-
-def _set_llvm_packet_width(width: int) -> None:
-    """Compile later Dr.Jit LLVM kernels for ``width``-lane packets, keeping the target CPU
-    and features Dr.Jit detected."""
-    found = _api()
-    if found is not None and found[0][0]() != width:
-        found[0][3](found[0][1](), found[0][2](), width)
-
-
-@contextlib.contextmanager
-def engine_packets() -> Iterator[None]:
-    """Kernels evaluated inside are compiled at :func:`engine_packet_width` (then restored)."""
-    width = engine_packet_width()
-    before = llvm_packet_width()
-    if width is None or before is None or width == before:
-        yield
-        return
-    _set_llvm_packet_width(width)
-    try:
-        yield
-    finally:
-        _set_llvm_packet_width(before)
 
 
 @functools.cache

@@ -194,12 +194,12 @@ def test_engine_packet_width_follows_the_environment() -> None:
     import subprocess
     import sys
 
-    from gonio.backend import engine_packet_width
+    from gonio.packets import engine_packet_width
 
     if engine_packet_width() is None:
         pytest.skip("this drjit build does not expose its LLVM target")
     code = (
-        "from gonio.backend import engine_packet_width as e, llvm_packet_width as w\n"
+        "from gonio.packets import engine_packet_width as e, llvm_packet_width as w\n"
         "print(e(), w())"
     )
 
@@ -226,7 +226,7 @@ def test_packet_width_does_not_change_the_numbers(model_name: str, rng) -> None:
     same fr and the same fitting sums, and Dr.Jit's own width is restored afterwards."""
     import drjit as dr
 
-    from gonio.backend import engine_packet_width, llvm_packet_width, set_engine_packet_width
+    from gonio.packets import engine_packet_width, llvm_packet_width, set_engine_packet_width
 
     if engine_packet_width() is None:
         pytest.skip("this drjit build does not expose its LLVM target")

@@ -17,7 +17,14 @@ the V-groove attenuation) depends on the directions only, so it is computed once
 samples and gathered into the lanes; the lanes compute only the parameter-dependent terms, as
 the numpy path does by broadcasting ``(1, N)`` geometry against ``(P, 1)`` parameters. An
 individual's parameters and a sample's scalar geometry are each one row of an aligned table,
-read by one packet gather per lane (:meth:`gonio.backend.DrJitOps.gather_rows`).
+read by one packet gather per lane (:meth:`gonio.backend.DrJitOps.gather_rows`). A model's own
+parameter-free per-sample terms (:meth:`gonio.models.base.Model.sample_terms`, e.g. a colour
+table's knot intervals) are computed once per sample the same way (``Geometry.model_terms``).
+
+Packets: the engine's kernels are compiled for :func:`gonio.packets.engine_packet_width` lanes
+(16 where Dr.Jit picks 8, i.e. AVX2: two vectors per instruction, 1.1-1.5x faster here,
+``benchmarks/bench_models.py``); the width is set around each evaluation
+(:func:`gonio.packets.engine_packets`) and restored, so Mitsuba renders keep Dr.Jit's own.
 
 Kernel reuse: a kernel depends only on the model, the metric, ``N`` and ``P`` (literals);
 parameter values and samples are memory arrays, so one compiled kernel serves every generation
@@ -34,11 +41,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..backend import NUMPY, drjit_ops, engine_packets, has_llvm, warn_once
+from ..backend import NUMPY, drjit_ops, has_llvm, warn_once
 from ..errors import GonioError
 from ..metrics import Target
 from ..models import Geometry, Model
 from ..models.base import channel_lobes
+from ..packets import engine_packets
 
 __all__ = ["DrJitCost", "NumpyCost", "make_cost"]
 
