@@ -6,7 +6,10 @@ compilation, or a kernel-cache hit), then ``--repeat`` interleaved rounds; we re
 and median wall time and ``ratio`` = best / baseline best. The machine is shared: the best
 time is the least load-sensitive figure.
 
-Usage: ``python benchmarks/bench_render.py [--size 512] [--spp 64] [--repeat 3]``
+``--tables`` adds the same ABC material as the colour tables ``abc_table2`` (48 cells) and
+``abc_table2f`` (192 cells), every cell holding ABC's colours (the same image).
+
+Usage: ``python benchmarks/bench_render.py [--size 512] [--spp 64] [--repeat 3] [--tables]``
 """
 
 from __future__ import annotations
@@ -72,16 +75,27 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--tables",
+        action="store_true",
+        help="also render the ABC material as the colour tables abc_table2 and abc_table2f",
+    )
     args = ap.parse_args()
     mi = use_mitsuba()
     material = Material(get_model("abc"), ABC, name="bench-abc")
     baseline_bsdf = {"type": "roughconductor", "alpha": 0.2, "distribution": "ggx"}
+    configs = [
+        ("mitsuba roughconductor (baseline)", baseline_bsdf),
+        ("gonio_abc plugin", mitsuba_bsdf_dict(material)),
+    ]
+    for name in ("abc_table2", "abc_table2f") if args.tables else ():
+        table = get_model(name)  # the same colours in every cell: the same image as abc
+        configs.append(
+            (f"gonio_{name} plugin", mitsuba_bsdf_dict(Material(table, table.from_base(ABC))))
+        )
     scenes = {
         label: build_scene("sphere", [bsdf], size=args.size, spp=args.spp)
-        for label, bsdf in (
-            ("mitsuba roughconductor (baseline)", baseline_bsdf),
-            ("gonio_abc plugin", mitsuba_bsdf_dict(material)),
-        )
+        for label, bsdf in configs
     }
     rows = _time_interleaved(scenes, args.spp, args.repeat)
     base = rows["mitsuba roughconductor (baseline)"]["best_s"]
