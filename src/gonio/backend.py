@@ -341,7 +341,7 @@ class DrJitOps(Ops):
 
     def interval(self, knots: tuple[float, ...], x: Any) -> tuple[Any, Any]:
         """One packet gather per lane from :func:`interval_bins` (the bin of ``sqrt x``) and
-        one comparison with the bin's next knot; knots outside ``[0, 1]``: counted instead."""
+        one comparison with the bin's next knot; the knots must lie in ``[0, 1]``."""
         dr = self.dr
         if not dr.is_array_v(x):  # a Python scalar (scalar Mitsuba variants)
             return NUMPY.interval(knots, x)

@@ -7,6 +7,8 @@ tracing renders slower on them (``benchmarks/bench_render.py`` with ``GONIO_LLVM
 So the engine sets the width around its own evaluations (:func:`engine_packets`) and restores
 it. drjit 1.5 sets the width only in its C++ library (``jit_llvm_set_target``), reached here by
 ``ctypes``; a build without the symbols keeps its own width and everything works as before.
+The width is process-wide: a Mitsuba render in another thread during an engine evaluation is
+compiled at the engine's width (the same image to float32 rounding, a little slower).
 """
 
 from __future__ import annotations

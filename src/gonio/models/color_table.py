@@ -67,7 +67,6 @@ __all__ = [
 #: key of a parameter set's cells table (:meth:`gonio.backend.Ops.cells`) in table models
 CELLS = "cells"
 KNOTS_DEG = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0)
-_KNOTS_S = tuple(math.sin(math.radians(t)) ** 2 for t in KNOTS_DEG)  # increasing
 
 
 def color_table_model(
