@@ -370,10 +370,10 @@ class DrJitOps(Ops):
         return dr.uint32_array_t(dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x))(x)
 
     def cells(self, values: np.ndarray, lanes: Any = None, Float: Any = None) -> Any:
-        """Rows of ``values`` in aligned Dr.Jit memory (``Float``; numpy when it is the
-        Python ``float`` of a scalar Mitsuba variant); lane ``l`` reads individual
-        ``lanes[l]``'s cells."""
-        if Float is None or Float is float:
+        """Rows of ``values`` in aligned Dr.Jit memory (``Float``; numpy when it is not a
+        Dr.Jit array type, e.g. the Python ``float`` of a scalar Mitsuba variant); lane ``l``
+        reads individual ``lanes[l]``'s cells."""
+        if Float is None or not self.dr.is_array_v(Float):
             return NumpyCells(values)
         values = np.asarray(values, dtype=np.float64)
         K, W = values.shape[-2:]
@@ -486,8 +486,7 @@ def has_llvm() -> bool:
             raise RuntimeError("Dr.Jit has no LLVM backend")
         x = dr.arange(Float, 4)
         ok = float(dr.sum(x * x)[0] if hasattr(dr.sum(x * x), "__getitem__") else dr.sum(x * x))
-        if abs(ok - 14.0) >= 1e-6:
-            return False
+        return abs(ok - 14.0) < 1e-6
     except Exception as exc:  # libLLVM missing or broken
         warn_once(
             "no-llvm",
@@ -495,7 +494,6 @@ def has_llvm() -> bool:
             "(install Debian's libllvm19 for the fast path)",
         )
         return False
-    return True
 
 
 @functools.cache

@@ -148,9 +148,13 @@ def color_table_model(
         def rgb(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> tuple[Any, Any, Any]:
             """Eq. CT.1, summed over the non-zero cells only (:meth:`table_cells`)."""
             lobes = channel_lobes(base.lobe(self, ops, g, q))
-            table = q[CELLS] if CELLS in q else ops.cells(self.cell_values(q))
+            pairs = self.table_cells(ops, g)
+            if CELLS in q:
+                table = q[CELLS]
+            else:  # named cells (one parameter set): a table of the lanes' own array type
+                table = ops.cells(self.cell_values(q), Float=type(pairs[0][1]))
             mix: list[Any] = [0.0] * 6  # d_rgb, s_rgb interpolated at this lane's angles
-            for k, w in self.table_cells(ops, g):
+            for k, w in pairs:
                 mix = [m + w * v for m, v in zip(mix, table.rows(k), strict=True)]
             return tuple(mix[c] / ops.pi + mix[3 + c] * lobes[c] for c in range(3))  # type: ignore[return-value]
 
