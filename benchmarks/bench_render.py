@@ -9,7 +9,11 @@ time is the least load-sensitive figure.
 ``--tables`` adds the same ABC material as the colour tables ``abc_table2`` (48 cells) and
 ``abc_table2f`` (192 cells), every cell holding ABC's colours (the same image).
 
-Usage: ``python benchmarks/bench_render.py [--size 512] [--spp 64] [--repeat 3] [--tables]``
+``--packet-width 16`` also renders the gonio ABC scene with Dr.Jit's LLVM kernels compiled for
+16-lane packets (the fitting engine's width, :mod:`gonio.packets`; renders keep Dr.Jit's own).
+
+Usage: ``python benchmarks/bench_render.py [--size 512] [--spp 64] [--repeat 3] [--tables]
+[--packet-width 16]``
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from pathlib import Path
 
 from gonio.material import Material
 from gonio.models import get_model
+from gonio.packets import llvm_packets
 from gonio.render.plugins import mitsuba_bsdf_dict
 from gonio.render.scenes import build_scene
 from gonio.render.variant import use_mitsuba
@@ -76,6 +81,12 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument(
+        "--packet-width",
+        type=int,
+        default=0,
+        help="also render the gonio ABC scene at this LLVM packet width (0: no)",
+    )
+    ap.add_argument(
         "--tables",
         action="store_true",
         help="also render the ABC material as the colour tables abc_table2 and abc_table2f",
@@ -98,6 +109,10 @@ def main() -> None:
         for label, bsdf in configs
     }
     rows = _time_interleaved(scenes, args.spp, args.repeat)
+    if args.packet_width:  # the gonio plugin at another LLVM packet width, same run
+        with llvm_packets(args.packet_width):
+            wide = {f"gonio_abc plugin, {args.packet_width} lanes": scenes["gonio_abc plugin"]}
+            rows |= _time_interleaved(wide, args.spp, args.repeat)
     base = rows["mitsuba roughconductor (baseline)"]["best_s"]
     print(f"variant {mi.variant()}, {args.size}x{args.size} at {args.spp} spp, sphere scene")
     print(f"{'configuration':36s} {'cold s':>8s} {'best s':>8s} {'median s':>9s} {'ratio':>6s}")

@@ -3,7 +3,7 @@
 Dr.Jit's LLVM backend compiles every kernel for packets of its CPU's vector width (8 float32
 lanes with AVX2). The fitting engine's kernels run faster on packets of two vectors (16 lanes:
 1.1-1.5x on every model, ``benchmarks/bench_models.py``, which times both), while Mitsuba's path
-tracing renders slower on them (``benchmarks/bench_render.py`` with ``GONIO_LLVM_WIDTH=16``).
+tracing renders slower on them (``benchmarks/bench_render.py --packet-width 16``).
 So the engine sets the width around its own evaluations (:func:`engine_packets`) and restores
 it. drjit 1.5 sets the width only in its C++ library (``jit_llvm_set_target``), reached here by
 ``ctypes``; a build without the symbols keeps its own width and everything works as before.
@@ -26,13 +26,14 @@ __all__ = [
     "engine_packet_width",
     "engine_packets",
     "llvm_packet_width",
+    "llvm_packets",
     "set_engine_packet_width",
 ]
 
 #: LLVM packet width of the fitting engine's kernels where Dr.Jit picks 8 lanes (AVX2): 16,
-#: two vectors per instruction, measured 1.2-1.3x faster on the models here
+#: two vectors per instruction, measured 1.1-1.5x faster on the models here
 #: (``benchmarks/bench_models.py``, which times both); Mitsuba renders keep Dr.Jit's own width
-#: (16 lanes render ~1.2x slower, ``benchmarks/bench_render.py`` with ``GONIO_LLVM_WIDTH``)
+#: (16 lanes render ~1.3x slower, ``benchmarks/bench_render.py --packet-width 16``)
 WIDE_PACKET = 16
 
 
@@ -116,9 +117,9 @@ def _set_llvm_packet_width(width: int) -> None:
 
 
 @contextlib.contextmanager
-def engine_packets() -> Iterator[None]:
-    """Kernels evaluated inside are compiled at :func:`engine_packet_width` (then restored)."""
-    width = engine_packet_width()
+def llvm_packets(width: int | None) -> Iterator[None]:
+    """Kernels evaluated inside are compiled for ``width``-lane packets (``None``: as they
+    are), then Dr.Jit's width is restored; without LLVM or the target API, a no-op."""
     before = llvm_packet_width()
     if width is None or before is None or width == before:
         yield
@@ -128,3 +129,8 @@ def engine_packets() -> Iterator[None]:
         yield
     finally:
         _set_llvm_packet_width(before)
+
+
+def engine_packets() -> contextlib.AbstractContextManager[None]:
+    """Kernels evaluated inside are compiled at :func:`engine_packet_width` (then restored)."""
+    return llvm_packets(engine_packet_width())
