@@ -20,10 +20,14 @@ import argparse
 import json
 import os
 import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).parent))
+from allocator import steady_allocator
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_NBRDF = HERE.parent.parent / "shared" / "data" / "nbrdf" / "merl"
@@ -95,6 +99,7 @@ def main() -> None:
     ap.add_argument("--generations", type=int, default=400)
     ap.add_argument("--stall", type=int, default=50)
     args = ap.parse_args()
+    print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
 
     from gonio.study.batch import run_batch
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -48,6 +49,9 @@ from gonio.measure.rig import Capture, Rig, load_rig
 from gonio.measure.simulate import SimulateOptions, simulate
 from gonio.models import get_model
 from gonio.render.plugins import mitsuba_bsdf_dict
+
+sys.path.insert(0, str(Path(__file__).parent))
+from allocator import steady_allocator
 
 THETA_L = (0.0, -20.0, -30.0, -40.0)
 
@@ -211,6 +215,7 @@ def main() -> None:
         help="black level in counts (0: the dark frame's read noise is clipped at 0)",
     )
     args = ap.parse_args()
+    print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     material = Material(get_model("abc"), published_fit("abc", args.material), name=args.material)
     reps = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -34,6 +34,9 @@ from gonio.export import export_all
 from gonio.material import Material, load_material
 from gonio.samples import SampleTable, capture_geometry
 
+sys.path.insert(0, str(Path(__file__).parent))
+from allocator import steady_allocator
+
 NBRDF = [
     "blue-metallic-paint", "cc-ibiza-sunset", "gold-metallic-paint", "irid-flake-paint1",
     "paper-white", "pearl-paint", "spectralon",
@@ -117,6 +120,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
+    print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     names = NBRDF[:2] if args.quick else NBRDF
     rows, bad = [], 0
     with tempfile.TemporaryDirectory() as tmp:

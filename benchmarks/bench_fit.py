@@ -48,6 +48,7 @@ import argparse
 import json
 import platform
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -60,6 +61,9 @@ from gonio.data import published_fit
 from gonio.fit import FitProblem, fit
 from gonio.models import get_model
 from gonio.samples import SampleTable, capture_geometry, in_plane_sweeps
+
+sys.path.insert(0, str(Path(__file__).parent))
+from allocator import steady_allocator
 
 RESULTS = Path(__file__).parent / "results"
 GOLD_ABC = published_fit("abc", "gold-metallic-paint")
@@ -351,6 +355,7 @@ def main() -> None:
     ap.add_argument("--models", default="abc,lafortune")
     ap.add_argument("--metrics", default="m1,m2")
     args = ap.parse_args()
+    print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     BOUNDS = None if args.bounds == "default" else args.bounds
     seeds = 3 if args.quick else args.seeds
     tables = []

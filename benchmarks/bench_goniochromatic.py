@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -59,6 +60,9 @@ from gonio.fit import fit
 from gonio.fit.color_table import fit_color_table
 from gonio.material import Material, load_material, reciprocal_material, sample_material
 from gonio.sources.spectral import GoniochromaticSpectrum, channel_weights, read_gcms_csv
+
+sys.path.insert(0, str(Path(__file__).parent))
+from allocator import steady_allocator
 
 RESULTS = Path(__file__).parent / "results"
 GCMS = Path(__file__).parents[1] / "examples" / "gcms_example.csv"
@@ -335,6 +339,7 @@ def main() -> None:
         "--noise-seed", default="0", help="seed(s) of the tables' 2 %% noise: N, A-B or A,B,..."
     )
     args = ap.parse_args()
+    print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     materials = args.materials.split(",")
     truths = ["raw", "reciprocal"] if args.truth == "both" else [args.truth]
     floors = {name: reciprocity_floor(name) for name in materials}

@@ -16,6 +16,7 @@ import argparse
 import dataclasses
 import json
 import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -26,6 +27,9 @@ from gonio.measure.cylinder import ColumnGeometry, predicted_white_profile
 from gonio.measure.extract import measure_images
 from gonio.measure.images import Image, read_image, write_tiff16
 from gonio.measure.rig import Capture, Rig
+
+sys.path.insert(0, str(Path(__file__).parent))
+from allocator import steady_allocator
 
 W, H = 6000, 4000
 
@@ -57,6 +61,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
+    print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     rig, cap, sample, white = make_capture()
     s_img = Image(Path("sample.tiff"), sample, 65535.0)
     w_img = Image(Path("white.tiff"), white, 65535.0)

@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -48,6 +49,8 @@ from gonio.models import MODELS, Geometry
 from gonio.packets import engine_packet_width, set_engine_packet_width
 
 RESULTS = Path(__file__).parent / "results"
+sys.path.insert(0, str(Path(__file__).parent))
+from allocator import steady_allocator  # noqa: E402
 
 
 def _directions(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -149,6 +152,8 @@ def main() -> None:
         help="also time the Dr.Jit path at this LLVM packet width (0: no)",
     )
     args = ap.parse_args()
+    allocator = steady_allocator()  # no baseline pays page faults the others do not
+    print(f"allocator: {allocator}")
     rng = np.random.default_rng(1)
     rows = [
         bench_model(name, args.population, args.samples, args.repeat, rng, args.packet_width)
@@ -195,7 +200,12 @@ def main() -> None:
     path = RESULTS / "bench_models.json"
     path.write_text(
         json.dumps(
-            {"machine": platform.platform(), "processor": platform.processor(), "results": rows},
+            {
+                "machine": platform.platform(),
+                "processor": platform.processor(),
+                "allocator": allocator,
+                "results": rows,
+            },
             indent=2,
         )
     )

@@ -22,6 +22,7 @@ import argparse
 import json
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -31,6 +32,9 @@ from gonio.data import published_fit
 from gonio.fit import fit
 from gonio.models import get_model
 from gonio.samples import SampleTable, capture_geometry
+
+sys.path.insert(0, str(Path(__file__).parent))
+from allocator import steady_allocator
 
 RESULTS = Path(__file__).parent / "results"
 CLOSE = 1e-3  # "ends at the hybrid's cost": within this relative margin
@@ -71,6 +75,7 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=1000)
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
+    print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     rows = []
     t_all = time.perf_counter()
     print(

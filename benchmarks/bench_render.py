@@ -22,6 +22,7 @@ import argparse
 import json
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -31,6 +32,9 @@ from gonio.packets import llvm_packets
 from gonio.render.plugins import mitsuba_bsdf_dict
 from gonio.render.scenes import build_scene
 from gonio.render.variant import use_mitsuba
+
+sys.path.insert(0, str(Path(__file__).parent))
+from allocator import steady_allocator
 
 ABC = {"kd": [0.05, 0.08, 0.12], "A": [2.0, 1.6, 1.1], "B": 400.0, "C": 0.8, "eta": 1.6}
 
@@ -92,6 +96,7 @@ def main() -> None:
         help="also render the ABC material as the colour tables abc_table2 and abc_table2f",
     )
     args = ap.parse_args()
+    print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     mi = use_mitsuba()
     material = Material(get_model("abc"), ABC, name="bench-abc")
     baseline_bsdf = {"type": "roughconductor", "alpha": 0.2, "distribution": "ggx"}

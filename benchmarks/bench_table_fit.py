@@ -31,6 +31,7 @@ from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).parent))
 
+from allocator import steady_allocator
 from bench_goniochromatic import truth_of
 from gonio.color import compare_colors, material_colors
 from gonio.fit import fit
@@ -149,6 +150,7 @@ def main() -> None:
         "--no-bvls", action="store_true", help="skip the BVLS comparison (4-25 s a fine table)"
     )
     args = ap.parse_args()
+    print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     models = args.models.split(",")
     rows = run(args.materials.split(","), models, max(1, args.repeat), not args.no_bvls)
     report(rows)

@@ -17,12 +17,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from gonio.backend import NUMPY
 from gonio.models import thin_film as tf
+
+sys.path.insert(0, str(Path(__file__).parent))
+from allocator import steady_allocator
 
 RESULTS = Path(__file__).parent / "results"
 BANDS = ((0.0, 0.3), (0.3, 0.43), (0.43, 0.6), (0.6, 0.8), (0.8, 1.0))
@@ -65,6 +69,7 @@ def main() -> None:
     ap.add_argument("--fixed", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
+    print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     rng = np.random.default_rng(args.seed)
     n = args.films
     films = (
