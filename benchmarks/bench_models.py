@@ -18,6 +18,11 @@ is measured too: ``numpy32`` (``Model.fr`` with numpy in float32 on the geometry
 once, chunks of 10 individuals, one thread) against ``drjit1`` (the ``drjit`` path with
 ``dr.set_thread_count(1)``): ``x numpy32`` is the speed-up of the kernel itself.
 
+Models whose work per lane varies (``thin_film``: its Airy loop) pack lanes of similar work
+into the same SIMD packet (``DrJitCost``: samples by ``Model.sample_order_key`` within blocks,
+individuals by ``Model.population_order_key`` on tables of 10,000 samples or more); they are
+also timed unpacked (``order_lanes=False``), in the same run.
+
 Each is run once to warm up (tracing, compilation or kernel-cache hit), then ``--repeat`` times;
 the best time is reported (the machine is shared). Targets: ABC >= 1e9 ch-eval/s on the fast
 path and >= 30x numpy.
@@ -134,6 +139,12 @@ def bench_model(
     out["drjit1_speedup_vs_numpy32"] = out["drjit1_rate"] / out["numpy32_rate"]
     cold, best = _best(lambda: cost(X), repeat)
     out.update(fused_cold_s=cold, fused_s=best, fused_rate=ch / best)
+    if cost._order is not None:  # the model packs its lanes: time it without, same run
+        plain = DrJitCost(model, cost.target, wi, wo, order_lanes=False)
+        _, best = _best(lambda: (dr.eval(*plain.population_fr(X)), dr.sync_thread()), repeat)
+        out["unordered_rate"] = ch / best
+        _, best = _best(lambda: plain(X), repeat)
+        out["unordered_fused_rate"] = ch / best
     out["speedup_vs_numpy"] = out["drjit_rate"] / out["numpy_rate"]
     out["fused_speedup_vs_numpy"] = out["fused_rate"] / out["numpy_rate"]
     return out
@@ -183,6 +194,16 @@ def main() -> None:
             print(
                 f"{r['model']:18s} {w:>3d}: {r['drjit_rate']:10.3e}  {o:>3d}: "
                 f"{r['other_width_rate']:10.3e}  {w}/{o} = {ratio:.2f}"
+            )
+    packed = [r for r in rows if r.get("unordered_rate")]
+    if packed:
+        print("\nLane packing (Model.sample_order_key / population_order_key), same run:")
+        for r in packed:
+            print(
+                f"{r['model']:18s} drjit {r['drjit_rate']:10.3e} / unpacked "
+                f"{r['unordered_rate']:10.3e} = {r['drjit_rate'] / r['unordered_rate']:.2f}   "
+                f"fused {r['fused_rate']:10.3e} / unpacked {r['unordered_fused_rate']:10.3e} = "
+                f"{r['fused_rate'] / r['unordered_fused_rate']:.2f}"
             )
     print(
         "x numpy: Dr.Jit f32 on all threads vs numpy f64, 1 thread, geometry per chunk; "

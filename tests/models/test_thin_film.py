@@ -214,3 +214,47 @@ def test_fast_path_equals_the_numpy_reference() -> None:
     ref = np.stack(film_reflectance(NUMPY, *films), -1)
     out = film_reflectance(drjit_ops(), *[Float(a) for a in films])
     np.testing.assert_allclose(np.stack([o.numpy() for o in out], -1), ref, atol=2e-5)
+
+
+def test_film_orders_are_the_orders_the_loop_sums() -> None:
+    """Lanes that stop after ``m`` orders give the same reflectance with the series capped at
+    ``m`` orders and a different one capped at ``m - 1``; an invisible film needs 1 order."""
+    films = _random_films(600, seed=5)
+    m = np.asarray(thin_film.film_orders(NUMPY, *films))
+    assert m.min() >= 1 and m.max() <= thin_film.ORDERS and np.ptp(m) >= 4
+    full = np.stack(film_reflectance(NUMPY, *films), -1)
+    orders = thin_film.ORDERS
+    for k in (2, 3, 4):
+        lanes = m == k
+        assert lanes.sum() >= 10
+        try:
+            thin_film.ORDERS = k
+            at_k = np.stack(film_reflectance(NUMPY, *films), -1)
+            thin_film.ORDERS = k - 1
+            below = np.stack(film_reflectance(NUMPY, *films), -1)
+        finally:
+            thin_film.ORDERS = orders
+        assert np.array_equal(at_k[lanes], full[lanes])
+        assert np.all(np.abs(below[lanes] - full[lanes]).max(axis=1) > 0)
+    invisible = (films[0], films[1], np.ones_like(films[2]), films[3], films[4])
+    assert np.all(np.asarray(thin_film.film_orders(NUMPY, *invisible)) == 1)
+
+
+def test_population_key_is_the_mean_number_of_orders() -> None:
+    """``ThinFilmGGX.population_order_key``: per individual, the mean of ``film_orders`` on
+    the reference samples' ``cos theta_d``; thick films on a dielectric need fewer orders
+    than thin films on a conductor."""
+    model = get_model("thin_film")
+    deg = np.radians([0.0, 30.0, 60.0, 80.0])
+    wi = np.stack([np.sin(deg), 0 * deg, np.cos(deg)], -1)
+    wo = wi * [-1.0, 1.0, 1.0]  # mirror directions: theta_d = theta
+    g = Geometry.from_vectors(wi, wo)
+    base = model.default_params()
+    thick = model.pack({**base, "d": 900.0, "eta_film": 1.6, "eta": 1.5, "kappa": 0.0})
+    thin = model.pack({**base, "d": 60.0, "eta_film": 2.2, "eta": 1.5, "kappa": 6.0})
+    key = model.population_order_key(np.stack([thick, thin]), g)
+    for x, k in zip((thick, thin), key, strict=True):
+        q = model.unpack(x)
+        m = thin_film.film_orders(NUMPY, np.cos(deg), q["d"], q["eta_film"], q["eta"], q["kappa"])
+        assert k == pytest.approx(np.mean(m))
+    assert key[0] < key[1]

@@ -48,7 +48,7 @@ from ..models import Geometry, Model
 from ..models.base import channel_lobes
 from ..packets import engine_packets
 
-__all__ = ["DrJitCost", "NumpyCost", "make_cost"]
+__all__ = ["DrJitCost", "NumpyCost", "block_order", "make_cost"]
 
 Array = NDArray[np.float64]
 _CHUNK_LANES = 4_000_000  # numpy path: population rows x samples per chunk
@@ -61,6 +61,21 @@ _SCALARS = tuple(
     f.name for f in fields(Geometry) if f.name not in (*_VECTORS, "upper", "model_terms")
 )
 SampleTerms = Callable[[Geometry, dict[str, Any], Any], list[Any]]
+_ORDER_BLOCK = 1024  #: samples are sorted by the model's key within blocks of this many
+_REFERENCE_SAMPLES = 8  #: samples on which an individual's key is computed
+#: fewest samples for which sorting a population pays for its key (numpy, ~3 ms for P = 100:
+#: break-even near 8,000 thin_film samples, 10 % faster at 20,000; scratch timings, 2026-12-23)
+_RANK_MIN_SAMPLES = 10_000
+
+
+def block_order(key: ArrayLike, block: int = _ORDER_BLOCK) -> NDArray[np.intp]:
+    """A permutation of the samples: each consecutive block of ``block`` sorted by ``key``
+    (stable). Lanes of similar key share a SIMD packet; a block's results stay within a
+    few kilobytes, so putting them back in the caller's order stays in cache."""
+    key = np.asarray(key, dtype=np.float64).reshape(-1)
+    return np.concatenate(
+        [k + np.argsort(key[k : k + block], kind="stable") for k in range(0, key.size, block)]
+    )
 
 
 class NumpyCost:
@@ -128,6 +143,7 @@ class DrJitCost:
         wi: ArrayLike,
         wo: ArrayLike,
         dtype: str = "float32",
+        order_lanes: bool = True,
     ) -> None:
         if not has_llvm():
             raise GonioError("the Dr.Jit LLVM backend is not available on this machine")
@@ -145,12 +161,17 @@ class DrJitCost:
         self.n = len(target)
         wi = np.asarray(wi, dtype=np.float64)
         wo = np.asarray(wo, dtype=np.float64)
+        self._order = self._population_ref = None
+        if order_lanes:
+            self._order_lanes(wi, wo)
+        wi, wo = self._engine_order(wi), self._engine_order(wo)
         F = self.Float
         wi_d = [F(np.ascontiguousarray(wi[:, k])) for k in range(3)]
         wo_d = [F(np.ascontiguousarray(wo[:, k])) for k in range(3)]
-        self._mt = [F(np.ascontiguousarray(target.measured_t[:, c])) for c in range(3)]
-        self._w = F(np.ascontiguousarray(target.weight))
-        self._root_w = F(np.ascontiguousarray(np.sqrt(target.weight)))
+        mt, w = self._engine_order(target.measured_t), self._engine_order(target.weight)
+        self._mt = [F(np.ascontiguousarray(mt[:, c])) for c in range(3)]
+        self._w = F(np.ascontiguousarray(w))
+        self._root_w = F(np.ascontiguousarray(np.sqrt(w)))
         self._samples = Geometry.from_components(self.ops, wi_d, wo_d)
         dr.eval(*self._mt, self._w, self._root_w, *_leaves(self._samples))
         g = self._samples
@@ -161,18 +182,48 @@ class DrJitCost:
         if terms is not None:
             cols = [np.broadcast_to(np.asarray(t.numpy(), np.float64), (self.n,)) for t in terms]
             self._terms = (self.ops.row_table(np.stack(cols, axis=1), F), len(cols))
-        self._index: dict[int, tuple[Any, Any]] = {}
+        self._index: dict[int, tuple[Any, Any, Any]] = {}
 
-    def _lanes(self, P: int) -> tuple[Any, Any]:
-        """Individual and sample index of every lane (cached per population size)."""
+    def _order_lanes(self, wi: Array, wo: Array) -> None:
+        """The model's packing of lanes (:meth:`Model.sample_order_key`,
+        :meth:`Model.population_order_key`): the engine holds its samples in
+        :func:`block_order` of the sample key and sorts each population by the individuals'
+        key on :data:`_REFERENCE_SAMPLES` samples spread over the sample key's range."""
+        key = self.model.sample_order_key(Geometry.from_vectors(wi, wo))
+        if key is None:
+            return
+        self._order = block_order(key)
+        ranked = np.argsort(key, kind="stable")
+        pick = ranked[np.linspace(0, key.size - 1, min(_REFERENCE_SAMPLES, key.size)).astype(int)]
+        self._population_ref = Geometry.from_vectors(wi[pick], wo[pick])
+
+    def _engine_order(self, a: NDArray[Any]) -> NDArray[Any]:
+        """Per-sample rows of the caller's order in the engine's order."""
+        return a if self._order is None else a[self._order]
+
+    def _lanes(self, P: int) -> tuple[Any, Any, Any]:
+        """Individual and (engine) sample index of every lane, and the lane's place in the
+        caller's ``P x N`` order (``None`` when the orders agree); cached per ``P``."""
         if P not in self._index:
             dr = self.dr
             i = dr.arange(self.UInt, P * self.n)
             p = i // self.n
             s = i - p * self.n
-            dr.eval(p, s)
-            self._index[P] = (p, s)
+            dst = None
+            if self._order is not None:
+                dst = p * self.n + dr.gather(self.UInt, self.UInt(self._order), s)
+            dr.eval(p, s, *([] if dst is None else [dst]))
+            self._index[P] = (p, s, dst)
         return self._index[P]
+
+    def _caller_order(self, values: Sequence[Any], dst: Any) -> list[Any]:
+        """Per-lane values scattered to the caller's ``P x N`` order (fused into the kernel)."""
+        if dst is None:
+            return list(values)
+        out = [self.dr.empty(self.Float, self.dr.width(dst)) for _ in values]
+        for o, v in zip(out, values, strict=True):
+            self.dr.scatter(o, v, dst)
+        return out
 
     def _geometry(self, s: Any) -> Geometry:
         """The samples' geometry gathered into the lanes: the scalar fields (and ``upper``) by
@@ -198,11 +249,12 @@ class DrJitCost:
     def population_fr(self, X: ArrayLike) -> tuple[Any, Any, Any]:
         """fr of a population on ``P x N`` lanes, per channel (evaluated Dr.Jit arrays)."""
         X = self._check(X)
-        p, s = self._lanes(X.shape[0])
+        p, s, dst = self._lanes(X.shape[0])
         fr = self.model.fr(self.ops, self._geometry(s), self._columns(X, p))
+        fr = self._caller_order(fr, dst)
         with engine_packets():
             self.dr.eval(*fr)
-        return fr
+        return tuple(fr)
 
     def _check(self, X: ArrayLike) -> Array:
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
@@ -215,11 +267,11 @@ class DrJitCost:
         dr, F = self.dr, self.Float
         X = self._check(X)
         P = X.shape[0]
-        p, s = self._lanes(P)
+        p, s, dst = self._lanes(P)
         g = self._geometry(s)
         fr = self.model.fr(self.ops, g, self._columns(X, p))
         root_w = dr.gather(F, self._root_w, s)
-        diffs = [d * root_w for d in self._differences(fr, g.cos_i, s)]
+        diffs = self._caller_order([d * root_w for d in self._differences(fr, g.cos_i, s)], dst)
         with engine_packets():
             dr.eval(*diffs)
         out = np.empty((P, self.n, 3))
@@ -246,6 +298,8 @@ class DrJitCost:
         """
         dr = self.dr
         P = X.shape[0]
+        rank = self._population_rank(X)
+        X = X if rank is None else X[rank]
         K = min(max(1, -(-_LOOP_LANES // P)), max(1, self.n // _MIN_CHUNK))
         C = -(-self.n // K)
         lane = dr.arange(self.UInt, P * K)
@@ -263,7 +317,18 @@ class DrJitCost:
             out = dr.while_loop((first, *zero), lambda j, *acc: j < end, body)[1:]
             dr.eval(*out)
         parts = np.stack([np.asarray(o.numpy(), dtype=np.float64) for o in out], axis=-1)
-        return parts.reshape(K, P, n_terms).sum(axis=0)
+        sums = parts.reshape(K, P, n_terms).sum(axis=0)
+        if rank is not None:
+            sums[rank] = sums.copy()  # back to the caller's order of the individuals
+        return sums
+
+    def _population_rank(self, X: Array) -> NDArray[np.intp] | None:
+        """The individuals sorted by the model's key (:meth:`Model.population_order_key`): a
+        lane's sums do not depend on where its individual sits, so the sums are unchanged."""
+        if self._population_ref is None or X.shape[0] < 2 or self.n < _RANK_MIN_SAMPLES:
+            return None
+        key = self.model.population_order_key(X, self._population_ref)
+        return None if key is None else np.argsort(key, kind="stable")
 
     def sums(self, X: ArrayLike) -> Array:
         """Weighted residual means per individual and channel, ``(P, 3)``."""
@@ -290,8 +355,9 @@ class DrJitCost:
         dr, ops, F64 = self.dr, self.ops, self.Float64
         if getattr(self, "_omega_key", None) is not omega:
             fm = self.target.measured
-            self._omega = [F64(np.ascontiguousarray(omega[:, c])) for c in range(3)]
-            self._omega_fm = [F64(np.ascontiguousarray(omega[:, c] * fm[:, c])) for c in range(3)]
+            om, fm = self._engine_order(omega), self._engine_order(fm)
+            self._omega = [F64(np.ascontiguousarray(om[:, c])) for c in range(3)]
+            self._omega_fm = [F64(np.ascontiguousarray(om[:, c] * fm[:, c])) for c in range(3)]
             dr.eval(*self._omega, *self._omega_fm)
             self._omega_key = omega
 

@@ -217,6 +217,21 @@ class Model:
         them once per sample, like the geometry, and hands them back as ``g.model_terms``."""
         return None
 
+    def sample_order_key(self, g: Geometry) -> NDArray[np.float64] | None:
+        """A sort key per sample (numpy geometry ``(N,)``) for models whose work per lane
+        varies with the geometry (a loop of data-dependent length), or ``None``. The fast
+        path then packs samples of similar key into the same SIMD packet; no value changes
+        (:class:`gonio.fit.engine.DrJitCost`)."""
+        return None
+
+    def population_order_key(
+        self, X: NDArray[np.float64], g: Geometry
+    ) -> NDArray[np.float64] | None:
+        """A sort key per individual of a population ``(P, n)`` (e.g. its work per lane on
+        the few reference samples ``g``), or ``None``: the fused fitting kernel packs
+        individuals of similar key into the same SIMD packet; no value changes."""
+        return None
+
     def fr(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> tuple[Any, Any, Any]:
         """:meth:`rgb` with directions below (or on) the horizon set to 0."""
         r, gg, b = self.rgb(ops, g, q)

@@ -84,13 +84,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..backend import Ops
+from ..backend import NUMPY, Ops
 from .base import Geometry, Model, Parameter
 from .terms import ggx_distribution, smith_ggx_g2
 
 __all__ = [
     "ORDERS",
     "ThinFilmGGX",
+    "film_orders",
     "film_reflectance",
     "film_table",
     "film_transform",
@@ -205,8 +206,23 @@ def film_reflectance(
 
     The orders ``m = 1, 2, ...`` of the series are summed per lane until the bound TF.7 on
     the rest is below :data:`TAIL_TOL`, at most :data:`ORDERS` of them."""
+    white = [float(v) for v in film_table()[0, :3]]  # N_c; Python floats: any array type
+    state, k = _airy_series(ops, cos1, d, eta_f, eta, kappa)
+    return tuple(white[c] * (1.0 - k) - state[8 + c] for c in range(3))  # type: ignore[return-value]
+
+
+def film_orders(ops: Ops, cos1: Any, d: Any, eta_f: Any, eta: Any, kappa: Any) -> Any:
+    """The number of orders of Eq. TF.3 that :func:`film_reflectance` sums per lane (1 to
+    :data:`ORDERS`): its work per lane, which :meth:`ThinFilmGGX.population_order_key` uses."""
+    return _airy_series(ops, cos1, d, eta_f, eta, kappa)[0][0] - 1.0
+
+
+def _airy_series(
+    ops: Ops, cos1: Any, d: Any, eta_f: Any, eta: Any, kappa: Any
+) -> tuple[tuple[Any, ...], Any]:
+    """The loop of Eq. TF.4 and TF.7: its final state (entry 0: the next order ``m``; 8-10:
+    the three channel sums) and the unpolarised ``k = T / (1 - q^2)``."""
     table = film_table()
-    white = [float(v) for v in table[0, :3]]  # N_c; Python floats: safe with any array type
     cos2, *pols = _interfaces(ops, cos1, eta_f, eta, kappa)
     opd = 2.0 * eta_f * d * cos2
     sin_c, cos_c = ops.sincos((2.0 * np.pi * CARRIER_PER_NM) * opd)  # carrier e^(2 pi i k0 OPD)
@@ -234,9 +250,7 @@ def film_reflectance(
     start = (ks * zs[0], ks * zs[1], kp * zp[0], kp * zp[1], ks * cs[1], kp * cp[1])
     const = (opd, *zs, *zp, cs[0], cp[0], cs[1], cp[1])
     state = (zero + 1.0, *start, zero + 1e30, zero, zero, zero, *const)
-    state = ops.while_loop(state, more, order, keep=(8, 9, 10))
-    k = 0.5 * (ks + kp)
-    return tuple(white[c] * (1.0 - k) - state[8 + c] for c in range(3))  # type: ignore[return-value]
+    return ops.while_loop(state, more, order, keep=(0, 8, 9, 10)), 0.5 * (ks + kp)
 
 
 def _series_ratio(
@@ -291,6 +305,18 @@ class ThinFilmGGX(Model):
         shape = d * g2 / (4.0 * ops.maximum(g.cos_i * g.cos_o, 1e-12))
         film = film_reflectance(ops, g.cos_d, q["d"], q["eta_film"], q["eta"], q["kappa"])
         return tuple(shape * f for f in film)
+
+    def sample_order_key(self, g: Geometry) -> NDArray[np.float64]:
+        """``cos theta_d``: with the parameters fixed, it sets ``q`` and the OPD, and so the
+        number of orders the loop of Eq. TF.7 runs."""
+        return np.asarray(g.cos_d, dtype=np.float64).reshape(-1)
+
+    def population_order_key(self, X: NDArray[np.float64], g: Geometry) -> NDArray[np.float64]:
+        """Each individual's mean number of orders (:func:`film_orders`) on the samples ``g``."""
+        q = self.population_params(X)
+        cos_d = np.asarray(g.cos_d, dtype=np.float64).reshape(1, -1)
+        m = film_orders(NUMPY, cos_d, q["d"], q["eta_film"], q["eta"], q["kappa"])
+        return np.asarray(m, dtype=np.float64).mean(axis=1)
 
     def sampling_roughness(self, params: Mapping[str, Any]) -> float:
         return float(min(max(float(params["alpha"]), 0.01), 1.0))
