@@ -21,6 +21,14 @@ read by one packet gather per lane (:meth:`gonio.backend.DrJitOps.gather_rows`).
 parameter-free per-sample terms (:meth:`gonio.models.base.Model.sample_terms`, e.g. a colour
 table's knot intervals) are computed once per sample the same way (``Geometry.model_terms``).
 
+Lane packing: a SIMD packet runs a loop as long as its slowest lane, so a model whose work
+per lane varies (``thin_film``'s Airy series) gives a sort key per sample
+(:meth:`~gonio.models.base.Model.sample_order_key`: the engine holds its samples in
+:func:`block_order`, and scatters per-sample results back to the caller's order) and per
+individual (:meth:`~gonio.models.base.Model.population_order_key`: the fused sums sort each
+population, on tables of at least ``_RANK_MIN_SAMPLES`` samples). No value changes; the fused
+sums of such a model are accumulated in the engine's sample order.
+
 Packets: the engine's kernels are compiled for :func:`gonio.packets.engine_packet_width` lanes
 (16 where Dr.Jit picks 8, i.e. AVX2: two vectors per instruction, 1.1-1.5x faster here,
 ``benchmarks/bench_models.py``); the width is set around each evaluation
