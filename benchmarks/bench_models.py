@@ -165,11 +165,14 @@ def main() -> None:
     args = ap.parse_args()
     allocator = steady_allocator()  # no baseline pays page faults the others do not
     print(f"allocator: {allocator}")
-    rng = np.random.default_rng(1)
-    rows = [
-        bench_model(name, args.population, args.samples, args.repeat, rng, args.packet_width)
+    rows = [  # every model on the same directions, from the same seed: its figures do not
+        # depend on which models ran before it
+        bench_model(
+            name, args.population, args.samples, args.repeat, np.random.default_rng(1),
+            args.packet_width,
+        )
         for name in args.models.split(",")
-    ]
+    ]  # fmt: skip
     print(
         f"{'model':18s} {'numpy ch/s':>12s} {'drjit ch/s':>12s} {'x numpy':>8s} "
         f"{'fused ch/s':>12s} {'x numpy':>8s} {'numpy32 1t':>12s} {'drjit 1t':>12s} "
