@@ -301,11 +301,21 @@ class DrJitOps(Ops):
     def where(self, cond: Any, x: Any, y: Any) -> Any:
         return self.dr.select(cond, x, y)
 
+    def _float_type(self, x: Any) -> Any:
+        """The Dr.Jit float array type of the lanes of ``x``."""
+        return self.dr.leaf_t(x) if hasattr(self.dr, "leaf_t") else type(x)
+
+    def _cached_rows(self, key: Any, rows: np.ndarray, Float: Any) -> tuple[Any, int]:
+        """:meth:`row_table` of ``rows``, made once per ``key`` (and kept alive with it)."""
+        if key not in self._tables:
+            self._tables[key] = (rows, [self.row_table(rows, Float)])
+        return self._tables[key][1][0]
+
     def lookup(self, table: np.ndarray, step: float, x: Any) -> list[Any]:
         dr = self.dr
         if not dr.is_array_v(x):  # a Python scalar (scalar Mitsuba variants)
             return NUMPY.lookup(table, step, x)
-        Float = dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x)
+        Float = self._float_type(x)
         UInt = dr.uint32_array_t(Float)
         columns = self._columns(table, Float)
         t = dr.clip(x * (1.0 / step), 0.0, table.shape[0] - 1.0)
@@ -329,12 +339,9 @@ class DrJitOps(Ops):
         dr = self.dr
         if not dr.is_array_v(x):  # a Python scalar (scalar Mitsuba variants)
             return NUMPY.lookup_rows(table, step, x, columns)
-        Float = dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x)
+        Float = self._float_type(x)
         UInt = dr.uint32_array_t(Float)
-        key = (id(table), Float, "rows")
-        if key not in self._tables:  # the table in aligned memory, kept alive with it
-            self._tables[key] = (table, [self.row_table(table, Float)])
-        rows = self._tables[key][1][0]
+        rows = self._cached_rows((id(table), Float, "rows"), table, Float)
         t = dr.clip(x * (1.0 / step), 0.0, table.shape[0] - 1.0)
         i = dr.minimum(UInt(dr.floor(t)), table.shape[0] - 2)
         return t - Float(i), self.gather_rows(rows, i, columns or table.shape[1])
@@ -345,17 +352,16 @@ class DrJitOps(Ops):
         dr = self.dr
         if not dr.is_array_v(x):  # a Python scalar (scalar Mitsuba variants)
             return NUMPY.interval(knots, x)
-        Float = dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x)
+        Float = self._float_type(x)
         UInt = dr.uint32_array_t(Float)
         key = (knots, Float, "interval")
         if key not in self._tables:
-            rows = interval_bins(knots)
-            self._tables[key] = (rows, [self.row_table(rows, Float)])
-        rows = self._tables[key][0]
+            self._cached_rows(key, interval_bins(knots), Float)
+        rows, table = self._tables[key][0], self._tables[key][1][0]
         bins = rows.shape[0]
         t = dr.sqrt(dr.clip(x, 0.0, 1.0))
         r = dr.minimum(UInt(t * float(bins)), bins - 1)
-        i0, nxt, lo0, inv0, lo1, inv1 = self.gather_rows(self._tables[key][1][0], r, 6)
+        i0, nxt, lo0, inv0, lo1, inv1 = self.gather_rows(table, r, 6)
         up = x >= nxt
         i = UInt(i0) + dr.select(up, UInt(1), UInt(0))
         lo, inv = dr.select(up, lo1, lo0), dr.select(up, inv1, inv0)
@@ -367,7 +373,7 @@ class DrJitOps(Ops):
             return NUMPY.index(x)
         if dr.is_integral_v(x):
             return x
-        return dr.uint32_array_t(dr.leaf_t(x) if hasattr(dr, "leaf_t") else type(x))(x)
+        return dr.uint32_array_t(self._float_type(x))(x)
 
     def cells(self, values: np.ndarray, lanes: Any = None, Float: Any = None) -> Any:
         """Rows of ``values`` in aligned Dr.Jit memory (``Float``; numpy when it is not a
