@@ -95,8 +95,7 @@ def test_sorted_population_gives_the_same_sums_bit_for_bit(rng, monkeypatch) -> 
     assert np.array_equal(ranked, cost.sums(X), equal_nan=True)
 
 
+@needs_llvm
 def test_small_tables_keep_the_population_order(rng) -> None:
-    if not has_llvm():
-        pytest.skip("no LLVM backend")
     model, X, target, wi, wo = _problem(rng, 500)
     assert DrJitCost(model, target, wi, wo)._population_rank(X) is None  # key costs > it saves
