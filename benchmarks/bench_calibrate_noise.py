@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import tempfile
 from pathlib import Path
@@ -29,8 +28,8 @@ from gonio.measure.simulate import SimulateOptions, simulate
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from record import write_result
 
-RESULTS = Path(__file__).parent / "results"
 GOLD = {"type": "roughconductor", "material": "Au", "alpha": 0.3}
 LENS = {"distortion": (-0.05, 0.0, 0.0, 0.0), "vignetting": (-0.2,)}
 THETAS = (0.0, -20.0, -30.0, -40.0)
@@ -91,10 +90,7 @@ def main() -> None:
             for d, u, ok in zip(r["light_distance_mm"], r["expanded_mm"], r["holds"], strict=True)
         ]
         print(f"{r['setting']:14s} " + "  ".join(cells))
-    RESULTS.mkdir(exist_ok=True)
-    path = RESULTS / "bench_calibrate_noise.json"
-    path.write_text(json.dumps(rows, indent=2) + "\n")
-    print(f"wrote {path}")
+    write_result("bench_calibrate_noise", rows)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,6 @@ Usage: ``python benchmarks/bench_render.py [--size 512] [--spp 64] [--repeat 3] 
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
 import sys
@@ -35,6 +34,7 @@ from gonio.render.variant import use_mitsuba
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from record import write_result
 
 ABC = {"kd": [0.05, 0.08, 0.12], "A": [2.0, 1.6, 1.1], "B": 400.0, "C": 0.8, "eta": 1.6}
 
@@ -142,11 +142,7 @@ def main() -> None:
         "target_s": target,
         "results": rows,
     }
-    folder = Path(__file__).parent / "results"
-    folder.mkdir(exist_ok=True)
-    path = folder / "bench_render.json"
-    path.write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {path}")
+    write_result("bench_render", out)
 
 
 if __name__ == "__main__":

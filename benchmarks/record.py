@@ -1,0 +1,18 @@
+"""Where a benchmark's JSON goes: ``benchmarks/results/<name>.json`` (gitignored)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def write_result(name: str, data: Any) -> Path:
+    """Write ``data`` as ``results/<name>.json`` (indented, one trailing newline) and say so."""
+    RESULTS.mkdir(exist_ok=True)
+    path = RESULTS / f"{name}.json"
+    path.write_text(json.dumps(data, indent=2) + "\n")
+    print(f"wrote {path}")
+    return path
