@@ -21,7 +21,9 @@ once, chunks of 10 individuals, one thread) against ``drjit1`` (the ``drjit`` pa
 Models whose work per lane varies (``thin_film``: its Airy loop) pack lanes of similar work
 into the same SIMD packet (``DrJitCost``: samples by ``Model.sample_order_key`` within blocks,
 individuals by ``Model.population_order_key`` on tables of 10,000 samples or more); they are
-also timed unpacked (``order_lanes=False``), in the same run.
+also timed unpacked (``order_lanes=False``), in the same run. Each sample's row holds only
+the geometry fields the model reads (``gonio.fit.engine.fields_read``) and its sample terms;
+the row of all 8 fields (``all_fields=True``) is timed too, the two in turns.
 
 Each is run once to warm up (tracing, compilation or kernel-cache hit), then ``--repeat`` times;
 the best time is reported (the machine is shared). Targets: ABC >= 1e9 ch-eval/s on the fast
@@ -76,6 +78,20 @@ def _best(fn, repeat: int) -> tuple[float, float]:
         fn()
         best = min(best, time.perf_counter() - t0)
     return cold, best
+
+
+def _alternating_best(fns: list, repeat: int) -> list[float]:
+    """Best time of each of ``fns``, run in turns ``repeat`` times after one warm-up each: a
+    busy spell of the shared machine then slows all of them, not one (for ratios of ~10 %)."""
+    for fn in fns:
+        fn()
+    best = [float("inf")] * len(fns)
+    for _ in range(repeat):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best
 
 
 def bench_model(
@@ -145,6 +161,13 @@ def bench_model(
         out["unordered_rate"] = ch / best
         _, best = _best(lambda: plain(X), repeat)
         out["unordered_fused_rate"] = ch / best
+    full = DrJitCost(model, cost.target, wi, wo, all_fields=True)  # every field gathered
+    row_s, full_s = _alternating_best(
+        [lambda c=c: (dr.eval(*c.population_fr(X)), dr.sync_thread()) for c in (cost, full)],
+        2 * repeat,
+    )
+    out.update(row_rate=ch / row_s, all_fields_rate=ch / full_s)
+    out["fields_read"] = len(cost._fields)
     out["speedup_vs_numpy"] = out["drjit_rate"] / out["numpy_rate"]
     out["fused_speedup_vs_numpy"] = out["fused_rate"] / out["numpy_rate"]
     return out
@@ -207,6 +230,14 @@ def main() -> None:
                 f"{r['unordered_rate']:10.3e} = {r['drjit_rate'] / r['unordered_rate']:.2f}   "
                 f"fused {r['fused_rate']:10.3e} / unpacked {r['unordered_fused_rate']:10.3e} = "
                 f"{r['fused_rate'] / r['unordered_fused_rate']:.2f}"
+            )
+    rowed = [r for r in rows if r.get("all_fields_rate")]
+    if rowed:
+        print("\nLane row (fields the model reads + its sample terms / all 8 fields), in turns:")
+        for r in rowed:
+            print(
+                f"{r['model']:18s} {r['fields_read']} fields {r['row_rate']:10.3e} / all "
+                f"{r['all_fields_rate']:10.3e} = {r['row_rate'] / r['all_fields_rate']:.2f}"
             )
     print(
         "x numpy: Dr.Jit f32 on all threads vs numpy f64, 1 thread, geometry per chunk; "

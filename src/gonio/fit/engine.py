@@ -20,6 +20,10 @@ individual's parameters and a sample's scalar geometry are each one row of an al
 read by one packet gather per lane (:meth:`gonio.backend.DrJitOps.gather_rows`). A model's own
 parameter-free per-sample terms (:meth:`gonio.models.base.Model.sample_terms`, e.g. a colour
 table's knot intervals) are computed once per sample the same way (``Geometry.model_terms``).
+The sample's row holds only the scalar fields the model reads (:func:`fields_read`, probed
+from its formula) and, when they fit in one vector of 8, its sample terms: a gather costs
+about as much per entry as the arithmetic of a few operations, and the colour tables read 5
+of the 8 fields (``benchmarks/bench_models.py`` times the full row too, in the same run).
 
 Lane packing: a SIMD packet runs a loop as long as its slowest lane, so a model whose work
 per lane varies (``thin_film``'s Airy series) gives a sort key per sample
@@ -56,7 +60,7 @@ from ..models import Geometry, Model
 from ..models.base import channel_lobes
 from ..packets import engine_packets
 
-__all__ = ["DrJitCost", "NumpyCost", "block_order", "make_cost"]
+__all__ = ["DrJitCost", "NumpyCost", "block_order", "fields_read", "make_cost"]
 
 Array = NDArray[np.float64]
 _CHUNK_LANES = 4_000_000  # numpy path: population rows x samples per chunk
@@ -68,6 +72,9 @@ _VECTORS = ("wi", "wo", "h")
 _SCALARS = tuple(
     f.name for f in fields(Geometry) if f.name not in (*_VECTORS, "upper", "model_terms")
 )
+#: most entries of one lane row (the scalar fields a model reads and its sample terms): one
+#: packet gather of 8 float32 (one AVX2 vector); a row of 16 costs more than two of 8 and 4
+_LANE_ROW = 8
 SampleTerms = Callable[[Geometry, dict[str, Any], Any], list[Any]]
 _ORDER_BLOCK = 1024  #: samples are sorted by the model's key within blocks of this many
 _REFERENCE_SAMPLES = 8  #: samples on which an individual's key is computed
@@ -84,6 +91,48 @@ def block_order(key: ArrayLike, block: int = _ORDER_BLOCK) -> NDArray[np.intp]:
     return np.concatenate(
         [k + np.argsort(key[k : k + block], kind="stable") for k in range(0, key.size, block)]
     )
+
+
+_FIELDS_READ: dict[type, tuple[str, ...]] = {}
+
+
+def fields_read(model: Model) -> tuple[str, ...]:
+    """The scalar :class:`Geometry` fields (of :data:`_SCALARS`) that ``model.fr`` reads when
+    its sample terms are given (``Geometry.model_terms``), found from the formula itself: on
+    64 random direction pairs at mid-bound parameters (numpy), a field is read when setting
+    it to NaN, or to other finite values, changes any output. ``cos_i`` and ``cos_o`` are
+    always kept (the horizon mask, the metric). The fast path gathers only these into the
+    lanes and leaves the others ``None``, so a field read anyway fails loudly at trace time.
+    Cached per model class."""
+    key = type(model)
+    if key not in _FIELDS_READ:
+        _FIELDS_READ[key] = _probe_fields(model)
+    return _FIELDS_READ[key]
+
+
+def _probe_fields(model: Model) -> tuple[str, ...]:
+    from dataclasses import replace
+
+    rng = np.random.default_rng(0)
+    v = rng.normal(size=(2, 64, 3))
+    v[..., 2] = np.abs(v[..., 2]) + 0.05
+    g = Geometry.from_vectors(*(v / np.linalg.norm(v, axis=-1, keepdims=True)))
+    g = replace(g, model_terms=model.sample_terms(NUMPY, g))
+    q = model.population_params(model.pack(model.default_params())[None])
+    with np.errstate(all="ignore"):
+        base = np.stack(np.broadcast_arrays(*model.fr(NUMPY, g, q)))
+        if not np.isfinite(base).any():
+            return _SCALARS
+        read = []
+        for f in _SCALARS:
+            x = np.asarray(getattr(g, f))
+            probes = (np.full_like(x, np.nan), 0.5 * x + 0.25 * rng.random(x.shape))
+            for value in probes:
+                out = np.stack(np.broadcast_arrays(*model.fr(NUMPY, replace(g, **{f: value}), q)))
+                if not np.array_equal(out, base, equal_nan=True):
+                    read.append(f)
+                    break
+    return tuple(f for f in _SCALARS if f in read or f in ("cos_i", "cos_o"))
 
 
 class NumpyCost:
@@ -152,6 +201,7 @@ class DrJitCost:
         wo: ArrayLike,
         dtype: str = "float32",
         order_lanes: bool = True,
+        all_fields: bool = False,
     ) -> None:
         if not has_llvm():
             raise GonioError("the Dr.Jit LLVM backend is not available on this machine")
@@ -182,21 +232,35 @@ class DrJitCost:
         self._root_w = F(np.ascontiguousarray(np.sqrt(w)))
         self._samples = Geometry.from_components(self.ops, wi_d, wo_d)
         dr.eval(*self._mt, self._w, self._root_w, *_leaves(self._samples))
-        g = self._samples
-        rows = [getattr(g, f).numpy() for f in _SCALARS]
-        self._scalars = self.ops.row_table(np.stack(rows, axis=1).astype(np.float64), F)
-        terms = model.sample_terms(self.ops, g)  # the model's own per-sample terms, once
-        self._terms = None
-        if terms is not None:
-            cols = [np.broadcast_to(np.asarray(t.numpy(), np.float64), (self.n,)) for t in terms]
-            self._terms = (self.ops.row_table(np.stack(cols, axis=1), F), len(cols))
+        self._lane_tables(model, all_fields)
         self._index: dict[int, tuple[Any, Any, Any]] = {}
+
+    def _lane_tables(self, model: Model, all_fields: bool) -> None:
+        """The per-sample rows the lanes gather: the scalar fields ``model`` reads
+        (:func:`fields_read`) and its own sample terms (computed once here), in one row of at
+        most :data:`_LANE_ROW` entries, else in two. ``all_fields``: every scalar field in
+        one row and the terms in another (the layout before, for the benchmark)."""
+        g, F = self._samples, self.Float
+        self._fields = _SCALARS if all_fields else fields_read(model)
+        cols = [getattr(g, f).numpy() for f in self._fields]
+        terms = model.sample_terms(self.ops, g)  # the model's own per-sample terms, once
+        tcols = [np.broadcast_to(np.asarray(t.numpy()), (self.n,)) for t in terms or ()]
+        self._n_terms = None if terms is None else len(tcols)
+        self._terms = None
+        if len(cols) + len(tcols) <= _LANE_ROW and not all_fields:
+            cols += tcols
+        elif tcols:
+            self._terms = self.ops.row_table(np.stack(tcols, axis=1).astype(np.float64), F)
+        self._scalars = self.ops.row_table(np.stack(cols, axis=1).astype(np.float64), F)
+        self._row_len = len(cols)
 
     def _order_lanes(self, wi: Array, wo: Array) -> None:
         """The model's packing of lanes (:meth:`Model.sample_order_key`,
         :meth:`Model.population_order_key`): the engine holds its samples in
         :func:`block_order` of the sample key and sorts each population by the individuals'
         key on :data:`_REFERENCE_SAMPLES` samples spread over the sample key's range."""
+        if type(self.model).sample_order_key is Model.sample_order_key:
+            return  # no key: no numpy geometry of the table to build
         key = self.model.sample_order_key(Geometry.from_vectors(wi, wo))
         if key is None:
             return
@@ -234,21 +298,24 @@ class DrJitCost:
         return out
 
     def _geometry(self, s: Any) -> Geometry:
-        """The samples' geometry gathered into the lanes: the scalar fields (and ``upper``) by
-        one packet gather of a row of 8, the vectors by one gather each (unused ones cost
-        nothing)."""
+        """The samples' geometry gathered into the lanes: the scalar fields the model reads
+        (the others ``None``) and its sample terms by one packet gather of a row
+        (:meth:`_lane_tables`), ``upper`` from them, the vectors by one gather each (unused
+        ones cost nothing)."""
         dr, g = self.dr, self._samples
-        row = self.ops.gather_rows(self._scalars, s, len(_SCALARS))
-        scalars = dict(zip(_SCALARS, row, strict=True))
+        row = self.ops.gather_rows(self._scalars, s, self._row_len)
+        scalars: dict[str, Any] = dict.fromkeys(_SCALARS)
+        scalars.update(zip(self._fields, row, strict=False))
         vectors = {f: tuple(dr.gather(type(c), c, s) for c in getattr(g, f)) for f in _VECTORS}
         upper = (scalars["cos_i"] > 0.0) & (scalars["cos_o"] > 0.0)
-        terms = None if self._terms is None else self._gather_terms(s)
+        terms = None
+        if self._n_terms is not None:
+            terms = tuple(
+                row[len(self._fields) :]
+                if self._terms is None
+                else self.ops.gather_rows(self._terms, s, self._n_terms)
+            )
         return Geometry(**vectors, **scalars, upper=upper, model_terms=terms)
-
-    def _gather_terms(self, s: Any) -> tuple[Any, ...]:
-        """The model's precomputed per-sample terms (``Geometry.model_terms``) at sample ``s``."""
-        table, n = self._terms
-        return tuple(self.ops.gather_rows(table, s, n))
 
     def _columns(self, X: Array, p: Any) -> dict[str, Any]:
         """The population's parameters gathered into the lanes, grouped by name."""
