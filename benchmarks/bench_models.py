@@ -44,6 +44,7 @@ import json
 import platform
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -173,6 +174,15 @@ def bench_model(
     return out
 
 
+def _section(rows: list[dict], key: str, title: Callable, line: Callable) -> None:
+    """One same-run comparison: a title (from its first row) and a line per row with ``key``."""
+    chosen = [r for r in rows if r.get(key)]
+    if chosen:
+        print("\n" + title(chosen[0]))
+        for r in chosen:
+            print(line(r))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--population", type=int, default=100)
@@ -211,34 +221,39 @@ def main() -> None:
             f"{r['fused_speedup_vs_numpy']:8.1f} {r['numpy32_rate']:12.3e} "
             f"{r['drjit1_rate']:12.3e} {r['drjit1_speedup_vs_numpy32']:9.1f}"
         )
-    widths = [r for r in rows if r.get("other_width_rate")]
-    if widths:
-        w, o = widths[0]["packet_width"], widths[0]["other_width"]
-        print(f"\nDr.Jit ch/s by LLVM packet width (gonio's {w} against {o}, same run):")
-        for r in widths:
-            ratio = r["drjit_rate"] / r["other_width_rate"]
-            print(
-                f"{r['model']:18s} {w:>3d}: {r['drjit_rate']:10.3e}  {o:>3d}: "
-                f"{r['other_width_rate']:10.3e}  {w}/{o} = {ratio:.2f}"
-            )
-    packed = [r for r in rows if r.get("unordered_rate")]
-    if packed:
-        print("\nLane packing (Model.sample_order_key / population_order_key), same run:")
-        for r in packed:
-            print(
-                f"{r['model']:18s} drjit {r['drjit_rate']:10.3e} / unpacked "
-                f"{r['unordered_rate']:10.3e} = {r['drjit_rate'] / r['unordered_rate']:.2f}   "
-                f"fused {r['fused_rate']:10.3e} / unpacked {r['unordered_fused_rate']:10.3e} = "
-                f"{r['fused_rate'] / r['unordered_fused_rate']:.2f}"
-            )
-    rowed = [r for r in rows if r.get("all_fields_rate")]
-    if rowed:
-        print("\nLane row (fields the model reads + its sample terms / all 8 fields), in turns:")
-        for r in rowed:
-            print(
-                f"{r['model']:18s} {r['fields_read']} fields {r['row_rate']:10.3e} / all "
-                f"{r['all_fields_rate']:10.3e} = {r['row_rate'] / r['all_fields_rate']:.2f}"
-            )
+    _section(
+        rows,
+        "other_width_rate",
+        lambda r: (
+            f"Dr.Jit ch/s by LLVM packet width (gonio's {r['packet_width']} against "
+            f"{r['other_width']}, same run):"
+        ),
+        lambda r: (
+            f"{r['model']:18s} {r['packet_width']:>3d}: {r['drjit_rate']:10.3e}  "
+            f"{r['other_width']:>3d}: {r['other_width_rate']:10.3e}  "
+            f"{r['packet_width']}/{r['other_width']} = {r['drjit_rate'] / r['other_width_rate']:.2f}"
+        ),
+    )
+    _section(
+        rows,
+        "unordered_rate",
+        lambda r: "Lane packing (Model.sample_order_key / population_order_key), same run:",
+        lambda r: (
+            f"{r['model']:18s} drjit {r['drjit_rate']:10.3e} / unpacked "
+            f"{r['unordered_rate']:10.3e} = {r['drjit_rate'] / r['unordered_rate']:.2f}   "
+            f"fused {r['fused_rate']:10.3e} / unpacked {r['unordered_fused_rate']:10.3e} = "
+            f"{r['fused_rate'] / r['unordered_fused_rate']:.2f}"
+        ),
+    )
+    _section(
+        rows,
+        "all_fields_rate",
+        lambda r: "Lane row (fields the model reads + its sample terms / all 8 fields), in turns:",
+        lambda r: (
+            f"{r['model']:18s} {r['fields_read']} fields {r['row_rate']:10.3e} / all "
+            f"{r['all_fields_rate']:10.3e} = {r['row_rate'] / r['all_fields_rate']:.2f}"
+        ),
+    )
     print(
         "x numpy: Dr.Jit f32 on all threads vs numpy f64, 1 thread, geometry per chunk; "
         "x numpy32: both 1 thread, float32, geometry once (like with like)"
