@@ -21,9 +21,9 @@ read by one packet gather per lane (:meth:`gonio.backend.DrJitOps.gather_rows`).
 parameter-free per-sample terms (:meth:`gonio.models.base.Model.sample_terms`, e.g. a colour
 table's knot intervals) are computed once per sample the same way (``Geometry.model_terms``).
 The sample's row holds only the scalar fields the model reads (:func:`fields_read`, probed
-from its formula) and, when they fit in one vector of 8, its sample terms: a gather costs
-about as much per entry as the arithmetic of a few operations, and the colour tables read 5
-of the 8 fields (``benchmarks/bench_models.py`` times the full row too, in the same run).
+from its formula) and, when they fit in one vector of 8, its sample terms: a lane's gathers
+cost about in proportion to the entries they read, and the colour tables read 5 of the 8
+fields (``benchmarks/bench_models.py`` times the row of all 8 too, the two in turns).
 
 Lane packing: a SIMD packet runs a loop as long as its slowest lane, so a model whose work
 per lane varies (``thin_film``'s Airy series) gives a sort key per sample
@@ -111,6 +111,7 @@ def fields_read(model: Model) -> tuple[str, ...]:
 
 
 def _probe_fields(model: Model) -> tuple[str, ...]:
+    """:func:`fields_read`, uncached (every field when the probe's outputs are all NaN)."""
     from dataclasses import replace
 
     rng = np.random.default_rng(0)
