@@ -96,3 +96,28 @@ def test_the_table_fit_passes_its_own_basis(in_plane_table):
     assert res.material.provenance["coverage"] == data_coverage(
         in_plane_table, get_model("ggx_table2")
     )
+
+
+@pytest.mark.parametrize("name", ["abc_table", "ggx_table2", "abc_table2f"])
+def test_knot_coverage_follows_the_cells_rule(in_plane_table, name):
+    """A theta_d knot is extrapolated (``knot_coverage``) exactly when every cell of it is
+    (``data_coverage``): one rule for both, on the model's own knots, and its rows are
+    counted in degrees from the samples' theta_d (open support between the neighbours)."""
+    from gonio.fit.color_table import knot_coverage
+
+    model = get_model(name)
+    knots = knot_coverage(in_plane_table, model)
+    cells = data_coverage(in_plane_table, model)["extrapolated_cells_deg"]
+    n_h = model.table_dims[1]
+    empty = [k for k in model.d_knots if sum(c[0] == k for c in cells) == n_h]
+    assert knots["extrapolated_knots_deg"] == empty
+    t = in_plane_table.valid_only()
+    td = np.degrees(half_diff_from_vectors(t.wi, t.wo)[2])
+    for i, k in enumerate(model.d_knots):  # samples on a support's end by rounding: either
+        lo, hi = _support(model.d_knots, i)
+        inside = np.sum((td > lo + 1e-6) & (td < hi - 1e-6))
+        assert (
+            inside
+            <= knots["rows_per_knot"][f"{k:g}"]
+            <= np.sum((td > lo - 1e-6) & (td < hi + 1e-6))
+        )

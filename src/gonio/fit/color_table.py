@@ -38,7 +38,6 @@ from ..errors import GonioError
 from ..material import Material
 from ..metrics import score
 from ..models import Geometry, get_model
-from ..models.color_table import KNOTS_DEG, knot_support_deg
 from ..samples import SampleTable
 from .result import FitResult
 from .table_projection import TableProjection
@@ -72,22 +71,35 @@ class ColorTableFit:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def knot_coverage(table: SampleTable) -> dict[str, Any]:
-    """Rows of ``table`` under each knot's support, and the knots that are extrapolated."""
+def knot_coverage(
+    table: SampleTable, model: Any = "abc_table", basis: NDArray[np.float64] | None = None
+) -> dict[str, Any]:
+    """The table's ``theta_d`` / ``theta_h`` range (deg) and, per ``theta_d`` knot of the
+    colour-table ``model``, the rows under its hat functions' support and whether it has data:
+    a knot whose summed basis weight is below :data:`~gonio.fit.diagnostics.CELL_DATA_WEIGHT`
+    is extrapolated (its colours are the smoothness penalty's alone), the rule of
+    :func:`~gonio.fit.diagnostics.data_coverage` for the cells. ``basis``: the model's
+    ``table_basis`` at the valid rows, when the caller has it."""
+    from .diagnostics import CELL_DATA_WEIGHT
+
+    m = get_model(model) if isinstance(model, str) else model
     t = table.valid_only()
     g = Geometry.from_vectors(t.wi, t.wo)
+    if basis is None:
+        basis = m.table_basis(g)
+    per_knot = np.asarray(basis).reshape(len(t), *m.table_dims).sum(axis=2)  # (N, theta_d knots)
     theta_d = np.degrees(np.arccos(np.clip(g.cos_d, -1.0, 1.0)))
     theta_h = np.degrees(np.arccos(np.clip(g.cos_h, -1.0, 1.0)))
-    counts = []
-    for k in range(len(KNOTS_DEG)):
-        lo, hi = knot_support_deg(k)
-        counts.append(int(np.sum((theta_d > lo) & (theta_d < hi))))
+    knots = [f"{k:g}" for k in m.d_knots]
     return {
         "theta_d_range_deg": [float(theta_d.min()), float(theta_d.max())],
         "theta_h_range_deg": [float(theta_h.min()), float(theta_h.max())],
-        "rows_per_knot": dict(zip([f"{k:g}" for k in KNOTS_DEG], counts, strict=True)),
-        "extrapolated_knots_deg": [KNOTS_DEG[k] for k, n in enumerate(counts) if n == 0],
-    }
+        "rows_per_knot": dict(zip(knots, map(int, (per_knot > 0).sum(axis=0)), strict=True)),
+        "extrapolated_knots_deg": [
+            float(k) for k, w in zip(m.d_knots, per_knot.sum(axis=0), strict=True)
+            if w < CELL_DATA_WEIGHT
+        ],
+    }  # fmt: skip
 
 
 def fit_color_table(
@@ -216,7 +228,7 @@ def _fit_color_table(
         mat,
         m2,
         base,
-        knot_coverage(table),
+        knot_coverage(table, m, proj.basis),
         time.perf_counter() - t0,
         {
             "nfev": int(sol.nfev),

@@ -259,10 +259,3 @@ ABCColorTable2DFine = color_table_model(
 GGXColorTable2DFine = color_table_model(
     GGX, "ggx_table2f", H_FINE_KNOTS_DEG, smoothness=FINE_SMOOTHNESS
 )
-
-
-def knot_support_deg(k: int) -> tuple[float, float]:
-    """The ``theta_d`` interval (deg) where ``B_k > 0``."""
-    lo = KNOTS_DEG[k - 1] if k > 0 else 0.0
-    hi = KNOTS_DEG[k + 1] if k + 1 < len(KNOTS_DEG) else 90.0
-    return lo, hi
