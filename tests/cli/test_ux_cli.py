@@ -37,6 +37,18 @@ def test_help_shows_no_bool_type_on_flags(command: str) -> None:
     assert "--help" in res.output
 
 
+def test_help_shows_no_docstring_markup() -> None:
+    """Every command's help is plain text: no reStructuredText ``literals`` from docstrings."""
+    import typer.main
+
+    names = sorted(typer.main.get_command(app).commands)  # type: ignore[attr-defined]
+    assert len(names) > 15 and "fit" in names
+    for name in names:
+        res = runner.invoke(app, [name, "--help"])
+        assert res.exit_code == 0, (name, res.output)
+        assert "``" not in res.output, (name, res.output)
+
+
 def test_study_has_one_way_to_ask_for_the_builtin_study() -> None:
     res = runner.invoke(app, ["study", "--help"])
     assert "--builtin" not in res.output and "'builtin'" in res.output

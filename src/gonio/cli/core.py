@@ -15,7 +15,7 @@ def models_command(
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """List the models (parameters, units, default bounds) and the shipped neural materials
-    (``nbrdf:NAME``, usable wherever a material file is)."""
+    (nbrdf:NAME, usable wherever a material file is)."""
     from ..data import shipped_nbrdf
     from ..models import MODELS
 
@@ -65,7 +65,7 @@ def eval_command(
     """M1 (Eq. 8), M2 (Eq. 9), Err (Eq. 12), RMSE, cube-root error; ΔE00 where colour is known.
 
     Also prints the material's parameter intervals and fit warnings from its provenance
-    (``gonio fit`` records them; see docs/uncertainty.md).
+    (gonio fit records them; see docs/uncertainty.md).
     """
     from ..atomic import check_outputs, table_files
     from ..material import load_material
