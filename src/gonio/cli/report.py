@@ -58,10 +58,16 @@ def plot_command(
     quantity: str = typer.Option("fr", "--quantity", help="fr (1/sr) or fr_cos (fr cos θi)."),
     log_y: bool = typer.Option(False, "--log", help="Logarithmic fr axis."),
     formats: str = typer.Option("png,svg", "--format", help="Figure formats: png,svg,pdf."),
+    bands: bool = typer.Option(
+        True,
+        "--bands/--no-bands",
+        help="Shade the fit's confidence band (delta method; 95 % by default).",
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print the written files as JSON."),
 ) -> None:
-    """Measured against fitted in-plane curves (paper Figs. 6, 8, 10), GA convergence and the
-    parameter table, as PNG and SVG in OUT."""
+    """Measured against fitted in-plane curves (paper Figs. 6, 8, 10), with the fit's
+    confidence band where its provenance holds one, GA convergence and the parameter table,
+    as PNG and SVG in OUT."""
     from ..material import load_material
     from ..report.plots import (
         history_of,
@@ -87,7 +93,9 @@ def plot_command(
     from .color import warn_channels
 
     warn_channels([mat], tbl)
-    fig, _ = plot_slices(tbl, mat, channels=chans, quantity=q, yscale="log" if log_y else "linear")
+    fig, _ = plot_slices(
+        tbl, mat, channels=chans, quantity=q, yscale="log" if log_y else "linear", bands=bands
+    )
     figures = [(f"slices-{stem}", fig)]
     history = history_of(mat)
     if history is not None:

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from ..atomic import atomic_write
 from ..directions import CAPTURE_THETA_R_LABEL, capture_theta_r, out_of_plane_deg
 from ..errors import GonioError
+from .bands import fr_band
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -217,6 +218,7 @@ def plot_slices(
     ncols: int | None = None,
     labels: Sequence[str] | None = None,
     title: str | None = None,
+    bands: bool = True,
 ) -> tuple[Figure, list[Axes]]:
     """Measured (points) against fitted (lines) in-plane curves, one panel per capture.
 
@@ -229,6 +231,10 @@ def plot_slices(
     line passes through the model's value at each measured angle. ``quantity`` is ``"fr"``
     (1/sr) or ``"fr_cos"`` (fr cos theta_i, the quantity inside Eqs. 8 and 9); ``channels`` is
     any of ``"R"``, ``"G"``, ``"B"`` (default G, as in the paper) or ``"all"``.
+
+    ``bands``: around the line of each material whose provenance holds the fit's
+    delta-method covariance, its confidence band at the record's level
+    (:func:`gonio.report.bands.fr_band`; none on scattered rows drawn as markers).
 
     At most ``max_points`` measured points are drawn per panel (an even stride through the
     capture). The legend sits right of the panels, off the data. Returns the figure and one
@@ -252,7 +258,7 @@ def plot_slices(
     for ax, cap in zip(axes, caps, strict=True):
         x = cap.values
         shown = slice(None, None, max(1, math.ceil(x.size / max_points)))  # thin dense scatter
-        curves = _fitted_curves(table, cap, mats, quantity, fitted)
+        curves = _fitted_curves(table, cap, mats, quantity, fitted, bands)
         for c in chans:
             name = CHANNEL_NAMES[c]
             colour = "0.15" if one_channel else CHANNEL_COLOURS[name]
@@ -266,14 +272,19 @@ def plot_slices(
                 label=f"measured {name}",
                 zorder=2,
             )
-            for k, ((cx, fit), label) in enumerate(zip(curves, names, strict=True)):
+            for k, ((cx, fit, band), label) in enumerate(zip(curves, names, strict=True)):
                 fcol = FIT_COLOURS[k % len(FIT_COLOURS)] if one_channel else colour
                 style = "-" if one_channel else LINESTYLES[k % len(LINESTYLES)]
                 kw: dict[str, Any] = {"color": fcol, "label": f"{label} {name}", "zorder": 3}
-                if cap.curve:
-                    ax.plot(cx, fit[:, c], linestyle=style, linewidth=1.6, **kw)
-                else:
+                if not cap.curve:
                     ax.scatter(cx, fit[:, c], marker="x", s=10, linewidths=0.8, **kw)
+                    continue
+                ax.plot(cx, fit[:, c], linestyle=style, linewidth=1.6, **kw)
+                if band is not None:
+                    ax.fill_between(
+                        cx, band[0][:, c], band[1][:, c], color=fcol, alpha=0.2, linewidth=0,
+                        zorder=2.5, label=f"{label} {name} {band_level(mats[k]):.0%} band",
+                    )  # fmt: skip
         _style_panel(ax, cap, quantity, yscale)
     if axes:
         handles, texts = axes[0].get_legend_handles_labels()
@@ -292,15 +303,32 @@ def _fitted_curves(
     mats: Sequence[Material],
     quantity: Quantity,
     at_rows: Sequence[NDArray[np.float64]],
-) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
-    """``(x, values (n, 3))`` of each material's line in one panel: on the dense grid of a
-    sweep, at the capture's rows otherwise (``at_rows``: every material at every row)."""
+    bands: bool = False,
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64], Any]]:
+    """``(x, values (n, 3), band)`` of each material's line in one panel: on the dense grid of
+    a sweep, at the capture's rows otherwise (``at_rows``: every material at every row).
+    ``band``: ``(lower, upper)`` of :func:`~gonio.report.bands.fr_band` in the same quantity,
+    or ``None`` (no ``bands``, no covariance, or rows drawn as markers)."""
     dense = _dense_sweep(table, cap) if cap.curve else None
     if dense is None:
-        return [(cap.values, fit[cap.rows]) for fit in at_rows]
-    x, wi, wo = dense
+        x, wi, wo = cap.values, table.wi[cap.rows], table.wo[cap.rows]
+        values = [fit[cap.rows] for fit in at_rows]
+    else:
+        x, wi, wo = dense
+        values = [m.evaluate(wi, wo) for m in mats]
     weight = wi[:, 2:3] if quantity == "fr_cos" else 1.0
-    return [(x, m.evaluate(wi, wo) * weight) for m in mats]
+    out = []
+    for m, v in zip(mats, values, strict=True):
+        band = fr_band(m, wi, wo) if bands and cap.curve else None
+        scaled = None if band is None else (band.lower * weight, band.upper * weight)
+        out.append((x, v * weight if dense is not None else v, scaled))
+    return out
+
+
+def band_level(material: Material) -> float:
+    """The level of a material's delta-method record (the band's), 0.95 by default."""
+    rec = (material.provenance or {}).get("uncertainty") or {}
+    return float(rec.get("level", 0.95))
 
 
 def _dense_sweep(

@@ -1,0 +1,91 @@
+"""Confidence bands of a fitted material's fr, from the fit's own delta-method covariance.
+
+``gonio fit`` stores the covariance of the search coordinates ``z`` (``log10`` of the
+log-scale parameters, :mod:`gonio.fit.uncertainty`) in ``provenance["uncertainty"]``
+(``cov_search``). At directions ``(wi, wo)`` the first-order (delta method) variance of
+``fr_c`` is ``J_c Cov(z) J_c^T``, with ``J_c`` the central-difference Jacobian of ``fr_c``
+against ``z`` (steps of a tenth of each standard error; parameters at a bound have zero
+variance and no step), and the band at the record's ``level`` is ``fr +- q sd`` with ``q`` the
+normal quantile. The same propagation as the ΔE00 radii of :mod:`gonio.color.uncertainty`,
+to fr instead of CIELAB; ``tests/report/test_bands.py`` checks it against Monte Carlo draws.
+Parameters the fit marks unidentified (an exact ridge, along which fr does not change to
+first order) add nothing; the ΔE00 radii's widening along a ridge is not repeated here.
+Materials without such a record (bootstrap fits, colour tables, published fits) have none.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from statistics import NormalDist
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["FrBand", "fr_band"]
+
+Array = NDArray[np.float64]
+_STEP = 0.1  #: central-difference step, in standard errors of each search coordinate
+
+
+@dataclass(frozen=True)
+class FrBand:
+    """fr ``(N, 3)`` (1/sr), its standard deviation ``sd`` and the band's ``level``."""
+
+    fr: Array
+    sd: Array
+    level: float
+
+    @property
+    def half_width(self) -> Array:
+        return NormalDist().inv_cdf(0.5 + self.level / 2.0) * self.sd
+
+    @property
+    def lower(self) -> Array:
+        return self.fr - self.half_width
+
+    @property
+    def upper(self) -> Array:
+        return self.fr + self.half_width
+
+
+def _search_record(material: Any) -> tuple[Array, NDArray[np.bool_], float] | None:
+    """``(Cov(z), log mask, level)`` from a material's delta-method record, or ``None``."""
+    rec = (getattr(material, "provenance", None) or {}).get("uncertainty") or {}
+    cov, search = rec.get("cov_search"), rec.get("search")
+    model = getattr(material, "model", None)
+    if rec.get("method") != "delta" or cov is None or search is None or model is None:
+        return None
+    cov = np.asarray(cov, dtype=np.float64)
+    n = len(model.flat_names())
+    if cov.shape != (n, n) or len(search) != n or not np.all(np.isfinite(cov)):
+        return None
+    params = rec.get("parameters") or {}
+    ident = [bool((params.get(nm) or {}).get("identified", True)) for nm in model.flat_names()]
+    cov = np.where(np.outer(ident, ident), cov, 0.0)  # an exact ridge leaves fr unchanged
+    return cov, np.array([s == "log10" for s in search]), float(rec.get("level", 0.95))
+
+
+def fr_band(material: Any, wi: ArrayLike, wo: ArrayLike) -> FrBand | None:
+    """The delta-method band of ``material``'s fr at ``(wi, wo)`` ``(N, 3)`` (module doc), or
+    ``None`` when its provenance holds no delta-method covariance of its parameters."""
+    found = _search_record(material)
+    if found is None:
+        return None
+    cov, log_mask, level = found
+    model = material.model
+    x = model.pack(material.params)
+    with np.errstate(divide="ignore"):
+        z = np.where(log_mask, np.log10(np.maximum(x, 1e-300)), x)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    free = np.flatnonzero(se > 0)
+    steps = _STEP * se[free]
+    zs = np.repeat(z[None], 2 * free.size + 1, axis=0)
+    zs[1 + np.arange(free.size), free] += steps
+    zs[1 + free.size + np.arange(free.size), free] -= steps
+    xs = np.where(log_mask, 10.0**zs, zs)
+    fr = model.evaluate_population(xs, np.asarray(wi, float), np.asarray(wo, float))  # (K, N, 3)
+    jac = (fr[1 : 1 + free.size] - fr[1 + free.size :]) / (2.0 * steps[:, None, None])
+    c = cov[np.ix_(free, free)]
+    var = np.einsum("knc,kl,lnc->nc", jac, c, jac)
+    return FrBand(fr[0], np.sqrt(np.maximum(var, 0.0)), level)

@@ -1,0 +1,99 @@
+"""Delta-method bands of fitted fr (``gonio.report.bands``) against Monte Carlo draws."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gonio.fit import fit
+from gonio.material import Material, sample_material
+from gonio.models import get_model
+from gonio.report.bands import fr_band
+
+
+@pytest.fixture(scope="module")
+def fitted() -> tuple[Material, object]:
+    """ABC fitted to a GGX material's in-plane sweeps with 2 % noise (not its own model)."""
+    truth = Material(
+        get_model("ggx"), {"kd": [0.2, 0.3, 0.4], "ks": [1, 1, 1], "alpha": 0.2, "eta": 1.5}
+    )
+    table = sample_material(truth, geometry="in-plane", noise=0.02, seed=0)
+    return fit(table, "abc", "m2", "hybrid", seed=1).material, table
+
+
+def test_band_matches_monte_carlo_draws_of_the_covariance(fitted) -> None:
+    """sd of fr over 4,000 draws ``z ~ N(z_fit, Cov(z))`` against the first-order sd."""
+    mat, table = fitted
+    rows = np.linspace(0, len(table) - 1, 40).astype(int)
+    wi, wo = table.wi[rows], table.wo[rows]
+    band = fr_band(mat, wi, wo)
+    assert band is not None and band.level == 0.95
+    np.testing.assert_allclose(band.fr, mat.evaluate(wi, wo), rtol=1e-12)
+    rec = mat.provenance["uncertainty"]
+    cov = np.asarray(rec["cov_search"])
+    log = np.array([s == "log10" for s in rec["search"]])
+    x = mat.model.pack(mat.params)
+    z = np.where(log, np.log10(x), x)
+    draws = np.random.default_rng(3).multivariate_normal(z, cov, size=4000)
+    fr = mat.model.evaluate_population(np.where(log, 10.0**draws, draws), wi, wo)
+    np.testing.assert_allclose(band.sd, fr.std(axis=0), rtol=0.08)
+    assert np.all(band.lower < band.fr) and np.all(band.upper > band.fr)
+    assert np.all(band.sd > 0)
+
+
+def test_no_band_without_a_delta_method_record(fitted) -> None:
+    mat, table = fitted
+    bare = Material(mat.model, mat.params, name="bare")
+    assert fr_band(bare, table.wi[:3], table.wo[:3]) is None
+    boot = Material(mat.model, mat.params, provenance={"uncertainty": {"method": "bootstrap"}})
+    assert fr_band(boot, table.wi[:3], table.wo[:3]) is None
+
+
+def test_plot_slices_shades_the_band_around_each_fitted_line(fitted) -> None:
+    from matplotlib.collections import PolyCollection
+
+    from gonio.report.plots import plot_slices
+
+    mat, table = fitted
+    _, axes = plot_slices(table, mat)
+    for ax in axes:
+        (line,) = ax.get_lines()
+        (fill,) = [c for c in ax.collections if isinstance(c, PolyCollection)]
+        assert "95% band" in fill.get_label()
+        y = line.get_ydata()
+        x = line.get_xdata()
+        verts = fill.get_paths()[0].vertices  # the outline: both edges at the line's x
+        at_x = [verts[verts[:, 0] == v, 1] for v in x]
+        assert all(len(e) >= 2 for e in at_x)
+        bottom, top = np.array([e.min() for e in at_x]), np.array([e.max() for e in at_x])
+        assert np.all(bottom < y) and np.all(top > y)
+    _, axes = plot_slices(table, mat, bands=False)
+    assert not any(isinstance(c, PolyCollection) for ax in axes for c in ax.collections)
+
+
+def test_gonio_plot_draws_the_band_unless_asked_not_to(fitted, tmp_path, monkeypatch) -> None:
+    from typer.testing import CliRunner
+
+    from gonio.cli.main import app
+    from gonio.report import plots
+
+    mat, table = fitted
+    mat.save(tmp_path / "m.json")
+    table.write(tmp_path / "t.csv")
+    seen: list[bool] = []
+    real = plots.plot_slices
+    monkeypatch.setattr(
+        plots, "plot_slices", lambda *a, **k: (seen.append(k["bands"]), real(*a, **k))[1]
+    )
+    for flag, out in (([], "a"), (["--no-bands"], "b")):
+        args = [
+            "plot",
+            str(tmp_path / "m.json"),
+            str(tmp_path / "t.csv"),
+            "-o",
+            str(tmp_path / out),
+        ]
+        res = CliRunner().invoke(app, [*args, "--format", "png", *flag])
+        assert res.exit_code == 0, res.output
+        assert (tmp_path / out / "slices-abc-m2-hybrid.png").is_file()
+    assert seen == [True, False]
