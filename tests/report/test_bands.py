@@ -97,3 +97,26 @@ def test_gonio_plot_draws_the_band_unless_asked_not_to(fitted, tmp_path, monkeyp
         assert res.exit_code == 0, res.output
         assert (tmp_path / out / "slices-abc-m2-hybrid.png").is_file()
     assert seen == [True, False]
+
+
+def test_a_poorly_pinned_fit_gets_a_wide_band_but_keeps_its_axes(fitted) -> None:
+    """Variances 1e6 times larger (a parameter the data hardly pin, e.g. eta at 100): the band
+    is finite and 1000 times wider, no overflow; the panels' y range still fits the points
+    and the line, not the band."""
+    import copy
+    import warnings
+
+    from gonio.report.plots import plot_slices
+
+    mat, table = fitted
+    wide = copy.deepcopy(mat)
+    rec = wide.provenance["uncertainty"]
+    rec["cov_search"] = (np.asarray(rec["cov_search"]) * 1e6).tolist()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow in 10**z would raise here
+        narrow, broad = fr_band(mat, table.wi, table.wo), fr_band(wide, table.wi, table.wo)
+        np.testing.assert_allclose(broad.sd, 1e3 * narrow.sd, rtol=1e-6)
+        _, plain = plot_slices(table, mat, bands=False)
+        _, shaded = plot_slices(table, wide)
+    for a, b in zip(plain, shaded, strict=True):
+        assert a.get_ylim() == b.get_ylim()

@@ -17,7 +17,7 @@ Floor 3: this module takes arrays and a material; it knows nothing of fitting.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,7 +29,7 @@ from .colorimetry import delta_e00
 from .geometry import AngleGeometry, geometry_vectors
 from .multiangle import MultiAngleColors, material_colors
 
-__all__ = ["ColorUncertainty", "color_spread", "color_uncertainty"]
+__all__ = ["ColorUncertainty", "color_spread", "color_uncertainty", "search_jacobian"]
 
 Array = NDArray[np.float64]
 MC_DRAWS = 4000
@@ -115,6 +115,36 @@ def _lowest(material: Any, log_mask: Array) -> Array:
         return np.where(log_mask, np.log10(np.maximum(lo, 0.0)), lo)
 
 
+def search_jacobian(
+    material: Any,
+    log_mask: ArrayLike,
+    free: ArrayLike,
+    evaluate: Callable[[Array], Array],
+    h: float = 1e-6,
+) -> Array:
+    """Central differences ``(k, ...)`` of ``evaluate`` (flat vectors ``(K, n)`` in model units
+    -> ``(K, ...)``) against the search coordinates ``z`` of the entries ``free`` of
+    ``material``'s vector (``log10`` where ``log_mask``): steps ``h max(1, |z|)``, one-sided
+    where a step down would cross the entry's physical limit; ``10**z`` only where ``z`` is
+    ``log10`` (a film thickness in nm would overflow the unused branch)."""
+    log_mask = np.asarray(log_mask, dtype=bool)
+    free = np.asarray(free, dtype=np.intp)
+    x = np.asarray(material.vector, dtype=np.float64)
+    z = np.where(log_mask, np.log10(np.maximum(x, 1e-300)), x)
+    if not free.size:
+        return np.zeros((0, *np.shape(evaluate(x[None]))[1:]))
+    steps = h * np.maximum(1.0, np.abs(z[free]))
+    down = np.where(z[free] - steps >= _lowest(material, log_mask)[free], steps, 0.0)
+    Z = np.repeat(z[None], 2 * free.size, axis=0)
+    Z[np.arange(free.size), free] += steps
+    Z[free.size + np.arange(free.size), free] -= down  # one-sided at a physical limit
+    X = Z.copy()
+    X[:, log_mask] = 10.0 ** Z[:, log_mask]
+    values = evaluate(X)
+    span = (steps + down).reshape(-1, *([1] * (values.ndim - 1)))
+    return (values[: free.size] - values[free.size :]) / span
+
+
 def de00_radius(lab: Array, lab_cov: Array, level: float, seed: int = 0) -> Array:
     """``level`` quantile of ``ΔE00(lab, lab + d)``, ``d ~ N(0, lab_cov)``, per row ``(G,)``."""
     rng = np.random.default_rng(seed)
@@ -162,23 +192,11 @@ def color_uncertainty(
     if not np.all(np.isfinite(cov_z)):
         raise GonioError(f"material {material.name}: the parameter covariance is not finite")
     colors = material_colors(material, geometries, space=space)
-    z = np.where(log_mask, np.log10(np.maximum(x, 1e-300)), x)
-    J = np.zeros((len(colors.geometries), 3, n))
     free = np.flatnonzero(np.diag(cov_z) > 0)
     if columns is not None:
         free = np.intersect1d(free, np.asarray(columns, dtype=np.intp))
-    if free.size:
-        steps = h * np.maximum(1.0, np.abs(z[free]))
-        down = np.where(z[free] - steps >= _lowest(material, log_mask)[free], steps, 0.0)
-        Z = np.repeat(z[None], 2 * free.size, axis=0)
-        Z[np.arange(free.size), free] += steps
-        Z[free.size + np.arange(free.size), free] -= down  # one-sided at a physical limit
-        X = Z.copy()  # back to model units (10**z only where z is log10: a film thickness in
-        X[:, log_mask] = 10.0 ** Z[:, log_mask]  # nm would overflow the unused branch)
-        labs = _labs_at(material, X, colors)  # (2k, G, 3)
-        diff = (labs[: free.size] - labs[free.size :]) / (steps + down)[:, None, None]
-        J[:, :, free] = np.moveaxis(diff, 0, -1)
-    Jf = J[:, :, free]  # the other columns are zero
+    diff = search_jacobian(material, log_mask, free, lambda X: _labs_at(material, X, colors), h)
+    Jf = np.moveaxis(diff, 0, -1)  # (G, 3, free); the other columns are zero
     lab_cov = np.einsum("gik,kl,gjl->gij", Jf, cov_z[np.ix_(free, free)], Jf, optimize=True)
     radius = de00_radius(colors.lab, lab_cov, level, seed)
     ridge_de = None

@@ -4,10 +4,10 @@
 log-scale parameters, :mod:`gonio.fit.uncertainty`) in ``provenance["uncertainty"]``
 (``cov_search``). At directions ``(wi, wo)`` the first-order (delta method) variance of
 ``fr_c`` is ``J_c Cov(z) J_c^T``, with ``J_c`` the central-difference Jacobian of ``fr_c``
-against ``z`` (steps of a tenth of each standard error; parameters at a bound have zero
-variance and no step), and the band at the record's ``level`` is ``fr +- q sd`` with ``q`` the
-normal quantile. The same propagation as the ΔE00 radii of :mod:`gonio.color.uncertainty`,
-to fr instead of CIELAB; ``tests/report/test_bands.py`` checks it against Monte Carlo draws.
+against ``z`` (:func:`gonio.color.uncertainty.search_jacobian`, as for the ΔE00 radii;
+parameters at a bound have zero variance and no step), and the band at the record's ``level``
+is ``fr +- q sd`` with ``q`` the normal quantile: the propagation of the ΔE00 radii, to fr
+instead of CIELAB. ``tests/report/test_bands.py`` checks it against Monte Carlo draws.
 Parameters the fit marks unidentified (an exact ridge, along which fr does not change to
 first order) add nothing; the ΔE00 radii's widening along a ridge is not repeated here.
 Materials without such a record (bootstrap fits, colour tables, published fits) have none.
@@ -22,10 +22,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..color.uncertainty import search_jacobian
+
 __all__ = ["FrBand", "fr_band"]
 
 Array = NDArray[np.float64]
-_STEP = 0.1  #: central-difference step, in standard errors of each search coordinate
 
 
 @dataclass(frozen=True)
@@ -74,18 +75,13 @@ def fr_band(material: Any, wi: ArrayLike, wo: ArrayLike) -> FrBand | None:
         return None
     cov, log_mask, level = found
     model = material.model
-    x = model.pack(material.params)
-    with np.errstate(divide="ignore"):
-        z = np.where(log_mask, np.log10(np.maximum(x, 1e-300)), x)
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    free = np.flatnonzero(se > 0)
-    steps = _STEP * se[free]
-    zs = np.repeat(z[None], 2 * free.size + 1, axis=0)
-    zs[1 + np.arange(free.size), free] += steps
-    zs[1 + free.size + np.arange(free.size), free] -= steps
-    xs = np.where(log_mask, 10.0**zs, zs)
-    fr = model.evaluate_population(xs, np.asarray(wi, float), np.asarray(wo, float))  # (K, N, 3)
-    jac = (fr[1 : 1 + free.size] - fr[1 + free.size :]) / (2.0 * steps[:, None, None])
-    c = cov[np.ix_(free, free)]
-    var = np.einsum("knc,kl,lnc->nc", jac, c, jac)
-    return FrBand(fr[0], np.sqrt(np.maximum(var, 0.0)), level)
+    wi, wo = np.asarray(wi, dtype=np.float64), np.asarray(wo, dtype=np.float64)
+    free = np.flatnonzero(np.diag(cov) > 0)
+
+    def evaluate(X: Array) -> Array:
+        return model.evaluate_population(X, wi, wo)  # (K, N, 3)
+
+    jac = search_jacobian(material, log_mask, free, evaluate)
+    var = np.einsum("knc,kl,lnc->nc", jac, cov[np.ix_(free, free)], jac)
+    fr = evaluate(np.asarray(material.vector, dtype=np.float64)[None])[0]
+    return FrBand(fr, np.sqrt(np.maximum(var, 0.0)), level)

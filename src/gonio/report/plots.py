@@ -280,11 +280,13 @@ def plot_slices(
                     ax.scatter(cx, fit[:, c], marker="x", s=10, linewidths=0.8, **kw)
                     continue
                 ax.plot(cx, fit[:, c], linestyle=style, linewidth=1.6, **kw)
-                if band is not None:
+                if band is not None:  # the axes keep fitting the points and lines: a wide
+                    limits = ax.dataLim.frozen()  # band (a poorly pinned fit) would hide them
                     ax.fill_between(
                         cx, band[0][:, c], band[1][:, c], color=fcol, alpha=0.2, linewidth=0,
                         zorder=2.5, label=f"{label} {name} {band_level(mats[k]):.0%} band",
                     )  # fmt: skip
+                    ax.dataLim.set(limits)
         _style_panel(ax, cap, quantity, yscale)
     if axes:
         handles, texts = axes[0].get_legend_handles_labels()
