@@ -284,7 +284,7 @@ def plot_slices(
                     limits = ax.dataLim.frozen()  # band (a poorly pinned fit) would hide them
                     ax.fill_between(
                         cx, band[0][:, c], band[1][:, c], color=fcol, alpha=0.2, linewidth=0,
-                        zorder=2.5, label=f"{label} {name} {band_level(mats[k]):.0%} band",
+                        zorder=2.5, label=f"{label} {name} {band[2]:.0%} band",
                     )  # fmt: skip
                     ax.dataLim.set(limits)
         _style_panel(ax, cap, quantity, yscale)
@@ -309,8 +309,8 @@ def _fitted_curves(
 ) -> list[tuple[NDArray[np.float64], NDArray[np.float64], Any]]:
     """``(x, values (n, 3), band)`` of each material's line in one panel: on the dense grid of
     a sweep, at the capture's rows otherwise (``at_rows``: every material at every row).
-    ``band``: ``(lower, upper)`` of :func:`~gonio.report.bands.fr_band` in the same quantity,
-    or ``None`` (no ``bands``, no covariance, or rows drawn as markers)."""
+    ``band``: ``(lower, upper, level)`` of :func:`~gonio.report.bands.fr_band` in the same
+    quantity, or ``None`` (no ``bands``, no covariance, or rows drawn as markers)."""
     dense = _dense_sweep(table, cap) if cap.curve else None
     if dense is None:
         x, wi, wo = cap.values, table.wi[cap.rows], table.wo[cap.rows]
@@ -322,15 +322,9 @@ def _fitted_curves(
     out = []
     for m, v in zip(mats, values, strict=True):
         band = fr_band(m, wi, wo) if bands and cap.curve else None
-        scaled = None if band is None else (band.lower * weight, band.upper * weight)
+        scaled = None if band is None else (band.lower * weight, band.upper * weight, band.level)
         out.append((x, v * weight if dense is not None else v, scaled))
     return out
-
-
-def band_level(material: Material) -> float:
-    """The level of a material's delta-method record (the band's), 0.95 by default."""
-    rec = (material.provenance or {}).get("uncertainty") or {}
-    return float(rec.get("level", 0.95))
 
 
 def _dense_sweep(
