@@ -230,8 +230,8 @@ def main() -> None:
         ),
         lambda r: (
             f"{r['model']:18s} {r['packet_width']:>3d}: {r['drjit_rate']:10.3e}  "
-            f"{r['other_width']:>3d}: {r['other_width_rate']:10.3e}  "
-            f"{r['packet_width']}/{r['other_width']} = {r['drjit_rate'] / r['other_width_rate']:.2f}"
+            f"{r['other_width']:>3d}: {r['other_width_rate']:10.3e}  {r['packet_width']}/"
+            f"{r['other_width']} = {r['drjit_rate'] / r['other_width_rate']:.2f}"
         ),
     )
     _section(
