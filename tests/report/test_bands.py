@@ -120,3 +120,36 @@ def test_a_poorly_pinned_fit_gets_a_wide_band_but_keeps_its_axes(fitted) -> None
         _, shaded = plot_slices(table, wide)
     for a, b in zip(plain, shaded, strict=True):
         assert a.get_ylim() == b.get_ylim()
+
+
+def _stated(table, se_fraction: float):
+    """The table with stated standard errors ``se_fraction x fr`` (se_R, se_G, se_B)."""
+    import dataclasses
+
+    extra = dict(table.extra)
+    for c, name in enumerate(("se_R", "se_G", "se_B")):
+        extra[name] = se_fraction * table.rgb[:, c]
+    return dataclasses.replace(table, extra=extra)
+
+
+def test_a_fit_far_outside_its_stated_noise_gets_a_note_not_a_band(fitted) -> None:
+    """Stated errors of 0.01 % where the noise is 2 %: chi2_red ~ 1e5, the scaled band would
+    describe the misfit; the plot says so instead. Stated 2 %: chi2_red ~ 3, the band."""
+    from matplotlib.collections import PolyCollection
+
+    from gonio.report.bands import CHI2_RED_MAX, plotted_band
+    from gonio.report.plots import plot_slices
+
+    _, table = fitted
+    for se, drawn in ((1e-4, False), (0.02, True)):
+        t = _stated(table, se)
+        mat = fit(t, "abc", "m2", "hybrid", seed=1).material
+        chi2 = mat.provenance["uncertainty"]["chi2_red"]
+        assert (chi2 <= CHI2_RED_MAX) == drawn, chi2
+        band = plotted_band(mat, t.wi[:5], t.wo[:5])
+        assert isinstance(band, tuple) == drawn and isinstance(band, str) != drawn
+        _, axes = plot_slices(t, mat)
+        fills = [c for c in axes[0].collections if isinstance(c, PolyCollection)]
+        assert bool(fills) == drawn
+        labels = axes[0].get_legend_handles_labels()[1]
+        assert any("no band: \u03c7\u00b2red" in lb for lb in labels) != drawn

@@ -11,6 +11,9 @@ instead of CIELAB. ``tests/report/test_bands.py`` checks it against Monte Carlo 
 Parameters the fit marks unidentified (an exact ridge, along which fr does not change to
 first order) add nothing; the ΔE00 radii's widening along a ridge is not repeated here.
 Materials without such a record (bootstrap fits, colour tables, published fits) have none.
+A fit to stated standard errors that misses the data by far more than them (``chi2_red`` above
+:data:`CHI2_RED_MAX`) has its covariance scaled by ``chi2_red``; its band then describes the
+misfit, and the plots leave it out and say so (:attr:`FrBand.describes_fit`).
 """
 
 from __future__ import annotations
@@ -24,18 +27,31 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..color.uncertainty import search_jacobian
 
-__all__ = ["FrBand", "fr_band"]
+__all__ = ["CHI2_RED_MAX", "FrBand", "fr_band", "plotted_band"]
 
 Array = NDArray[np.float64]
 
 
+#: the most ``chi2_red`` (stated standard errors) at which a plot draws the band: beyond it
+#: the model misses the data by more than ~3x their noise, and a band scaled by ``chi2_red``
+#: describes the misfit rather than how well the data pin the parameters
+CHI2_RED_MAX = 10.0
+
+
 @dataclass(frozen=True)
 class FrBand:
-    """fr ``(N, 3)`` (1/sr), its standard deviation ``sd`` and the band's ``level``."""
+    """fr ``(N, 3)`` (1/sr), its standard deviation ``sd``, the band's ``level`` and the fit's
+    reduced chi-square against the table's stated standard errors (``None`` without them)."""
 
     fr: Array
     sd: Array
     level: float
+    chi2_red: float | None = None
+
+    @property
+    def describes_fit(self) -> bool:
+        """Whether the model fits within ~3x the stated noise (:data:`CHI2_RED_MAX`)."""
+        return self.chi2_red is None or self.chi2_red <= CHI2_RED_MAX
 
     @property
     def half_width(self) -> Array:
@@ -50,8 +66,9 @@ class FrBand:
         return self.fr + self.half_width
 
 
-def _search_record(material: Any) -> tuple[Array, NDArray[np.bool_], float] | None:
-    """``(Cov(z), log mask, level)`` from a material's delta-method record, or ``None``."""
+def _search_record(material: Any) -> tuple[Array, NDArray[np.bool_], float, Any] | None:
+    """``(Cov(z), log mask, level, chi2_red)`` of a material's delta-method record, or
+    ``None``."""
     rec = (getattr(material, "provenance", None) or {}).get("uncertainty") or {}
     cov, search = rec.get("cov_search"), rec.get("search")
     model = getattr(material, "model", None)
@@ -64,7 +81,8 @@ def _search_record(material: Any) -> tuple[Array, NDArray[np.bool_], float] | No
     params = rec.get("parameters") or {}
     ident = [bool((params.get(nm) or {}).get("identified", True)) for nm in model.flat_names()]
     cov = np.where(np.outer(ident, ident), cov, 0.0)  # an exact ridge leaves fr unchanged
-    return cov, np.array([s == "log10" for s in search]), float(rec.get("level", 0.95))
+    chi2 = rec.get("chi2_red") if str(rec.get("noise", "")).startswith("stated") else None
+    return cov, np.array([s == "log10" for s in search]), float(rec.get("level", 0.95)), chi2
 
 
 def fr_band(material: Any, wi: ArrayLike, wo: ArrayLike) -> FrBand | None:
@@ -73,7 +91,7 @@ def fr_band(material: Any, wi: ArrayLike, wo: ArrayLike) -> FrBand | None:
     found = _search_record(material)
     if found is None:
         return None
-    cov, log_mask, level = found
+    cov, log_mask, level, chi2 = found
     model = material.model
     wi, wo = np.asarray(wi, dtype=np.float64), np.asarray(wo, dtype=np.float64)
     free = np.flatnonzero(np.diag(cov) > 0)
@@ -84,4 +102,16 @@ def fr_band(material: Any, wi: ArrayLike, wo: ArrayLike) -> FrBand | None:
     jac = search_jacobian(material, log_mask, free, evaluate)
     var = np.einsum("knc,kl,lnc->nc", jac, cov[np.ix_(free, free)], jac)
     fr = evaluate(np.asarray(material.vector, dtype=np.float64)[None])[0]
-    return FrBand(fr, np.sqrt(np.maximum(var, 0.0)), level)
+    return FrBand(fr, np.sqrt(np.maximum(var, 0.0)), level, None if chi2 is None else float(chi2))
+
+
+def plotted_band(material: Any, wi: ArrayLike, wo: ArrayLike, weight: Any = 1.0) -> Any:
+    """What a plot draws: ``(lower, upper, level)`` of :func:`fr_band` times ``weight`` (e.g.
+    ``cos theta_i``), a note when the band would describe the misfit
+    (:attr:`FrBand.describes_fit`), or ``None`` (no delta-method record)."""
+    band = fr_band(material, wi, wo)
+    if band is None:
+        return None
+    if not band.describes_fit:
+        return f"no band: \u03c7\u00b2red {band.chi2_red:.1g} > {CHI2_RED_MAX:g}"
+    return band.lower * weight, band.upper * weight, band.level

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from ..atomic import atomic_write
 from ..directions import CAPTURE_THETA_R_LABEL, capture_theta_r, out_of_plane_deg
 from ..errors import GonioError
-from .bands import fr_band
+from .bands import plotted_band
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -280,7 +280,9 @@ def plot_slices(
                     ax.scatter(cx, fit[:, c], marker="x", s=10, linewidths=0.8, **kw)
                     continue
                 ax.plot(cx, fit[:, c], linestyle=style, linewidth=1.6, **kw)
-                if band is not None:  # the axes keep fitting the points and lines: a wide
+                if isinstance(band, str):  # a band that would describe the misfit
+                    ax.plot([], [], linestyle="none", label=f"{label} {name}: {band}")
+                elif band is not None:  # the axes keep fitting the points and lines: a wide
                     limits = ax.dataLim.frozen()  # band (a poorly pinned fit) would hide them
                     ax.fill_between(
                         cx, band[0][:, c], band[1][:, c], color=fcol, alpha=0.2, linewidth=0,
@@ -310,7 +312,8 @@ def _fitted_curves(
     """``(x, values (n, 3), band)`` of each material's line in one panel: on the dense grid of
     a sweep, at the capture's rows otherwise (``at_rows``: every material at every row).
     ``band``: ``(lower, upper, level)`` of :func:`~gonio.report.bands.fr_band` in the same
-    quantity, or ``None`` (no ``bands``, no covariance, or rows drawn as markers)."""
+    quantity, a note when the band would describe the misfit (``FrBand.describes_fit``), or
+    ``None`` (no ``bands``, no covariance, or rows drawn as markers)."""
     dense = _dense_sweep(table, cap) if cap.curve else None
     if dense is None:
         x, wi, wo = cap.values, table.wi[cap.rows], table.wo[cap.rows]
@@ -321,8 +324,7 @@ def _fitted_curves(
     weight = wi[:, 2:3] if quantity == "fr_cos" else 1.0
     out = []
     for m, v in zip(mats, values, strict=True):
-        band = fr_band(m, wi, wo) if bands and cap.curve else None
-        scaled = None if band is None else (band.lower * weight, band.upper * weight, band.level)
+        scaled = plotted_band(m, wi, wo, weight) if bands and cap.curve else None
         out.append((x, v * weight if dense is not None else v, scaled))
     return out
 
