@@ -17,7 +17,6 @@ Usage: ``python benchmarks/bench_batch.py [--limit 10] [--workers 1,2] [--popula
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -28,6 +27,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from record import write_result
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_NBRDF = HERE.parent.parent / "shared" / "data" / "nbrdf" / "merl"
@@ -160,10 +160,7 @@ def main() -> None:
         "cpu_count": os.cpu_count(),
         "platform": platform.platform(),
     }
-    (HERE / "results").mkdir(exist_ok=True)
-    path = HERE / "results" / "bench_batch.json"
-    path.write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {path}")
+    write_result("bench_batch", out)
     if not same:
         raise SystemExit("fits differ between worker counts: not reproducible")
 

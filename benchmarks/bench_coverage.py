@@ -29,7 +29,6 @@ speed claims. Run: ``.venv/bin/python benchmarks/bench_coverage.py [--replicates
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import tempfile
@@ -52,6 +51,7 @@ from gonio.render.plugins import mitsuba_bsdf_dict
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from record import write_result
 
 THETA_L = (0.0, -20.0, -30.0, -40.0)
 
@@ -243,9 +243,7 @@ def main() -> None:
         "machine": platform.platform(),
         "python": platform.python_version(),
     }
-    out = Path(__file__).parent / "results"
-    out.mkdir(exist_ok=True)
-    (out / "bench_coverage.json").write_text(json.dumps(results, indent=2) + "\n")
+    write_result("bench_coverage", results)
 
 
 if __name__ == "__main__":

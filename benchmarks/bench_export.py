@@ -20,7 +20,6 @@ Usage: ``python benchmarks/bench_export.py [--quick]`` (``--quick``: two materia
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import tempfile
@@ -36,6 +35,7 @@ from gonio.samples import SampleTable, capture_geometry
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from record import write_result
 
 NBRDF = [
     "blue-metallic-paint", "cc-ibiza-sunset", "gold-metallic-paint", "irid-flake-paint1",
@@ -145,11 +145,8 @@ def main() -> int:
                 )
                 row = {k: v for k, v in row.items() if k != "file"}
                 rows.append({"material": m.name, "export_s": seconds, "check": status, **row})
-    folder = Path(__file__).parent / "results"
-    folder.mkdir(exist_ok=True)
-    path = folder / "bench_export.json"
-    path.write_text(json.dumps({"benchmark": "export", "rows": rows}, indent=2) + "\n")
-    print(f"wrote {path}; {bad} file(s) refused by their library")
+    write_result("bench_export", {"benchmark": "export", "rows": rows})
+    print(f"{bad} file(s) refused by their library")
     return 1 if bad else 0
 
 

@@ -45,7 +45,6 @@ paper-sized table, ABC, M2).
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
 import sys
@@ -64,8 +63,8 @@ from gonio.samples import SampleTable, capture_geometry, in_plane_sweeps
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from record import write_result
 
-RESULTS = Path(__file__).parent / "results"
 GOLD_ABC = published_fit("abc", "gold-metallic-paint")
 BMP_ABC = published_fit("abc", "blue-metallic-paint")
 
@@ -387,24 +386,16 @@ def main() -> None:
         + ", ".join(f"{t:.2f} s" for t in ga_abc)
         + " (target < 1 s)"
     )
-    RESULTS.mkdir(exist_ok=True)
-    path = RESULTS / "bench_fit.json"
-    path.write_text(
-        json.dumps(
-            {
-                "machine": platform.platform(),
-                "seeds": seeds,
-                "bounds": args.bounds,
-                "tolerance": TOLERANCE,
-                "total_s": total,
-                "results": rows,
-                "ablation": ablations,
-            },
-            indent=2,
-            default=float,
-        )
-    )
-    print(f"wrote {path}")
+    doc = {
+        "machine": platform.platform(),
+        "seeds": seeds,
+        "bounds": args.bounds,
+        "tolerance": TOLERANCE,
+        "total_s": total,
+        "results": rows,
+        "ablation": ablations,
+    }
+    write_result("bench_fit", doc, default=float)
 
 
 def _print(rows: list[dict]) -> None:

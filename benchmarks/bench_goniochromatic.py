@@ -43,7 +43,6 @@ Usage: ``python benchmarks/bench_goniochromatic.py [--materials a,b] [--models x
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -63,8 +62,8 @@ from gonio.sources.spectral import GoniochromaticSpectrum, channel_weights, read
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from record import write_result
 
-RESULTS = Path(__file__).parent / "results"
 GCMS = Path(__file__).parents[1] / "examples" / "gcms_example.csv"
 SHARED = next(
     (
@@ -348,12 +347,8 @@ def main() -> None:
     report(rows, floors)
     if len(seeds) > 1:
         worst_over_seeds(rows)
-    RESULTS.mkdir(exist_ok=True)
-    out = RESULTS / "bench_goniochromatic.json"
     doc = {"rows": rows, "reciprocity_floor": floors, "noise_seeds": seeds}
-    doc["numpy"] = np.__version__
-    out.write_text(json.dumps(doc, indent=1))
-    print(f"wrote {out}")
+    write_result("bench_goniochromatic", {**doc, "numpy": np.__version__})
 
 
 if __name__ == "__main__":

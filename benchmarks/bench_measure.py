@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import platform
 import sys
 import tempfile
@@ -30,6 +29,7 @@ from gonio.measure.rig import Capture, Rig
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from record import write_result
 
 W, H = 6000, 4000
 
@@ -118,9 +118,7 @@ def main() -> None:
     ):
         print(f"{name:<34}{t:>10.3f}{t / t_base:>12.2f}")
     print(f"samples: {rows_out}; target < 1 s for extract: {'met' if t_half < 1 else 'MISSED'}")
-    out = Path(__file__).parent / "results"
-    out.mkdir(exist_ok=True)
-    (out / "bench_measure.json").write_text(json.dumps(results, indent=2) + "\n")
+    write_result("bench_measure", results)
 
 
 if __name__ == "__main__":

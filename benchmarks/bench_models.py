@@ -40,7 +40,6 @@ Usage: ``python benchmarks/bench_models.py [--population 100] [--samples 50000] 
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import time
@@ -56,9 +55,9 @@ from gonio.metrics import Target
 from gonio.models import MODELS, Geometry
 from gonio.packets import engine_packet_width, set_engine_packet_width
 
-RESULTS = Path(__file__).parent / "results"
 sys.path.insert(0, str(Path(__file__).parent))
-from allocator import steady_allocator  # noqa: E402
+from allocator import steady_allocator
+from record import write_result
 
 
 def _directions(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -266,20 +265,8 @@ def main() -> None:
             f"{abc['speedup_vs_numpy']:.1f}x numpy (target 30x: "
             f"{'met' if abc['speedup_vs_numpy'] >= 30 else 'NOT met'})"
         )
-    RESULTS.mkdir(exist_ok=True)
-    path = RESULTS / "bench_models.json"
-    path.write_text(
-        json.dumps(
-            {
-                "machine": platform.platform(),
-                "processor": platform.processor(),
-                "allocator": allocator,
-                "results": rows,
-            },
-            indent=2,
-        )
-    )
-    print(f"wrote {path}")
+    machine = {"machine": platform.platform(), "processor": platform.processor()}
+    write_result("bench_models", {**machine, "allocator": allocator, "results": rows})
 
 
 if __name__ == "__main__":

@@ -19,7 +19,6 @@ Usage: ``python benchmarks/bench_nm.py [--noise-seeds 3] [--points 1000] [--quic
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
 import sys
@@ -35,8 +34,8 @@ from gonio.samples import SampleTable, capture_geometry
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from record import write_result
 
-RESULTS = Path(__file__).parent / "results"
 CLOSE = 1e-3  # "ends at the hybrid's cost": within this relative margin
 
 
@@ -133,22 +132,9 @@ def main() -> None:
                 f"{close} of {len(ratios)}"
             )
     total = time.perf_counter() - t_all
-    RESULTS.mkdir(exist_ok=True)
-    path = RESULTS / "bench_nm.json"
-    path.write_text(
-        json.dumps(
-            {
-                "machine": platform.platform(),
-                "points": args.points,
-                "total_s": total,
-                "results": rows,
-                "summary": summary,
-            },
-            indent=2,
-            default=float,
-        )
-    )
-    print(f"total {total:.0f} s; wrote {path}")
+    print(f"total {total:.0f} s")
+    doc = {"machine": platform.platform(), "points": args.points, "total_s": total}
+    write_result("bench_nm", {**doc, "results": rows, "summary": summary}, default=float)
 
 
 if __name__ == "__main__":

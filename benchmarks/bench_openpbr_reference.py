@@ -32,6 +32,9 @@ import numpy as np
 from gonio.export.brdfs import TARGET_MODELS
 from gonio.export.openpbr import to_gltf_params, to_openpbr_params
 
+sys.path.insert(0, str(Path(__file__).parent))
+from record import write_result
+
 
 def generate(inputs: dict) -> tuple[str, str, dict]:
     """ESSL vertex and pixel code of ``open_pbr_surface`` and its public uniforms' values."""
@@ -168,11 +171,7 @@ def main() -> int:
             rows.append(
                 {"set": name, "model": model, "inputs": full, "median": med, "p5": p5, "p95": p95}
             )
-    folder = Path(__file__).parent / "results"
-    folder.mkdir(exist_ok=True)
-    path = folder / "bench_openpbr_reference.json"
-    path.write_text(json.dumps({"benchmark": "openpbr_reference", "rows": rows}, indent=2) + "\n")
-    print(f"wrote {path}")
+    write_result("bench_openpbr_reference", {"benchmark": "openpbr_reference", "rows": rows})
     return 0
 
 

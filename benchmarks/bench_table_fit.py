@@ -19,7 +19,6 @@ Usage: ``python benchmarks/bench_table_fit.py [--materials a,b] [--models x,y] [
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import time
@@ -39,8 +38,8 @@ from gonio.fit.color_table import fit_color_table, is_color_table
 from gonio.fit.table_projection import TableProjection, stacked_bvls
 from gonio.material import Material
 from gonio.models import get_model
+from record import write_result
 
-RESULTS = Path(__file__).parent / "results"
 MATERIALS = ("pearl-paint", "cc-ibiza-sunset", "satin-rosaline", "irid-flake-paint1", "gcms")
 MODELS = (
     "abc_rgb",
@@ -154,11 +153,8 @@ def main() -> None:
     models = args.models.split(",")
     rows = run(args.materials.split(","), models, max(1, args.repeat), not args.no_bvls)
     report(rows)
-    RESULTS.mkdir(exist_ok=True)
-    out = RESULTS / "bench_table_fit.json"
     meta = {"numpy": np.__version__, "machine": platform.machine(), "python": sys.version}
-    out.write_text(json.dumps({"rows": rows, **meta}, indent=1))
-    print(f"wrote {out}")
+    write_result("bench_table_fit", {"rows": rows, **meta})
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ Usage: ``python benchmarks/bench_thin_film.py [--films 3000] [--fixed 8] [--seed
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -27,8 +26,8 @@ from gonio.models import thin_film as tf
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from record import write_result
 
-RESULTS = Path(__file__).parent / "results"
 BANDS = ((0.0, 0.3), (0.3, 0.43), (0.43, 0.6), (0.6, 0.8), (0.8, 1.0))
 
 
@@ -109,10 +108,7 @@ def main() -> None:
             f"{row['fixed_p99']:9.2e}"
         )
     print(f"mean orders (TF.7): {used.mean():.2f} of {tf.ORDERS}")
-    RESULTS.mkdir(exist_ok=True)
-    path = RESULTS / "bench_thin_film.json"
-    path.write_text(json.dumps({"fixed_orders": args.fixed, "rows": rows}, indent=1))
-    print(f"wrote {path}")
+    write_result("bench_thin_film", {"fixed_orders": args.fixed, "rows": rows})
 
 
 if __name__ == "__main__":

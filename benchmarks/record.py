@@ -9,10 +9,11 @@ from typing import Any
 RESULTS = Path(__file__).parent / "results"
 
 
-def write_result(name: str, data: Any) -> Path:
-    """Write ``data`` as ``results/<name>.json`` (indented, one trailing newline) and say so."""
+def write_result(name: str, data: Any, default: Any = None) -> Path:
+    """Write ``data`` as ``results/<name>.json`` (indented, one trailing newline) and say so;
+    ``default``: ``json.dumps``'s, for values it cannot serialise (numpy scalars)."""
     RESULTS.mkdir(exist_ok=True)
     path = RESULTS / f"{name}.json"
-    path.write_text(json.dumps(data, indent=2) + "\n")
+    path.write_text(json.dumps(data, indent=2, default=default) + "\n")
     print(f"wrote {path}")
     return path
