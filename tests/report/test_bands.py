@@ -39,6 +39,8 @@ def test_band_matches_monte_carlo_draws_of_the_covariance(fitted) -> None:
     np.testing.assert_allclose(band.sd, fr.std(axis=0), rtol=0.08)
     assert np.all(band.lower < band.fr) and np.all(band.upper > band.fr)
     assert np.all(band.sd > 0)
+    whole = fr_band(mat, table.wi, table.wo)  # every sample: a thin band (docs/uncertainty.md)
+    assert np.max(whole.half_width / whole.fr) < 0.01
 
 
 def test_no_band_without_a_delta_method_record(fitted) -> None:
