@@ -2,9 +2,9 @@
 
 Dr.Jit's LLVM backend compiles every kernel for packets of its CPU's vector width (8 float32
 lanes with AVX2). The fitting engine's kernels run faster on packets of two vectors (16 lanes:
-1.2-1.4x on every model but ``thin_film``, whose packed lanes gain nothing,
-``benchmarks/bench_models.py``, which times both), while Mitsuba's path
-tracing renders slower on them (``benchmarks/bench_render.py --packet-width 16``).
+1.03-1.8x on every model but ``thin_film``, whose packed lanes gain nothing, in 83 of the 84
+timings of six ``benchmarks/bench_models.py`` runs on 2026-12-23, which time both), while
+Mitsuba's path tracing renders slower on them (``benchmarks/bench_render.py --packet-width 16``).
 So the engine sets the width around its own evaluations (:func:`engine_packets`) and restores
 it. drjit 1.5 sets the width only in its C++ library (``jit_llvm_set_target``), reached here by
 ``ctypes``; a build without the symbols keeps its own width and everything works as before.
@@ -32,9 +32,10 @@ __all__ = [
 ]
 
 #: LLVM packet width of the fitting engine's kernels where Dr.Jit picks 8 lanes (AVX2): 16,
-#: two vectors per instruction, measured 1.2-1.4x faster on the models here (thin_film: 1x)
-#: (``benchmarks/bench_models.py``, which times both); Mitsuba renders keep Dr.Jit's own width
-#: (16 lanes render ~1.3x slower, ``benchmarks/bench_render.py --packet-width 16``)
+#: two vectors per instruction, measured 1.03-1.8x faster on the models here (thin_film:
+#: 0.95-1.02x; ``benchmarks/bench_models.py``, which times both); Mitsuba renders keep
+#: Dr.Jit's own width (16 lanes render ~1.3x slower, ``benchmarks/bench_render.py
+#: --packet-width 16``)
 WIDE_PACKET = 16
 
 

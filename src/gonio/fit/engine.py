@@ -34,7 +34,7 @@ population, on tables of at least ``_RANK_MIN_SAMPLES`` samples). No value chang
 sums of such a model are accumulated in the engine's sample order.
 
 Packets: the engine's kernels are compiled for :func:`gonio.packets.engine_packet_width` lanes
-(16 where Dr.Jit picks 8, i.e. AVX2: two vectors per instruction, 1.2-1.4x faster here but
+(16 where Dr.Jit picks 8, i.e. AVX2: two vectors per instruction, 1.03-1.8x faster here but
 for thin_film, ``benchmarks/bench_models.py``); the width is set around each evaluation
 (:func:`gonio.packets.engine_packets`) and restored, so Mitsuba renders keep Dr.Jit's own.
 
