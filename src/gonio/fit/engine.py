@@ -252,7 +252,7 @@ class DrJitCost:
             cols += tcols
         elif tcols:
             self._terms = self.ops.row_table(np.stack(tcols, axis=1).astype(np.float64), F)
-        self._scalars = self.ops.row_table(np.stack(cols, axis=1).astype(np.float64), F)
+        self._lane_row = self.ops.row_table(np.stack(cols, axis=1).astype(np.float64), F)
         self._row_len = len(cols)
 
     def _order_lanes(self, wi: Array, wo: Array) -> None:
@@ -304,7 +304,7 @@ class DrJitCost:
         (:meth:`_lane_tables`), ``upper`` from them, the vectors by one gather each (unused
         ones cost nothing)."""
         dr, g = self.dr, self._samples
-        row = self.ops.gather_rows(self._scalars, s, self._row_len)
+        row = self.ops.gather_rows(self._lane_row, s, self._row_len)
         scalars: dict[str, Any] = dict.fromkeys(_SCALARS)
         scalars.update(zip(self._fields, row, strict=False))
         vectors = {f: tuple(dr.gather(type(c), c, s) for c in getattr(g, f)) for f in _VECTORS}
