@@ -317,16 +317,18 @@ def _fitted_curves(
     dense = _dense_sweep(table, cap) if cap.curve else None
     if dense is None:
         x, wi, wo = cap.values, table.wi[cap.rows], table.wo[cap.rows]
-        values = [fit[cap.rows] for fit in at_rows]
     else:
         x, wi, wo = dense
-        values = [m.evaluate(wi, wo) for m in mats]
     weight = wi[:, 2:3] if quantity == "fr_cos" else 1.0
-    out = []
-    for m, v in zip(mats, values, strict=True):
-        scaled = plotted_band(m, wi, wo, weight) if bands and cap.curve else None
-        out.append((x, v * weight if dense is not None else v, scaled))
-    return out
+    values = (
+        [fit[cap.rows] for fit in at_rows]  # already in the quantity
+        if dense is None
+        else [m.evaluate(wi, wo) * weight for m in mats]
+    )
+    return [
+        (x, v, plotted_band(m, wi, wo, weight) if bands and cap.curve else None)
+        for m, v in zip(mats, values, strict=True)
+    ]
 
 
 def _dense_sweep(
