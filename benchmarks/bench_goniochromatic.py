@@ -36,8 +36,14 @@ writes ``benchmarks/results/bench_goniochromatic.json`` with the per-geometry Δ
 table draws none: it is fitted once and its rows repeated) and adds
 a table of the worst ΔE00 mean / max over the draws, with the model whose worst max is least.
 
+``--line A`` adds, per fit, the ΔE00 along one aspecular line: the geometries ``I as A`` for
+``I`` = 20, 22.5, ... 60 deg (``--line -15``: the line ``theta_h`` = 7.5 deg through 45as-15,
+``theta_d = I + 7.5``; the in-plane sweeps reach it up to ``I`` = 40), and a table of each
+model's mean and max ΔE00 over the noise draws at every ``I``: where along the line a fit
+leaves the truth, and whether by bias (the mean) or noise (the spread).
+
 Usage: ``python benchmarks/bench_goniochromatic.py [--materials a,b] [--models x,y]
-[--truth raw|reciprocal|both] [--noise-seed N | A-B | A,B,...]``
+[--truth raw|reciprocal|both] [--noise-seed N | A-B | A,B,...] [--line A]``
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from gonio.color import compare_colors, geometry_vectors, material_colors, reciprocity_defect
+from gonio.color.geometry import AngleGeometry
 from gonio.color.multiangle import MultiAngleColors
 from gonio.color.tables import synthetic_colors
 from gonio.directions import half_diff_from_vectors
@@ -105,11 +112,12 @@ class _SpectrumAsMaterial:
         return self.spectrum.beta(wi, wo, self.wl.wavelengths) @ self.weights / np.pi
 
 
-def gcms_truth() -> tuple[Any, MultiAngleColors]:
-    """The GCMS example as a linear-sRGB table and its generating spectrum's E2194 colours."""
+def gcms_truth(geometries: Any = "astm-e2194") -> tuple[Any, MultiAngleColors]:
+    """The GCMS example as a linear-sRGB table and its generating spectrum's colours at
+    ``geometries`` (default ASTM E2194)."""
     spectral = read_gcms_csv(GCMS)
     table = spectral.to_rgb(illuminant="D65", space="srgb")
-    return table, synthetic_colors(spectral, "astm-e2194")
+    return table, synthetic_colors(spectral, geometries)
 
 
 def neural_truth(name: str) -> Material:
@@ -124,19 +132,26 @@ def neural_truth(name: str) -> Material:
 
 
 def truth_of(
-    name: str, truth: str = "raw", noise_seed: int = 0
+    name: str, truth: str = "raw", noise_seed: int = 0, geometries: Any = "astm-e2194"
 ) -> tuple[Any, MultiAngleColors, str]:
-    """``(in-plane table, truth colours, channel space)`` of one benchmark material; ``truth``
-    ``"reciprocal"``: table and colours of its reciprocal part (Eq. RC.1). ``noise_seed``
-    draws the table's 2 % noise (the GCMS file is its own sweeps: not redrawn)."""
+    """``(in-plane table, truth colours at geometries, channel space)`` of one benchmark
+    material; ``truth`` ``"reciprocal"``: table and colours of its reciprocal part (Eq. RC.1).
+    ``noise_seed`` draws the table's 2 % noise (the GCMS file is its own sweeps: not redrawn)."""
     if name == "gcms":  # reciprocal spectrum: both truths are the same
-        table, colors = gcms_truth()
+        table, colors = gcms_truth(geometries)
         return table, colors, "srgb_linear"
     mat = neural_truth(name)
     if truth == "reciprocal":
         mat = reciprocal_material(mat)
     table = sample_material(mat, geometry="in-plane", noise=0.02, seed=noise_seed)
-    return table, material_colors(mat), mat.channels
+    return table, material_colors(mat, geometries), mat.channels
+
+
+def line_geometries(aspecular: float) -> tuple[AngleGeometry, ...]:
+    """The geometries ``I as A`` for ``I`` = 20, 22.5, ... 60 deg whose detector is above the
+    horizon (``--line``)."""
+    incidences = np.arange(20.0, 60.0 + 1e-9, 2.5)
+    return tuple(AngleGeometry(i, aspecular) for i in incidences if abs(i - aspecular) < 89.0)
 
 
 def reciprocity_floor(name: str) -> dict[str, Any]:
@@ -165,7 +180,11 @@ def table_reach(table: Any, geos: Any) -> dict[str, list[Any]]:
 
 
 def run(
-    materials: list[str], models: list[str], truths: list[str], noise_seed: int = 0
+    materials: list[str],
+    models: list[str],
+    truths: list[str],
+    noise_seed: int = 0,
+    line: float | None = None,
 ) -> list[dict[str, Any]]:
     rows = []
     for name in materials:
@@ -174,16 +193,16 @@ def run(
                 rows += [{**r, "truth": kind} for r in rows if r["material"] == name]
                 continue
             if name == "gcms":  # its own sweeps, no noise drawn: the same fits for every seed
-                key = (kind, tuple(models))
+                key = (kind, tuple(models), line)
                 if key not in _GCMS_ROWS:
-                    _GCMS_ROWS[key] = fit_all(name, models, kind, noise_seed)
+                    _GCMS_ROWS[key] = fit_all(name, models, kind, noise_seed, line)
                 rows += [dict(r) for r in _GCMS_ROWS[key]]
                 continue
-            rows += fit_all(name, models, kind, noise_seed)
+            rows += fit_all(name, models, kind, noise_seed, line)
     return [{**r, "noise_seed": noise_seed} for r in rows]
 
 
-_GCMS_ROWS: dict[tuple[str, tuple[str, ...]], list[dict[str, Any]]] = {}
+_GCMS_ROWS: dict[tuple[str, tuple[str, ...], float | None], list[dict[str, Any]]] = {}
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -217,6 +236,23 @@ def worst_over_seeds(rows: list[dict[str, Any]]) -> None:
         radius_coverage([r for r in rows if r["truth"] == kind], models)
 
 
+def line_report(rows: list[dict[str, Any]]) -> None:
+    """Per truth and material: each model's ΔE00 along the ``--line`` geometries, the mean
+    over the noise draws and (with more than one draw) the max."""
+    seeds = sorted({r["noise_seed"] for r in rows})
+    for kind in dict.fromkeys(r["truth"] for r in rows):
+        for mat in dict.fromkeys(r["material"] for r in rows):
+            rs = [r for r in rows if (r["truth"], r["material"]) == (kind, mat)]
+            geos = rs[0]["line"]["geometries"]
+            print(f"\nΔE00 along {geos[0]} .. {geos[-1]}: {mat}, truth {kind}, seeds {seeds}")
+            print(f"{'I (deg)':18s}" + "".join(f"{g.split('as')[0]:>6s}" for g in geos))
+            for m in dict.fromkeys(r["model"] for r in rs):
+                de = np.array([r["line"]["dE00"] for r in rs if r["model"] == m])
+                print(f"{m + ' mean':18s}" + "".join(f"{v:6.2f}" for v in de.mean(axis=0)))
+                if len(de) > 1:
+                    print(f"{m + ' max':18s}" + "".join(f"{v:6.2f}" for v in de.max(axis=0)))
+
+
 def radius_coverage(rows: list[dict[str, Any]], models: list[str]) -> None:
     """How often each model's own 95 % ΔE00 radius holds the truth's colour, over materials
     and noise draws: at the geometries the table holds, and at the extrapolated ones."""
@@ -233,15 +269,19 @@ def radius_coverage(rows: list[dict[str, Any]], models: list[str]) -> None:
         print(f"    {m:14s} {cells[0]} / {cells[1]}")
 
 
-def fit_all(name: str, models: list[str], kind: str, noise_seed: int = 0) -> list[dict[str, Any]]:
-    """Every model fitted to ``name``'s in-plane table of truth ``kind``, judged in colour."""
+def fit_all(
+    name: str, models: list[str], kind: str, noise_seed: int = 0, line: float | None = None
+) -> list[dict[str, Any]]:
+    """Every model fitted to ``name``'s in-plane table of truth ``kind``, judged in colour
+    (and along the aspecular ``line``, if given)."""
     table, truth, channels = truth_of(name, kind, noise_seed)
+    on_line = None if line is None else truth_of(name, kind, noise_seed, line_geometries(line))[1]
     outside = [d > 0.5 for d in table_reach(table, truth.geometries)["table_distance_deg"]]
     fit_one(table, truth, channels, "abc")  # warm-up: imports and compiled kernels are not fit time
     abc_s = fit_one(table, truth, channels, "abc")["fit_s"] if "abc" not in models else None
     rows = []
     for model in models:
-        row = {"material": name, "truth": kind, **fit_one(table, truth, channels, model)}
+        row = {"material": name, "truth": kind, **fit_one(table, truth, channels, model, on_line)}
         rows.append({**row, "extrapolated": outside})
         r = rows[-1]
         abc_s = r["fit_s"] if model == "abc" else abc_s
@@ -255,8 +295,15 @@ def fit_all(name: str, models: list[str], kind: str, noise_seed: int = 0) -> lis
     return rows
 
 
-def fit_one(table: Any, truth: MultiAngleColors, channels: str, model: str) -> dict[str, Any]:
-    """One model's fit of ``table`` and its E2194 colours against ``truth``."""
+def fit_one(
+    table: Any,
+    truth: MultiAngleColors,
+    channels: str,
+    model: str,
+    on_line: MultiAngleColors | None = None,
+) -> dict[str, Any]:
+    """One model's fit of ``table`` and its E2194 colours against ``truth`` (and its colours
+    along a line of geometries against ``on_line``)."""
     t0 = time.perf_counter()
     if "_table" in model:  # variable projection over the shape (Eq. CT.2)
         res = fit_color_table(table, model, seed=1)  # the model's default_smoothness
@@ -269,7 +316,12 @@ def fit_one(table: Any, truth: MultiAngleColors, channels: str, model: str) -> d
     cmp = compare_colors(truth, material_colors(fitted))
     color = (res.material.provenance.get("uncertainty") or {}).get("color") or {}
     radius = [float(g["dE00"]) for g in color.get("geometries", [])] or None
+    line = None
+    if on_line is not None:
+        along = compare_colors(on_line, material_colors(fitted, on_line.geometries))
+        line = {"geometries": [g.name for g in on_line.geometries], "dE00": along.de00.tolist()}
     return {
+        "line": line,
         "model": model,
         "n_samples": len(table),
         "m2": float(fun),
@@ -337,16 +389,22 @@ def main() -> None:
     ap.add_argument(
         "--noise-seed", default="0", help="seed(s) of the tables' 2 %% noise: N, A-B or A,B,..."
     )
+    ap.add_argument(
+        "--line", type=float, default=None, help="aspecular A (deg): ΔE00 along I as A, I 20..60"
+    )
     args = ap.parse_args()
     print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     materials = args.materials.split(",")
     truths = ["raw", "reciprocal"] if args.truth == "both" else [args.truth]
     floors = {name: reciprocity_floor(name) for name in materials}
     seeds = parse_seeds(args.noise_seed)
-    rows = [r for seed in seeds for r in run(materials, args.models.split(","), truths, seed)]
+    models = args.models.split(",")
+    rows = [r for seed in seeds for r in run(materials, models, truths, seed, args.line)]
     report(rows, floors)
     if len(seeds) > 1:
         worst_over_seeds(rows)
+    if args.line is not None:
+        line_report(rows)
     doc = {"rows": rows, "reciprocity_floor": floors, "noise_seeds": seeds}
     write_result("bench_goniochromatic", {**doc, "numpy": np.__version__})
 
