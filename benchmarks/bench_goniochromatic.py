@@ -51,6 +51,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -81,6 +82,21 @@ SHARED = next(
     Path("shared-data-not-found"),
 )
 MATERIALS = ("cc-ibiza-sunset", "irid-flake-paint1", "pearl-paint", "satin-rosaline", "gcms")
+#: ``--materials`` set names: the issue's stated materials, and the 15 other colour-changing,
+#: iridescent, satin and effect ("vch") paints of the RGL fits in ../shared/data, which no
+#: model's knots or smoothness were chosen on (a held-out check of the stated figures)
+MATERIAL_SETS = {
+    "stated": MATERIALS,
+    "rgl-effect": (
+        *(f"cc-{n}" for n in ("amber-citrine", "blue-agat", "green-malachite")),
+        *(f"cc-{n}" for n in ("iris-purple-gem", "nothern-aurora")),
+        "irid-flake-paint2",
+        *(f"satin-{n}" for n in ("blue", "gold", "purple", "white")),
+        *(f"vch-{n}" for n in ("dragon-eye-red", "frozen-amethyst", "golden-yellow")),
+        *(f"vch-{n}" for n in ("silk-blue", "ultra-pink")),
+    ),
+}
+PAPER_THETA_I = (0.0, 20.0, 30.0, 40.0)  #: the paper's in-plane sweeps (deg; ``--theta-i``)
 MODELS = (
     "abc",
     "ggx",
@@ -132,18 +148,23 @@ def neural_truth(name: str) -> Material:
 
 
 def truth_of(
-    name: str, truth: str = "raw", noise_seed: int = 0, geometries: Any = "astm-e2194"
+    name: str,
+    truth: str = "raw",
+    noise_seed: int = 0,
+    geometries: Any = "astm-e2194",
+    theta_i: tuple[float, ...] = PAPER_THETA_I,
 ) -> tuple[Any, MultiAngleColors, str]:
     """``(in-plane table, truth colours at geometries, channel space)`` of one benchmark
     material; ``truth`` ``"reciprocal"``: table and colours of its reciprocal part (Eq. RC.1).
-    ``noise_seed`` draws the table's 2 % noise (the GCMS file is its own sweeps: not redrawn)."""
+    ``noise_seed`` draws the table's 2 % noise, ``theta_i`` its sweeps' incidences (deg; the
+    GCMS file is its own sweeps: neither applies)."""
     if name == "gcms":  # reciprocal spectrum: both truths are the same
         table, colors = gcms_truth(geometries)
         return table, colors, "srgb_linear"
     mat = neural_truth(name)
     if truth == "reciprocal":
         mat = reciprocal_material(mat)
-    table = sample_material(mat, geometry="in-plane", noise=0.02, seed=noise_seed)
+    table = sample_material(mat, geometry="in-plane", theta_i=theta_i, noise=0.02, seed=noise_seed)
     return table, material_colors(mat, geometries), mat.channels
 
 
@@ -154,12 +175,12 @@ def line_geometries(aspecular: float) -> tuple[AngleGeometry, ...]:
     return tuple(AngleGeometry(i, aspecular) for i in incidences if abs(i - aspecular) < 89.0)
 
 
-def reciprocity_floor(name: str) -> dict[str, Any]:
+def reciprocity_floor(name: str, theta_i: tuple[float, ...] = PAPER_THETA_I) -> dict[str, Any]:
     """ΔE00 of ``f(wi, wo)`` against ``f(wo, wi)`` per E2194 geometry (Eq. RC.2), and where
     the in-plane table has the geometry (:func:`table_reach`)."""
     mat = _SpectrumAsMaterial(read_gcms_csv(GCMS)) if name == "gcms" else neural_truth(name)
     d = reciprocity_defect(mat)
-    reach = table_reach(truth_of(name, "raw")[0], d.geometries)
+    reach = table_reach(truth_of(name, "raw", theta_i=theta_i)[0], d.geometries)
     names = [g.name for g in d.geometries]
     return {"geometries": names, "dE00": d.de00.tolist(), **d.summary(), **reach}
 
@@ -179,12 +200,20 @@ def table_reach(table: Any, geos: Any) -> dict[str, list[Any]]:
     return {"table_distance_deg": dist.tolist(), "own_orientation_in_table": own.tolist()}
 
 
+@dataclass(frozen=True)
+class Options:
+    """What every fit of a run shares: the sweeps' incidences (deg) and the ``--line``."""
+
+    theta_i: tuple[float, ...] = PAPER_THETA_I
+    line: float | None = None
+
+
 def run(
     materials: list[str],
     models: list[str],
     truths: list[str],
     noise_seed: int = 0,
-    line: float | None = None,
+    opts: Options = Options(),
 ) -> list[dict[str, Any]]:
     rows = []
     for name in materials:
@@ -193,16 +222,16 @@ def run(
                 rows += [{**r, "truth": kind} for r in rows if r["material"] == name]
                 continue
             if name == "gcms":  # its own sweeps, no noise drawn: the same fits for every seed
-                key = (kind, tuple(models), line)
+                key = (kind, tuple(models), opts)
                 if key not in _GCMS_ROWS:
-                    _GCMS_ROWS[key] = fit_all(name, models, kind, noise_seed, line)
+                    _GCMS_ROWS[key] = fit_all(name, models, kind, noise_seed, opts)
                 rows += [dict(r) for r in _GCMS_ROWS[key]]
                 continue
-            rows += fit_all(name, models, kind, noise_seed, line)
+            rows += fit_all(name, models, kind, noise_seed, opts)
     return [{**r, "noise_seed": noise_seed} for r in rows]
 
 
-_GCMS_ROWS: dict[tuple[str, tuple[str, ...], float | None], list[dict[str, Any]]] = {}
+_GCMS_ROWS: dict[tuple[str, tuple[str, ...], Options], list[dict[str, Any]]] = {}
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -253,6 +282,40 @@ def line_report(rows: list[dict[str, Any]]) -> None:
                     print(f"{m + ' max':18s}" + "".join(f"{v:6.2f}" for v in de.max(axis=0)))
 
 
+def reach_summary(rows: list[dict[str, Any]]) -> None:
+    """Per truth and material, the model whose worst ΔE00 max over the noise draws is least:
+    its worst mean, and its worst max at the geometries the table holds and at those it does
+    not (nearest sample > 0.5 deg: extrapolated); then how many materials meet max <= 2 on
+    each side (the issue's target, which the paper's sweeps reach only on the first)."""
+    for kind in dict.fromkeys(r["truth"] for r in rows):
+        print(f"\nBest model per material, worst over the noise draws; truth: {kind}")
+        print(
+            f"{'material':20s}{'model':13s}{'mean':>6s}{'max in table':>14s}{'extrapolated':>14s}"
+        )
+        met: dict[bool, list[bool]] = {False: [], True: []}
+        for mat in dict.fromkeys(r["material"] for r in rows):
+            side: dict[str, np.ndarray] = {}  # model -> (max in table, max outside, mean)
+            for r in (r for r in rows if (r["truth"], r["material"]) == (kind, mat)):
+                de, out = np.array(r["dE00"]), np.array(r["extrapolated"], bool)
+                now = [de[~out].max(initial=0.0), de[out].max(initial=0.0), r["dE00_mean"]]
+                side[r["model"]] = np.maximum(side.get(r["model"], 0.0), now)
+            best = min(side, key=lambda m: (side[m][:2].max(), side[m][2]))
+            inside, outside_max, mean = side[best]
+            geos = next(r for r in rows if r["material"] == mat)
+            outside = [
+                g for g, o in zip(geos["geometries"], geos["extrapolated"], strict=True) if o
+            ]
+            out_txt = f"{outside_max:6.2f} {','.join(outside)}" if outside else "     -"
+            print(f"{mat:20s}{best:13s}{mean:6.2f}{inside:14.2f}    {out_txt}")
+            met[False].append(inside <= 2.0)
+            if outside:
+                met[True].append(outside_max <= 2.0)
+        print(
+            f"  max <= 2.0 in the table: {sum(met[False])} of {len(met[False])} materials; "
+            f"at the extrapolated geometries: {sum(met[True])} of {len(met[True])}"
+        )
+
+
 def radius_coverage(rows: list[dict[str, Any]], models: list[str]) -> None:
     """How often each model's own 95 % ΔE00 radius holds the truth's colour, over materials
     and noise draws: at the geometries the table holds, and at the extrapolated ones."""
@@ -270,12 +333,15 @@ def radius_coverage(rows: list[dict[str, Any]], models: list[str]) -> None:
 
 
 def fit_all(
-    name: str, models: list[str], kind: str, noise_seed: int = 0, line: float | None = None
+    name: str, models: list[str], kind: str, noise_seed: int = 0, opts: Options = Options()
 ) -> list[dict[str, Any]]:
     """Every model fitted to ``name``'s in-plane table of truth ``kind``, judged in colour
-    (and along the aspecular ``line``, if given)."""
-    table, truth, channels = truth_of(name, kind, noise_seed)
-    on_line = None if line is None else truth_of(name, kind, noise_seed, line_geometries(line))[1]
+    (and along the aspecular ``opts.line``, if given)."""
+    table, truth, channels = truth_of(name, kind, noise_seed, theta_i=opts.theta_i)
+    on_line = None
+    if opts.line is not None:
+        line = line_geometries(opts.line)
+        on_line = truth_of(name, kind, noise_seed, line, opts.theta_i)[1]
     outside = [d > 0.5 for d in table_reach(table, truth.geometries)["table_distance_deg"]]
     fit_one(table, truth, channels, "abc")  # warm-up: imports and compiled kernels are not fit time
     abc_s = fit_one(table, truth, channels, "abc")["fit_s"] if "abc" not in models else None
@@ -383,7 +449,16 @@ def report(rows: list[dict[str, Any]], floors: dict[str, dict[str, Any]]) -> Non
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--materials", default=",".join(MATERIALS))
+    ap.add_argument(
+        "--materials",
+        default="stated",
+        help=f"names or sets ({', '.join(MATERIAL_SETS)}), comma-separated",
+    )
+    ap.add_argument(
+        "--theta-i",
+        default=",".join(f"{t:g}" for t in PAPER_THETA_I),
+        help="incidences (deg) of the in-plane sweeps (default: the paper's)",
+    )
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--truth", choices=("raw", "reciprocal", "both"), default="both")
     ap.add_argument(
@@ -394,18 +469,20 @@ def main() -> None:
     )
     args = ap.parse_args()
     print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
-    materials = args.materials.split(",")
+    materials = [m for v in args.materials.split(",") for m in MATERIAL_SETS.get(v, (v,))]
     truths = ["raw", "reciprocal"] if args.truth == "both" else [args.truth]
-    floors = {name: reciprocity_floor(name) for name in materials}
+    opts = Options(tuple(float(v) for v in args.theta_i.split(",")), args.line)
+    floors = {name: reciprocity_floor(name, opts.theta_i) for name in materials}
     seeds = parse_seeds(args.noise_seed)
     models = args.models.split(",")
-    rows = [r for seed in seeds for r in run(materials, models, truths, seed, args.line)]
+    rows = [r for seed in seeds for r in run(materials, models, truths, seed, opts)]
     report(rows, floors)
     if len(seeds) > 1:
         worst_over_seeds(rows)
+    reach_summary(rows)
     if args.line is not None:
         line_report(rows)
-    doc = {"rows": rows, "reciprocity_floor": floors, "noise_seeds": seeds}
+    doc = {"rows": rows, "reciprocity_floor": floors, "noise_seeds": seeds, "theta_i": opts.theta_i}
     write_result("bench_goniochromatic", {**doc, "numpy": np.__version__})
 
 
