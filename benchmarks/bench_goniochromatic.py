@@ -42,8 +42,18 @@ a table of the worst ΔE00 mean / max over the draws, with the model whose worst
 model's mean and max ΔE00 over the noise draws at every ``I``: where along the line a fit
 leaves the truth, and whether by bias (the mean) or noise (the spread).
 
-Usage: ``python benchmarks/bench_goniochromatic.py [--materials a,b] [--models x,y]
-[--truth raw|reciprocal|both] [--noise-seed N | A-B | A,B,...] [--line A]``
+``--materials`` takes names and the sets of :data:`MATERIAL_SETS`: ``stated`` (the default:
+the materials above) and ``rgl-effect`` (15 more colour-changing, iridescent, satin and effect
+paints of the RGL fits, on which no model's knots or smoothness were chosen: a held-out check).
+``--theta-i`` sets the sweeps' incidences (default the paper's 0, 20, 30, 40 deg; adding 45
+puts 45as-15 and 45as110 in the table). The run ends with, per material, the model whose worst
+max over the draws is least inside the table's ``(theta_h, theta_d)`` reach, and the one
+least at the extrapolated geometries (:func:`gonio.color.tables.geometry_coverage`, the rule
+``gonio fit`` reports), and how many materials meet max <= 2 on each side.
+
+Usage: ``python benchmarks/bench_goniochromatic.py [--materials stated,rgl-effect,a,b]
+[--models x,y] [--truth raw|reciprocal|both] [--noise-seed N | A-B | A,B,...] [--line A]
+[--theta-i 0,20,30,40,45]``
 """
 
 from __future__ import annotations
@@ -60,7 +70,7 @@ import numpy as np
 from gonio.color import compare_colors, geometry_vectors, material_colors, reciprocity_defect
 from gonio.color.geometry import AngleGeometry
 from gonio.color.multiangle import MultiAngleColors
-from gonio.color.tables import synthetic_colors
+from gonio.color.tables import geometry_coverage, synthetic_colors
 from gonio.directions import half_diff_from_vectors
 from gonio.errors import GonioError
 from gonio.fit import fit
@@ -283,33 +293,35 @@ def line_report(rows: list[dict[str, Any]]) -> None:
 
 
 def reach_summary(rows: list[dict[str, Any]]) -> None:
-    """Per truth and material, the model whose worst ΔE00 max over the noise draws is least:
-    its worst mean, and its worst max at the geometries the table holds and at those it does
-    not (nearest sample > 0.5 deg: extrapolated); then how many materials meet max <= 2 on
-    each side (the issue's target, which the paper's sweeps reach only on the first)."""
+    """Per truth and material, at the geometries inside the table's ``(theta_h, theta_d)``
+    reach and at those outside it (extrapolated; :func:`gonio.color.tables.geometry_coverage`,
+    the rule ``gonio fit`` reports), the model whose worst ΔE00 max over the noise
+    draws there is least, with that max (and, in the table, its worst mean); then how many
+    materials meet max <= 2 on each side (the issue's target, which the paper's sweeps reach
+    only on the first)."""
     for kind in dict.fromkeys(r["truth"] for r in rows):
         print(f"\nBest model per material, worst over the noise draws; truth: {kind}")
-        print(
-            f"{'material':20s}{'model':13s}{'mean':>6s}{'max in table':>14s}{'extrapolated':>14s}"
-        )
+        print(f"{'material':20s}{'in the table: model':>20s}{'mean':>6s}{'max':>6s}", end="")
+        print(f"{'extrapolated: model':>22s}{'max':>6s}  geometries")
         met: dict[bool, list[bool]] = {False: [], True: []}
         for mat in dict.fromkeys(r["material"] for r in rows):
-            side: dict[str, np.ndarray] = {}  # model -> (max in table, max outside, mean)
+            worst: dict[str, np.ndarray] = {}  # model -> (max in table, max outside, mean)
             for r in (r for r in rows if (r["truth"], r["material"]) == (kind, mat)):
                 de, out = np.array(r["dE00"]), np.array(r["extrapolated"], bool)
                 now = [de[~out].max(initial=0.0), de[out].max(initial=0.0), r["dE00_mean"]]
-                side[r["model"]] = np.maximum(side.get(r["model"], 0.0), now)
-            best = min(side, key=lambda m: (side[m][:2].max(), side[m][2]))
-            inside, outside_max, mean = side[best]
-            geos = next(r for r in rows if r["material"] == mat)
+                worst[r["model"]] = np.maximum(worst.get(r["model"], 0.0), now)
+            first = next(r for r in rows if r["material"] == mat)
             outside = [
-                g for g, o in zip(geos["geometries"], geos["extrapolated"], strict=True) if o
+                g for g, o in zip(first["geometries"], first["extrapolated"], strict=True) if o
             ]
-            out_txt = f"{outside_max:6.2f} {','.join(outside)}" if outside else "     -"
-            print(f"{mat:20s}{best:13s}{mean:6.2f}{inside:14.2f}    {out_txt}")
-            met[False].append(inside <= 2.0)
+            inside = min(worst, key=lambda m: (worst[m][0], worst[m][2]))
+            line = f"{mat:20s}{inside:>20s}{worst[inside][2]:6.2f}{worst[inside][0]:6.2f}"
+            met[False].append(worst[inside][0] <= 2.0)
             if outside:
-                met[True].append(outside_max <= 2.0)
+                beyond = min(worst, key=lambda m: (worst[m][1], worst[m][2]))
+                line += f"{beyond:>22s}{worst[beyond][1]:6.2f}  {','.join(outside)}"
+                met[True].append(worst[beyond][1] <= 2.0)
+            print(line)
         print(
             f"  max <= 2.0 in the table: {sum(met[False])} of {len(met[False])} materials; "
             f"at the extrapolated geometries: {sum(met[True])} of {len(met[True])}"
@@ -318,7 +330,8 @@ def reach_summary(rows: list[dict[str, Any]]) -> None:
 
 def radius_coverage(rows: list[dict[str, Any]], models: list[str]) -> None:
     """How often each model's own 95 % ΔE00 radius holds the truth's colour, over materials
-    and noise draws: at the geometries the table holds, and at the extrapolated ones."""
+    and noise draws: at the geometries inside the table's reach, and at the extrapolated ones
+    (:func:`gonio.color.tables.geometry_coverage`)."""
     print("  the fit's 95 % ΔE00 radius holds the truth (in the table / extrapolated):")
     for m in models:
         held: dict[bool, list[bool]] = {False: [], True: []}
@@ -342,7 +355,7 @@ def fit_all(
     if opts.line is not None:
         line = line_geometries(opts.line)
         on_line = truth_of(name, kind, noise_seed, line, opts.theta_i)[1]
-    outside = [d > 0.5 for d in table_reach(table, truth.geometries)["table_distance_deg"]]
+    outside = [c == "extrapolated" for c in geometry_coverage(table, truth.geometries)]
     fit_one(table, truth, channels, "abc")  # warm-up: imports and compiled kernels are not fit time
     abc_s = fit_one(table, truth, channels, "abc")["fit_s"] if "abc" not in models else None
     rows = []

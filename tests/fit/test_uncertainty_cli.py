@@ -121,3 +121,33 @@ def test_bad_bootstrap_arguments(extra, match, tmp_path) -> None:
     assert res.exit_code == 2, res.output
     assert match in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_extrapolated_geometries_come_with_what_to_measure(fitted, tmp_path) -> None:
+    """The advice names the sweeps' incidences, and a sweep at that incidence holds the
+    geometry: a table with it no longer extrapolates there."""
+    from gonio.color.tables import geometry_coverage, measurement_advice
+    from gonio.material import sample_material
+    from gonio.report import write_report
+
+    table, out, _ = fitted
+    prov = load_material(out).provenance
+    beyond = prov["coverage"]["extrapolated_geometries"]
+    assert beyond
+    advice = measurement_advice(beyond)
+    res = runner.invoke(app, ["eval", str(out), str(table)])
+    assert advice in " ".join(res.stdout.split()), res.stdout
+    page = write_report([load_material(out)], read_table(table), tmp_path / "r").read_text()
+    assert "T" + advice[1:] in html.unescape(page)
+    assert measurement_advice(["45as-15", "15as-45", "45as110"]).startswith(
+        "to measure them: in-plane sweeps at θi = 15°, 45°,"
+    )
+    assert measurement_advice([]) == ""
+    mat = load_material("nbrdf:pearl-paint")
+    paper = sample_material(mat, geometry="in-plane")
+    plus = sample_material(mat, geometry="in-plane", theta_i=(0.0, 20.0, 30.0, 40.0, 45.0))
+    names = ["45as-15", "45as15", "45as25", "45as45", "45as75", "45as110"]
+    before = dict(zip(names, geometry_coverage(paper), strict=True))
+    after = dict(zip(names, geometry_coverage(plus), strict=True))
+    assert before["45as-15"] == "extrapolated" and after["45as-15"] == "measured"
+    assert before["45as110"] == "interpolated" and after["45as110"] == "measured"

@@ -64,6 +64,8 @@ def print_intervals(provenance: Mapping[str, Any], out: Console = console) -> No
 
 def print_coverage(provenance: Mapping[str, Any], out: Console = console) -> None:
     """Which E2194 geometries lie beyond the fitted data, and a table's cells without data."""
+    from ..color.tables import measurement_advice
+
     cov = provenance.get("coverage") or {}
     if not cov:
         return
@@ -74,6 +76,8 @@ def print_coverage(provenance: Mapping[str, Any], out: Console = console) -> Non
     if between:
         text += f"; between sweeps or captures: {', '.join(between)}"
     out.print(text, highlight=False)
+    if beyond:
+        out.print(f"  {measurement_advice(beyond)}", highlight=False)
     if "table_cells" in cov:
         n, k = cov["table_cells"], cov["table_cells_with_data"]
         out.print(

@@ -27,7 +27,14 @@ from .colorimetry import ColorSpace, color_space, xyz_to_lab
 from .geometry import AngleGeometry, geometry_vectors, parse_geometries
 from .multiangle import MultiAngleColors
 
-__all__ = ["NEIGHBOURS", "geometry_coverage", "rig_coverage", "spectral_colors", "table_colors"]
+__all__ = [
+    "NEIGHBOURS",
+    "geometry_coverage",
+    "measurement_advice",
+    "rig_coverage",
+    "spectral_colors",
+    "table_colors",
+]
 
 Array = NDArray[np.float64]
 NEIGHBOURS = 4
@@ -237,3 +244,18 @@ def geometry_coverage(
         "extrapolated" if not i else "measured" if m else "interpolated"
         for m, i in zip(measured, inside, strict=True)
     ]
+
+
+def measurement_advice(names: Sequence[str]) -> str:
+    """What to measure so that the geometries ``names`` (``IasA``) are no longer extrapolated:
+    an in-plane sweep at each incidence ``I`` holds ``I as A`` (``theta_r = I - A``); on the
+    cylinder rig ``gonio plan`` proposes the lamp angles. Empty for no names."""
+    if not names:
+        return ""
+    geos = parse_geometries(list(names))
+    incidences = ", ".join(f"{i:g}°" for i in sorted({g.illumination_deg for g in geos}))
+    listed = ",".join(g.name for g in geos)
+    return (
+        f"to measure them: in-plane sweeps at θi = {incidences}, or on the cylinder the "
+        f"captures that `gonio plan RIG --geometries {listed}` proposes"
+    )

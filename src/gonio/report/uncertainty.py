@@ -46,11 +46,16 @@ def _color_rows(rec: Mapping[str, Any], label: str) -> str:
 
 def _coverage_note(cov: Mapping[str, Any]) -> str:
     """Where the fitted data reach (``provenance["coverage"]``, :mod:`gonio.fit.diagnostics`)."""
+    from ..color.tables import measurement_advice
+
     if not cov:
         return ""
     beyond = cov.get("extrapolated_geometries") or []
     text = "E2194 geometries beyond the fitted data's (θh, θd) reach (extrapolated): "
     text += ", ".join(beyond) if beyond else "none"
+    if beyond:
+        advice = measurement_advice(beyond)
+        text += f". {advice[0].upper()}{advice[1:]}"
     if "table_cells" in cov:
         n, k = cov["table_cells"], cov["table_cells_with_data"]
         text += f". Colour table: {k} of {n} cells have data, {n - k} follow the smoothness alone"
