@@ -254,24 +254,31 @@ def parse_seeds(text: str) -> list[int]:
 
 def worst_over_seeds(rows: list[dict[str, Any]]) -> None:
     """Per truth: the worst ΔE00 mean and max of each model over the noise draws; ``*`` marks
-    the model whose worst max is least (the one to trust on an unseen draw)."""
+    the model whose worst max is least (the one to trust on an unseen draw); then on how many
+    materials that model meets the issue's target (worst max <= 2, worst mean <= 1)."""
     seeds = sorted({r["noise_seed"] for r in rows})
     models = list(dict.fromkeys(r["model"] for r in rows))
     for kind in dict.fromkeys(r["truth"] for r in rows):
         print(f"\nWorst ΔE00 (mean / max) over noise seeds {seeds}; truth: {kind}")
         print(f"{'material':18s}" + "".join(f"{m:>16s}" for m in models))
-        for mat in dict.fromkeys(r["material"] for r in rows):
+        met: list[str] = []
+        materials = list(dict.fromkeys(r["material"] for r in rows))
+        for mat in materials:
             cells = {}
             for m in models:
                 rs = [r for r in rows if (r["material"], r["truth"], r["model"]) == (mat, kind, m)]
                 cells[m] = (max(r["dE00_mean"] for r in rs), max(r["dE00_max"] for r in rs))
             best = min(cells, key=lambda m: (cells[m][1], cells[m][0]))
+            met += [mat] if cells[best][0] <= 1.0 and cells[best][1] <= 2.0 else []
             print(
                 f"{mat:18s}"
                 + "".join(
                     f"{a:8.2f}/{b:6.2f}{'*' if m == best else ' '}" for m, (a, b) in cells.items()
                 )
             )
+        missed = ", ".join(m for m in materials if m not in met) or "none"
+        print(f"  the * model meets mean <= 1, max <= 2 on {len(met)} of {len(materials)}")
+        print(f"  materials (missed: {missed})")
         radius_coverage([r for r in rows if r["truth"] == kind], models)
 
 
