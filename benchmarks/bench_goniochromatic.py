@@ -42,6 +42,10 @@ a table of the worst ΔE00 mean / max over the draws, with the model whose worst
 model's mean and max ΔE00 over the noise draws at every ``I``: where along the line a fit
 leaves the truth, and whether by bias (the mean) or noise (the spread).
 
+``--geometries astm-e2539`` judges the fits at ASTM E2539's eleven geometries (E2194's six
+plus the 15 deg illumination set of interference pigments; the fits' ΔE00 radii are stated
+at E2194 only).
+
 ``--materials`` takes names and the sets of :data:`MATERIAL_SETS`: ``stated`` (the default:
 the materials above) and ``rgl-effect`` (15 more colour-changing, iridescent, satin and effect
 paints of the RGL fits, on which no model's knots or smoothness were chosen: a held-out check).
@@ -53,7 +57,7 @@ least at the extrapolated geometries (:func:`gonio.color.tables.geometry_coverag
 
 Usage: ``python benchmarks/bench_goniochromatic.py [--materials stated,rgl-effect,a,b]
 [--models x,y] [--truth raw|reciprocal|both] [--noise-seed N | A-B | A,B,...] [--line A]
-[--theta-i 0,20,30,40,45]``
+[--theta-i 0,20,30,40,45] [--geometries astm-e2539]``
 """
 
 from __future__ import annotations
@@ -68,7 +72,7 @@ from typing import Any
 import numpy as np
 
 from gonio.color import compare_colors, geometry_vectors, material_colors, reciprocity_defect
-from gonio.color.geometry import AngleGeometry
+from gonio.color.geometry import GEOMETRY_SETS, AngleGeometry
 from gonio.color.multiangle import MultiAngleColors
 from gonio.color.tables import geometry_coverage, synthetic_colors
 from gonio.directions import half_diff_from_vectors
@@ -120,6 +124,16 @@ MODELS = (
     "abc_table2f",
     "ggx_table2f",
 )
+
+
+@dataclass(frozen=True)
+class Options:
+    """What every fit of a run shares: the sweeps' incidences (deg), the ``--line`` and the
+    multi-angle geometries the fits are judged at (``--geometries``)."""
+
+    theta_i: tuple[float, ...] = PAPER_THETA_I
+    line: float | None = None
+    geometries: str = "astm-e2194"
 
 
 class _SpectrumAsMaterial:
@@ -185,12 +199,12 @@ def line_geometries(aspecular: float) -> tuple[AngleGeometry, ...]:
     return tuple(AngleGeometry(i, aspecular) for i in incidences if abs(i - aspecular) < 89.0)
 
 
-def reciprocity_floor(name: str, theta_i: tuple[float, ...] = PAPER_THETA_I) -> dict[str, Any]:
-    """ΔE00 of ``f(wi, wo)`` against ``f(wo, wi)`` per E2194 geometry (Eq. RC.2), and where
-    the in-plane table has the geometry (:func:`table_reach`)."""
+def reciprocity_floor(name: str, opts: Options = Options()) -> dict[str, Any]:
+    """ΔE00 of ``f(wi, wo)`` against ``f(wo, wi)`` per geometry (Eq. RC.2), and where the
+    in-plane table has the geometry (:func:`table_reach`)."""
     mat = _SpectrumAsMaterial(read_gcms_csv(GCMS)) if name == "gcms" else neural_truth(name)
-    d = reciprocity_defect(mat)
-    reach = table_reach(truth_of(name, "raw", theta_i=theta_i)[0], d.geometries)
+    d = reciprocity_defect(mat, opts.geometries)
+    reach = table_reach(truth_of(name, "raw", theta_i=opts.theta_i)[0], d.geometries)
     names = [g.name for g in d.geometries]
     return {"geometries": names, "dE00": d.de00.tolist(), **d.summary(), **reach}
 
@@ -208,14 +222,6 @@ def table_reach(table: Any, geos: Any) -> dict[str, list[Any]]:
     )
     own = np.degrees(ang.min(axis=1)) < 0.1
     return {"table_distance_deg": dist.tolist(), "own_orientation_in_table": own.tolist()}
-
-
-@dataclass(frozen=True)
-class Options:
-    """What every fit of a run shares: the sweeps' incidences (deg) and the ``--line``."""
-
-    theta_i: tuple[float, ...] = PAPER_THETA_I
-    line: float | None = None
 
 
 def run(
@@ -347,7 +353,8 @@ def radius_coverage(rows: list[dict[str, Any]], models: list[str]) -> None:
                 for de, rad, out in zip(
                     r["dE00"], r["dE00_radius"], r["extrapolated"], strict=True
                 ):
-                    held[out].append(de <= rad)
+                    if rad is not None:  # radii are stated at E2194 only
+                        held[out].append(de <= rad)
         cells = [f"{np.mean(v):4.0%} of {len(v):3d}" if v else "   -      " for v in held.values()]
         print(f"    {m:14s} {cells[0]} / {cells[1]}")
 
@@ -357,7 +364,7 @@ def fit_all(
 ) -> list[dict[str, Any]]:
     """Every model fitted to ``name``'s in-plane table of truth ``kind``, judged in colour
     (and along the aspecular ``opts.line``, if given)."""
-    table, truth, channels = truth_of(name, kind, noise_seed, theta_i=opts.theta_i)
+    table, truth, channels = truth_of(name, kind, noise_seed, opts.geometries, opts.theta_i)
     on_line = None
     if opts.line is not None:
         line = line_geometries(opts.line)
@@ -399,9 +406,10 @@ def fit_one(
         fun = res.fun
     seconds = time.perf_counter() - t0
     fitted = Material(res.material.model, res.material.params, channels=channels)
-    cmp = compare_colors(truth, material_colors(fitted))
+    cmp = compare_colors(truth, material_colors(fitted, truth.geometries))
     color = (res.material.provenance.get("uncertainty") or {}).get("color") or {}
-    radius = [float(g["dE00"]) for g in color.get("geometries", [])] or None
+    by_name = {g["name"]: float(g["dE00"]) for g in color.get("geometries", [])}  # E2194 only
+    radius = [by_name.get(g.name) for g in truth.geometries] if by_name else None
     line = None
     if on_line is not None:
         along = compare_colors(on_line, material_colors(fitted, on_line.geometries))
@@ -423,10 +431,19 @@ def fit_one(
     }
 
 
+def geo_set(rows: list[dict[str, Any]]) -> str:
+    """The rows' geometries, by their set's name when they are one."""
+    names = rows[0]["geometries"]
+    for key, geos in GEOMETRY_SETS.items():
+        if names == [g.name for g in geos]:
+            return key.upper()
+    return ",".join(names)
+
+
 def report(rows: list[dict[str, Any]], floors: dict[str, dict[str, Any]]) -> None:
     """Reciprocity floors, then per truth a ΔE00 mean/max table: materials down, models
     across; the best model marked ``*``."""
-    print("\nReciprocity floor: ΔE00 of f(wi, wo) against f(wo, wi) at ASTM E2194")
+    print("\nReciprocity floor: ΔE00 of f(wi, wo) against f(wo, wi) at each geometry")
     geos = next(iter(floors.values()))["geometries"]
     print(f"{'material':18s}" + "".join(f"{g:>9s}" for g in geos) + "     mean      max")
     for mat, f in floors.items():
@@ -443,7 +460,9 @@ def report(rows: list[dict[str, Any]], floors: dict[str, dict[str, Any]]) -> Non
     models = list(dict.fromkeys(r["model"] for r in rows))
     for kind in dict.fromkeys(r["truth"] for r in rows):
         seed = rows[0]["noise_seed"]
-        print(f"\nΔE00 (mean / max) at ASTM E2194, predicted from in-plane fits; truth: {kind}")
+        print(
+            f"\nΔE00 (mean / max) at {geo_set(rows)}, predicted from in-plane fits; truth: {kind}"
+        )
         print(f"(noise seed {seed})")
         print(f"{'material':18s}" + "".join(f"{m:>16s}" for m in models))
         for mat in dict.fromkeys(r["material"] for r in rows):
@@ -485,14 +504,19 @@ def main() -> None:
         "--noise-seed", default="0", help="seed(s) of the tables' 2 %% noise: N, A-B or A,B,..."
     )
     ap.add_argument(
+        "--geometries",
+        default="astm-e2194",
+        help="judge at these: astm-e2194 (default), astm-e2539 (adds 15 deg illumination), ...",
+    )
+    ap.add_argument(
         "--line", type=float, default=None, help="aspecular A (deg): ΔE00 along I as A, I 20..60"
     )
     args = ap.parse_args()
     print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     materials = [m for v in args.materials.split(",") for m in MATERIAL_SETS.get(v, (v,))]
     truths = ["raw", "reciprocal"] if args.truth == "both" else [args.truth]
-    opts = Options(tuple(float(v) for v in args.theta_i.split(",")), args.line)
-    floors = {name: reciprocity_floor(name, opts.theta_i) for name in materials}
+    opts = Options(tuple(float(v) for v in args.theta_i.split(",")), args.line, args.geometries)
+    floors = {name: reciprocity_floor(name, opts) for name in materials}
     seeds = parse_seeds(args.noise_seed)
     models = args.models.split(",")
     rows = [r for seed in seeds for r in run(materials, models, truths, seed, opts)]
