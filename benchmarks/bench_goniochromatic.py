@@ -395,8 +395,8 @@ def fit_one(
     model: str,
     on_line: MultiAngleColors | None = None,
 ) -> dict[str, Any]:
-    """One model's fit of ``table`` and its E2194 colours against ``truth`` (and its colours
-    along a line of geometries against ``on_line``)."""
+    """One model's fit of ``table`` and its colours against ``truth`` at the truth's
+    geometries (and along a line of geometries against ``on_line``)."""
     t0 = time.perf_counter()
     if "_table" in model:  # variable projection over the shape (Eq. CT.2)
         res = fit_color_table(table, model, seed=1)  # the model's default_smoothness
