@@ -66,6 +66,7 @@ import argparse
 import sys
 import time
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -185,11 +186,24 @@ def truth_of(
     if name == "gcms":  # reciprocal spectrum: both truths are the same
         table, colors = gcms_truth(geometries)
         return table, colors, "srgb_linear"
-    mat = neural_truth(name)
-    if truth == "reciprocal":
-        mat = reciprocal_material(mat)
+    mat = truth_material(name, truth)
     table = sample_material(mat, geometry="in-plane", theta_i=theta_i, noise=0.02, seed=noise_seed)
     return table, material_colors(mat, geometries), mat.channels
+
+
+@cache
+def truth_material(name: str, truth: str = "raw") -> Material:
+    """The neural BRDF ``name`` (``truth`` ``"reciprocal"``: its reciprocal part), loaded once
+    per run, not once per noise draw and table."""
+    mat = neural_truth(name)
+    return reciprocal_material(mat) if truth == "reciprocal" else mat
+
+
+def truth_colors(name: str, truth: str, geometries: Any) -> MultiAngleColors:
+    """The truth's colours at ``geometries``, without a table (:func:`truth_of`'s second item)."""
+    if name == "gcms":
+        return synthetic_colors(read_gcms_csv(GCMS), geometries)
+    return material_colors(truth_material(name, truth), geometries)
 
 
 def line_geometries(aspecular: float) -> tuple[AngleGeometry, ...]:
@@ -368,7 +382,7 @@ def fit_all(
     on_line = None
     if opts.line is not None:
         line = line_geometries(opts.line)
-        on_line = truth_of(name, kind, noise_seed, line, opts.theta_i)[1]
+        on_line = truth_colors(name, kind, line)
     outside = [c == "extrapolated" for c in geometry_coverage(table, truth.geometries)]
     fit_one(table, truth, channels, "abc")  # warm-up: imports and compiled kernels are not fit time
     abc_s = fit_one(table, truth, channels, "abc")["fit_s"] if "abc" not in models else None
