@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from gonio.color import delta_e00, material_colors
+from gonio.color.geometry import GEOMETRY_SETS
 from gonio.data import published_fit
 from gonio.fit import fit, make_bounds
 from gonio.fit.diagnostics import bootstrap_fit
@@ -66,11 +67,14 @@ def paper_rig() -> Rig:
 
 def _intervals(rec: dict[str, Any], cov: Any) -> dict[str, Any]:
     par = rec["parameters"].values()
+    geometries = rec["color"].get("geometries")
     return {
         "cov": np.asarray(cov),
         "lower": np.array([p["lower"] for p in par]),
         "upper": np.array([p["upper"] for p in par]),
-        "de00": np.array([g["dE00"] for g in rec["color"]["geometries"]]),
+        "de00": np.array([g["dE00"] for g in geometries])
+        if geometries
+        else np.full(len(GEOMETRY_SETS["astm-e2194"]), np.nan),  # a misfit: a note, no radii
     }
 
 
@@ -93,6 +97,7 @@ def replicate(material: Material, k: int, args: argparse.Namespace, tmp: Path) -
     t3 = time.perf_counter()
     prov = res.material.provenance
     unc = prov["uncertainty"]
+    colors = material_colors(res.material)
     methods = {"delta": _intervals(unc, unc["cov_search"])}
     if args.bootstrap:
         boot = bootstrap_fit(res, table, args.bootstrap, seed=k)
@@ -103,8 +108,8 @@ def replicate(material: Material, k: int, args: argparse.Namespace, tmp: Path) -
     return {
         "x": res.x,
         "methods": methods,
-        "lab": np.array([[g["L"], g["a"], g["b"]] for g in unc["color"]["geometries"]]),
-        "geometries": [g["name"] for g in unc["color"]["geometries"]],
+        "lab": colors.lab,
+        "geometries": [g.name for g in colors.geometries],
         "chi2_red": unc["chi2_red"],
         "median_rel_error": float(np.median(np.abs(table.rgb - truth_fr) / truth_fr)),
         "median_rel_se": float(np.median(se / truth_fr)),
@@ -143,19 +148,30 @@ def summarise(reps: list[dict[str, Any]], material: Material, method: str) -> di
     for g, name in enumerate(reps[0]["geometries"]):
         d_true = delta_e00(np.broadcast_to(lab_true[g], labs[:, g].shape), labs[:, g])
         d_mean = delta_e00(lab_others[:, g], labs[:, g])
+        has = np.isfinite(radii[:, g])  # fits above CHI2_RED_MAX have no radius
         colour[name] = {
-            "median_radius": float(np.median(radii[:, g])),
-            "cover_mean": float(np.mean(d_mean <= radii[:, g])),
-            "cover_truth": float(np.mean(d_true <= radii[:, g])),
+            "median_radius": float(np.median(radii[has, g])) if has.any() else None,
+            "cover_mean": float(np.mean(d_mean[has] <= radii[has, g])) if has.any() else None,
+            "cover_truth": float(np.mean(d_true[has] <= radii[has, g])) if has.any() else None,
+            "with_radius": int(has.sum()),
             "median_dE00_to_truth": float(np.median(d_true)),
         }
     totals = {
         "parameters_cover_mean": float(np.mean([p["cover_mean"] for p in params.values()])),
         "parameters_cover_truth": float(np.mean([p["cover_truth"] for p in params.values()])),
-        "colour_cover_mean": float(np.mean([c["cover_mean"] for c in colour.values()])),
-        "colour_cover_truth": float(np.mean([c["cover_truth"] for c in colour.values()])),
+        "colour_cover_mean": _mean([c["cover_mean"] for c in colour.values()]),
+        "colour_cover_truth": _mean([c["cover_truth"] for c in colour.values()]),
     }
     return {"parameters": params, "colour": colour, **totals}
+
+
+def _mean(values: list[float | None]) -> float | None:
+    kept = [v for v in values if v is not None]
+    return float(np.mean(kept)) if kept else None
+
+
+def _pct(v: float | None, width: int) -> str:
+    return f"{'no radius':>{width}}" if v is None else f"{v:>{width}.0%}"
 
 
 def print_tables(method: str, summary: dict[str, Any]) -> None:
@@ -174,14 +190,16 @@ def print_tables(method: str, summary: dict[str, Any]) -> None:
         f"{'ΔE00 to truth':>15}"
     )
     for name, c in summary["colour"].items():
+        radius = "-" if c["median_radius"] is None else f"{c['median_radius']:.3g}"
         print(
-            f"{name:<10}{c['median_radius']:>12.3g}{c['cover_mean']:>12.0%}"
-            f"{c['cover_truth']:>13.0%}{c['median_dE00_to_truth']:>15.3g}"
+            f"{name:<10}{radius:>12}{_pct(c['cover_mean'], 12)}{_pct(c['cover_truth'], 13)}"
+            f"{c['median_dE00_to_truth']:>15.3g}"
         )
     print(
         f"all parameters: cover mean {summary['parameters_cover_mean']:.0%}, cover truth "
         f"{summary['parameters_cover_truth']:.0%}; all geometries: cover mean "
-        f"{summary['colour_cover_mean']:.0%}, cover truth {summary['colour_cover_truth']:.0%}"
+        f"{_pct(summary['colour_cover_mean'], 0)}, cover truth "
+        f"{_pct(summary['colour_cover_truth'], 0)} (radii of fits with chi2_red <= 10 only)"
     )
 
 

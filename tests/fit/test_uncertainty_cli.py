@@ -36,12 +36,13 @@ def _noisy(model: str, params, points: int = 25, seed: int = 2) -> SampleTable:
 @pytest.fixture(scope="module")
 def fitted(tmp_path_factory) -> tuple[Path, Path, dict]:
     """`gonio fit --bootstrap 12 --json` of a Ward table with alpha bounded below its truth
-    (so a bound warning is due)."""
+    0.2 (so a bound warning is due), close enough that the model still fits within ~3x the
+    noise (chi2_red ~ 8; at 0.15 it is ~ 48 and the fit gets no ΔE00 radii)."""
     d = tmp_path_factory.mktemp("unc")
     table = _noisy("ward", WARD).write(d / "t.csv")
     out = d / "m.json"
     args = ["fit", str(table), "--model", "ward", "--metric", "m2", "--optimizer", "hybrid"]
-    args += ["--engine", "numpy", "--bounds", "alpha=0.01:0.15", "--bootstrap", "12"]
+    args += ["--engine", "numpy", "--bounds", "alpha=0.01:0.18", "--bootstrap", "12"]
     res = runner.invoke(app, [*args, "--bootstrap-seed", "4", "-o", str(out), "--json"])
     assert res.exit_code == 0, res.output
     return table, out, json.loads(res.stdout)
@@ -60,8 +61,8 @@ def test_fit_json_and_material_carry_both_intervals(fitted) -> None:
     for name, p in prov["uncertainty"]["parameters"].items():
         assert p["lower"] <= p["value"] <= p["upper"], name
     alpha = prov["uncertainty"]["parameters"]["alpha"]
-    assert alpha["at_bound"] and (alpha["lower"], alpha["upper"]) == (0.01, 0.15)
-    assert any(w.startswith("alpha = 0.15 ends at its upper bound") for w in prov["warnings"])
+    assert alpha["at_bound"] and (alpha["lower"], alpha["upper"]) == (0.01, 0.18)
+    assert any(w.startswith("alpha = 0.18 ends at its upper bound") for w in prov["warnings"])
     assert summary["warnings"] == prov["warnings"]
 
 
@@ -151,3 +152,45 @@ def test_extrapolated_geometries_come_with_what_to_measure(fitted, tmp_path) -> 
     after = dict(zip(names, geometry_coverage(plus), strict=True))
     assert before["45as-15"] == "extrapolated" and after["45as-15"] == "measured"
     assert before["45as110"] == "interpolated" and after["45as110"] == "measured"
+
+
+def test_a_model_that_misses_its_data_gets_a_note_instead_of_radii(tmp_path) -> None:
+    """ABC on the in-plane sweeps of a measured paint (the neural gold-metallic-paint) whose
+    se_R/G/B are its 1 % noise: chi2_red ~ 1e4, far above 10. The record, `gonio fit` and
+    `gonio eval` then say why there is no ΔE00 radius (a radius from the covariance scaled by
+    chi2_red describes the misfit: 7.6-212 ΔE00 in the demo) and warn; the bootstrap still gives
+    radii. Ward on its own noisy table keeps its radii and has no such warning."""
+    import dataclasses
+
+    from gonio.material import sample_material
+
+    nbrdf = load_material("nbrdf:gold-metallic-paint")
+    paint = sample_material(nbrdf, points=60, noise=0.01, seed=3)
+    extra = {f"se_{c}": 0.01 * paint.rgb[:, k] for k, c in enumerate("RGB")}
+    tables = {
+        "abc": dataclasses.replace(paint, extra=extra),
+        "ward": _noisy("ward", WARD),
+    }
+    common = ["--metric", "m2", "--optimizer", "hybrid", "--engine", "numpy", "--json"]
+    records = {}
+    for model, extra_args in (("abc", ["--bootstrap", "8"]), ("ward", [])):
+        table = tables[model].write(tmp_path / f"{model}.csv")
+        out = tmp_path / f"{model}.json"
+        args = ["fit", str(table), "--model", model, *common, *extra_args, "-o", str(out)]
+        res = runner.invoke(app, args)
+        assert res.exit_code == 0, res.output
+        records[model] = load_material(out).provenance
+    misfit, own = records["abc"], records["ward"]
+    assert misfit["uncertainty"]["chi2_red"] > 100 and own["uncertainty"]["chi2_red"] < 10
+    note = misfit["uncertainty"]["color"]
+    assert "geometries" not in note and note["note"].startswith("no ΔE00 radius")
+    assert any(w.startswith("the model misses the data") for w in misfit["warnings"])
+    assert not any(w.startswith("the model misses the data") for w in own["warnings"])
+    assert len(own["uncertainty"]["color"]["geometries"]) == 6
+    boot = misfit["bootstrap"]["color"]["geometries"]
+    assert len(boot) == 6 and all(np.isfinite(g["dE00"]) for g in boot)
+    res = runner.invoke(app, ["eval", str(tmp_path / "abc.json"), str(tmp_path / "abc.csv")])
+    assert res.exit_code == 0, res.output
+    flat = " ".join(res.output.split())
+    assert "no ΔE00 radius: the model misses the data" in flat
+    assert "ΔE00 at 95% (bootstrap)" in flat

@@ -16,7 +16,11 @@
   the unit cube of the search space whose standard error exceeds ``RIDGE_SPAN`` (5 %) of the
   range (ABC's ``A`` against ``eta``: the Fresnel term is nearly flat, so the three ``A`` and
   ``eta`` move together). The parameters correlated with it beyond 0.7 (it carries half their
-  variance) are named.
+  variance) are named;
+* **misfit**: a fit to stated standard errors whose ``chi2_red`` exceeds
+  :data:`~gonio.fit.uncertainty.CHI2_RED_MAX` (the model misses the data by more than ~3x their
+  noise): its intervals are scaled by ``chi2_red`` and describe the misfit, and it gets no ΔE00
+  radii (:func:`uncertainty_record`).
 """
 
 from __future__ import annotations
@@ -29,7 +33,13 @@ from numpy.typing import NDArray
 from ..errors import GonioError
 from ..models import Model
 from .problem import FitProblem
-from .uncertainty import AT_BOUND, ParameterUncertainty, parameter_covariance, profile_points
+from .uncertainty import (
+    AT_BOUND,
+    CHI2_RED_MAX,
+    ParameterUncertainty,
+    parameter_covariance,
+    profile_points,
+)
 
 __all__ = [
     "RIDGE_SPAN",
@@ -192,8 +202,23 @@ def fit_warnings(
     out += geometry_warnings(problem, x)
     out += specular_warnings(problem.model, problem, x, unc)
     if unc is not None:
-        out += ridge_warnings(unc)
+        out += ridge_warnings(unc) + misfit_warnings(unc)
     return out
+
+
+def misfit_warnings(unc: ParameterUncertainty) -> list[str]:
+    """The model misses the data by more than their stated noise (:attr:`~ParameterUncertainty.
+    misfit`): what that does to the intervals and the colour radii."""
+    if unc.misfit is None:
+        return []
+    rms = float(np.sqrt(unc.misfit))
+    return [
+        f"the model misses the data by chi2_red = {unc.misfit:.3g} against their stated "
+        f"standard errors (residuals ~{rms:.3g}x the noise, above {CHI2_RED_MAX:g}): the "
+        "intervals are scaled by it and describe the misfit, and no ΔE00 radii are given. "
+        "The fit's ΔE00 against the data (gonio eval) is its colour error; if the stated "
+        "errors are too small instead, --bootstrap N gives radii from the data's spread"
+    ]
 
 
 # ---------------------------------------------------------------------- provenance
@@ -229,9 +254,22 @@ def uncertainty_record(
     except GonioError as exc:  # Err: not a sum of squares
         return {"method": None, "note": str(exc)}, fit_warnings(problem, x)
     record = unc.as_dict(level)
-    ridge = profile_points(problem, unc, level) if _has_colour(material) else None
-    record["color"] = color_record(material, unc, level, ridge)
+    if unc.misfit is not None:  # a radius from chi2_red x Cov would describe the misfit
+        record["color"] = {"method": None, "note": _misfit_note(unc.misfit)}
+    else:
+        ridge = profile_points(problem, unc, level) if _has_colour(material) else None
+        record["color"] = color_record(material, unc, level, ridge)
     return record, fit_warnings(problem, x, unc)
+
+
+def _misfit_note(chi2_red: float) -> str:
+    return (
+        f"no ΔE00 radius: the model misses the data by chi2_red = {chi2_red:.3g} "
+        f"(> {CHI2_RED_MAX:g}) against their stated standard errors, so a radius from the "
+        "covariance scaled by it would describe the misfit, not how well the data pin the "
+        "colour (the fit's ΔE00 against the data, gonio eval, is its colour error; "
+        "--bootstrap N gives radii from the data's spread)"
+    )
 
 
 def _has_colour(material: Any) -> bool:

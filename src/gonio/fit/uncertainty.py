@@ -60,6 +60,7 @@ from .bounds import Bounds
 from .problem import FitProblem
 
 __all__ = [
+    "CHI2_RED_MAX",
     "SCALINGS",
     "ParameterUncertainty",
     "block_counts",
@@ -74,6 +75,10 @@ SCALINGS = ("auto", "stated", "residual")
 SE_COLUMNS = ("se_R", "se_G", "se_B")
 NULL_TOL = 1e-9  # eigenvalue of the unit-diagonal H below which a direction has no curvature
 AT_BOUND = 1e-7  # unit-cube distance from a bound that counts as "at the bound"
+#: the most ``chi2_red`` (against stated standard errors) at which the scaled covariance still
+#: says how well the data pin the fit: beyond it the model misses the data by more than ~3x
+#: their noise, and a band or ΔE00 radius from ``chi2_red x Cov`` describes the misfit
+CHI2_RED_MAX = 10.0
 
 
 def normal_quantile(level: float) -> float:
@@ -118,6 +123,14 @@ class ParameterUncertainty:
     @property
     def log_mask(self) -> NDArray[np.bool_]:
         return self.bounds.log_mask
+
+    @property
+    def misfit(self) -> float | None:
+        """``chi2_red`` when it exceeds :data:`CHI2_RED_MAX` against the table's stated
+        standard errors (the model misses the data by more than their noise), else ``None``."""
+        stated = self.method == "delta" and self.noise.startswith("stated")
+        big = self.chi2_red is not None and self.chi2_red > CHI2_RED_MAX
+        return float(self.chi2_red) if stated and big else None  # type: ignore[arg-type]
 
     @property
     def z(self) -> Array:

@@ -26,16 +26,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..color.uncertainty import search_jacobian
+from ..fit.uncertainty import CHI2_RED_MAX
 
 __all__ = ["CHI2_RED_MAX", "FrBand", "fr_band", "plotted_band"]
 
 Array = NDArray[np.float64]
-
-
-#: the most ``chi2_red`` (stated standard errors) at which a plot draws the band: beyond it
-#: the model misses the data by more than ~3x their noise, and a band scaled by ``chi2_red``
-#: describes the misfit rather than how well the data pin the parameters
-CHI2_RED_MAX = 10.0
 
 
 @dataclass(frozen=True)
