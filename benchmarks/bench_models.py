@@ -265,8 +265,31 @@ def main() -> None:
             f"{abc['speedup_vs_numpy']:.1f}x numpy (target 30x: "
             f"{'met' if abc['speedup_vs_numpy'] >= 30 else 'NOT met'})"
         )
+    goniochromatic_targets(rows, abc)
     machine = {"machine": platform.platform(), "processor": platform.processor()}
     write_result("bench_models", {**machine, "allocator": allocator, "results": rows})
+
+
+#: issue 12's fast-path targets (ch-eval/s on 2 cores): thin_film 2e8, the other new models 5e8
+GONIO_TARGETS = {"thin_film": 2e8}
+GONIO_MODELS = ("abc_rgb", "ggx_rgb", "thin_film", "abc_table", "ggx_table", "abc_table2",
+                "ggx_table2", "abc_table2f", "ggx_table2f")  # fmt: skip
+
+
+def goniochromatic_targets(rows: list[dict], abc: dict | None) -> None:
+    """Issue 12's targets per new model, and its rate as a fraction of ABC's in the same run
+    (the machine-independent figure: the targets are 0.5 and 0.2 of ABC's own 1e9)."""
+    chosen = [r for r in rows if r["model"] in GONIO_MODELS and r.get("drjit_rate")]
+    if not chosen:
+        return
+    print("\nGoniochromatic models (issue 12), fast path:")
+    for r in chosen:
+        target = GONIO_TARGETS.get(r["model"], 5e8)
+        share = f"  {r['drjit_rate'] / abc['drjit_rate']:.2f} x ABC" if abc else ""
+        verdict = "met" if r["drjit_rate"] >= target else "NOT met"
+        print(f"{r['model']:18s} {r['drjit_rate']:10.3e} (target {target:.0e}: {verdict}){share}")
+        if abc:
+            r["fraction_of_abc"] = r["drjit_rate"] / abc["drjit_rate"]
 
 
 if __name__ == "__main__":
