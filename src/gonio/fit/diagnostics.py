@@ -254,10 +254,11 @@ def uncertainty_record(
     except GonioError as exc:  # Err: not a sum of squares
         return {"method": None, "note": str(exc)}, fit_warnings(problem, x)
     record = unc.as_dict(level)
-    if unc.misfit is not None:  # a radius from chi2_red x Cov would describe the misfit
+    colour = _has_colour(material)
+    if colour and unc.misfit is not None:  # a radius from chi2_red x Cov describes the misfit
         record["color"] = {"method": None, "note": _misfit_note(unc.misfit)}
     else:
-        ridge = profile_points(problem, unc, level) if _has_colour(material) else None
+        ridge = profile_points(problem, unc, level) if colour else None
         record["color"] = color_record(material, unc, level, ridge)
     return record, fit_warnings(problem, x, unc)
 

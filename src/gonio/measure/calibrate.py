@@ -21,7 +21,8 @@ it is off by default). Lens distortion and vignetting are taken from the rig fil
 
 scipy's ``least_squares`` (trust region) minimises the residuals relative to the white's peak,
 then again with each pixel weighted by the inverse noise of its class (interior or
-silhouette pixels of its capture). The standard uncertainties come from the Jacobian at the
+silhouette pixels of its capture), the silhouette's times ``EDGE_WEIGHT`` (its residual is
+mostly the edge model's own error; docs/rig.md, "Done-means test"). The standard uncertainties come from the Jacobian at the
 optimum with the cluster-robust sandwich ``(J'J)^-1 M (J'J)^-1`` (clusters of
 ``CLUSTER_COLUMNS`` neighbouring columns, whose misfits are correlated), plus a type-B floor
 for the white model itself (``MODEL_FLOOR``) in quadrature; the report gives the expanded
@@ -54,6 +55,7 @@ MISFIT_WARN = 1.1  # lit misfit / pixel noise above which calibration warns
 MAX_NFEV = 20  # trust-region steps per pass (the paper's rig converges in < 10)
 ROWS_PER_CAPTURE = 24
 COVERAGE_K = 2.0  # expanded uncertainty factor
+EDGE_WEIGHT = 0.1  # factor on the silhouette pixels' inverse-rms weight (module doc)
 CLUSTER_COLUMNS = 8  # residuals of 8 neighbouring columns of a capture form one cluster
 # Type-B standard uncertainty of the white model itself (sub-pixel silhouette, point-lamp
 # shading, pixel footprint), added in quadrature to the statistical one; set from the clean
@@ -387,18 +389,21 @@ def _residuals(
     return np.concatenate(out)
 
 
-def _set_weights(strips: list[_Strip], r: np.ndarray, edges: list[np.ndarray]) -> None:
+def _set_weights(
+    strips: list[_Strip], r: np.ndarray, edges: list[np.ndarray], edge_weight: float = 1.0
+) -> None:
     """Inverse noise per pixel from the residual spread of its class (interior or
-    silhouette pixels of its capture): rendered or real edges are far noisier."""
+    silhouette pixels of its capture): rendered or real edges are far noisier. The
+    silhouette's weight is then multiplied by ``edge_weight``."""
     i = 0
     for s, e in zip(strips, edges, strict=True):
         seg = r[i : i + s.u.size]
         i += s.u.size
         wt = np.ones(s.u.size)
-        for cls in (e, ~e):
+        for cls, factor in ((e, edge_weight), (~e, 1.0)):
             if cls.sum() >= 8:
                 sd = float(np.sqrt(np.mean(seg[cls] ** 2)))
-                wt[cls] = 1.0 / max(sd, 1e-6)
+                wt[cls] = factor / max(sd, 1e-6)
         s.weight = wt
 
 
@@ -425,7 +430,11 @@ def _jacobian(
 
 # ---------------------------------------------------------------------- fit
 def calibrate_rig(
-    rig: Rig, fit: tuple[str, ...] = DEFAULT_FIT, *, max_rms: float = MAX_RMS
+    rig: Rig,
+    fit: tuple[str, ...] = DEFAULT_FIT,
+    *,
+    max_rms: float = MAX_RMS,
+    edge_weight: float = EDGE_WEIGHT,
 ) -> CalibrationResult:
     """Fit the quantities ``fit`` (names in ``DEFAULT_FIT`` and ``OPTIONAL_FIT``) to the white
     strips of all captures; returns the calibrated rig and every estimate with its
@@ -453,7 +462,7 @@ def calibrate_rig(
     if "highlight" in fit and "light_distance" in fit and "theta_l" not in fit:
         raise GonioError("calibrate light_distance with theta_l when highlight is on")
     shading = tuple(f for f in fit if f != "highlight")
-    cal = _fit_white(rig, shading, max_rms) if shading else _as_stated(rig)
+    cal = _fit_white(rig, shading, max_rms, edge_weight) if shading else _as_stated(rig)
     if "highlight" in fit:
         from .highlight import add_highlight
 
@@ -469,7 +478,9 @@ def _as_stated(rig: Rig) -> CalibrationResult:
     return CalibrationResult(rig, [], [], report)
 
 
-def _fit_white(rig: Rig, fit: tuple[str, ...], max_rms: float) -> CalibrationResult:
+def _fit_white(
+    rig: Rig, fit: tuple[str, ...], max_rms: float, edge_weight: float = EDGE_WEIGHT
+) -> CalibrationResult:
     """The white's fit of :func:`calibrate_rig` (module doc)."""
     from scipy.optimize import least_squares
 
@@ -483,7 +494,8 @@ def _fit_white(rig: Rig, fit: tuple[str, ...], max_rms: float) -> CalibrationRes
     res = least_squares(fun, lay.x0, jac=jac, x_scale=lay.scale, method="trf", max_nfev=MAX_NFEV)
     _check_misfit(strips, _rms(strips, _residuals(start, lay, strips, w, h, res.x)), 3 * max_rms)
     edges: list[np.ndarray] = []
-    _set_weights(strips, _residuals(start, lay, strips, w, h, res.x, edges=edges), edges)
+    r0 = _residuals(start, lay, strips, w, h, res.x, edges=edges)
+    _set_weights(strips, r0, edges, edge_weight)
     res = least_squares(fun, res.x, jac=jac, x_scale=lay.scale, method="trf", max_nfev=MAX_NFEV)
     r = res.fun
     rms = _rms(strips, _residuals(start, lay, strips, w, h, res.x, weighted=False))
