@@ -20,17 +20,17 @@ it is off by default). Lens distortion and vignetting are taken from the rig fil
 (checkerboards: :func:`gonio.measure.lens.calibrate_checkerboard`; a flat-field frame).
 
 scipy's ``least_squares`` (trust region) minimises the residuals relative to the white's peak,
-then again with each pixel weighted by the inverse noise of its class (interior or
-silhouette pixels of its capture), the silhouette's times ``EDGE_WEIGHT`` (its residual is
-mostly the edge model's own error; docs/rig.md, "Done-means test"). The standard uncertainties come from the Jacobian at the
-optimum with the cluster-robust sandwich ``(J'J)^-1 M (J'J)^-1`` (clusters of
+then again with each pixel weighted by the inverse noise of its class (interior or silhouette
+pixels of its capture), the silhouette's times ``EDGE_WEIGHT`` (its residual is mostly the edge
+model's own error; docs/rig.md, "Done-means test"). The standard uncertainties come from the
+Jacobian at the optimum with the cluster-robust sandwich ``(J'J)^-1 M (J'J)^-1`` (clusters of
 ``CLUSTER_COLUMNS`` neighbouring columns, whose misfits are correlated), plus a type-B floor
 for the white model itself (``MODEL_FLOOR``) in quadrature; the report gives the expanded
 uncertainty ``U = 2 sigma`` (about 95 %). The misfit of the lit pixels is compared with their
 noise measured without any model (differences of neighbouring rows); above ``MISFIT_WARN``
-times the noise the report warns. A relative rms misfit above ``max_rms`` is an error
-(the white is not a Lambertian cylinder seen through this rig: wrong radius for the image,
-a non-white reference, a lens model that is off).
+times the noise the report warns. A relative rms misfit above ``max_rms`` is an error (the
+white is not a Lambertian cylinder seen through this rig: wrong radius for the image, a
+non-white reference, a lens model that is off).
 """
 
 from __future__ import annotations
