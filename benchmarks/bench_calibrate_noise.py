@@ -8,7 +8,8 @@ uncertainty ``U``, and whether ``|estimate - 1000| <= U`` (the interval holds).
 
 Settings: no camera noise; the test's noise (shot noise at 1 e-/count plus 3 counts of read
 noise); shot noise only, at 1 and at 100 e-/count; read noise only; the test's noise with a
-single exposure (no bracket merge); the test's noise with a 16-count dark offset.
+single exposure (no bracket merge); the test's noise with a 16-count dark offset; shot noise
+on a camera without distortion or vignetting (no lens warp in the simulator).
 
 Run: ``.venv/bin/python benchmarks/bench_calibrate_noise.py [--settings a,b,...]``; writes
 ``benchmarks/results/bench_calibrate_noise.json``. About a minute per setting.
@@ -34,6 +35,7 @@ from record import write_result
 
 GOLD = {"type": "roughconductor", "material": "Au", "alpha": 0.3}
 LENS = {"distortion": (-0.05, 0.0, 0.0, 0.0), "vignetting": (-0.2,)}
+NO_LENS = {"distortion": (0.0, 0.0, 0.0, 0.0), "vignetting": ()}
 THETAS = (0.0, -20.0, -30.0, -40.0)
 TRUE_LAMP_MM = 1000.0
 CAMERA_TRUTH = {"roll_deg": 1.0, "distance_mm": 1000.0, "offset_x_mm": 5.0}
@@ -46,6 +48,10 @@ SETTINGS = {
     "read-only": {"electrons_per_count": 1e6},
     "single-frame": {"brackets": (1.0,)},
     "dark-16": {"dark_offset": 16.0},
+    # shot noise, and no lens distortion or vignetting: the simulator then renders the film
+    # directly (a box-filtered pixel), instead of warping a 2x oversampled render bilinearly
+    # (gonio.measure.perturb.render_photo), which softens the silhouette beyond a box ramp
+    "shot-1e-no-lens": {"read_noise": 0.0, "lens": False},
 }
 
 
@@ -57,11 +63,13 @@ def _captures(distance: float) -> tuple[Capture, ...]:
 
 
 def run_setting(name: str, seed: int = BASE.seed, edge_weight: float = 1.0) -> dict:
+    changes = dict(SETTINGS[name])
+    lens = LENS if changes.pop("lens", True) else NO_LENS
     true = Rig.paper(_captures(TRUE_LAMP_MM)).with_changes(
-        roll_deg=1.0, camera_offset_mm=(5.0, 0.0), **LENS
+        roll_deg=1.0, camera_offset_mm=(5.0, 0.0), **lens
     )
-    stated = Rig.paper(_captures(980.0)).with_changes(distance_mm=1020.0, **LENS)
-    opts = dataclasses.replace(BASE, seed=seed, **SETTINGS[name])
+    stated = Rig.paper(_captures(980.0)).with_changes(distance_mm=1020.0, **lens)
+    opts = dataclasses.replace(BASE, seed=seed, **changes)
     with tempfile.TemporaryDirectory() as tmp:
         path = simulate(true, GOLD, Path(tmp), opts, stated=stated)
         try:
