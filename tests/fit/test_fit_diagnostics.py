@@ -97,3 +97,44 @@ def test_geometry_count_is_the_number_of_distinct_pairs(points: int) -> None:
     doubled_wi, doubled_wo = np.vstack([wi, wi]), np.vstack([wo, wo])
     assert independent_geometries(doubled_wi, doubled_wo) == independent_geometries(wi, wo)
     assert independent_geometries(wi, wo) == len(known_table("ward", WARD, points=points))
+
+
+class TestStructuredResiduals:
+    """Without stated errors the noise comes from the residuals, which a model that misses the
+    data systematically makes smooth along the captures: `residual_structure` is ~0 for noise
+    and near 1 for such a misfit, and only the latter warns."""
+
+    GGX = {"kd": [0.2, 0.3, 0.4], "ks": [1.0, 1.0, 1.0], "alpha": 0.2, "eta": 1.5}
+
+    @staticmethod
+    def _fitted(truth_model: str, params, model: str, noise: float):
+        from gonio.material import Material, sample_material
+
+        truth = Material(get_model(truth_model), params)
+        table = sample_material(truth, noise=noise, seed=1)
+        return table, fit(table, model, "m2", "hybrid", seed=1, engine="numpy")
+
+    def test_noise_is_unstructured_and_a_misfit_is_not(self) -> None:
+        from gonio.fit.diagnostics import STRUCTURE_WARN, residual_structure
+
+        own_table, own = self._fitted("ward", WARD, "ward", 0.02)
+        off_table, off = self._fitted("ggx", self.GGX, "ward", 0.005)
+        rho = {}
+        for key, table, res in (("own", own_table, own), ("off", off_table, off)):
+            problem = FitProblem(table, res.model, "m2", engine="numpy")
+            r = problem.residuals_precise(res.x[None])[0]
+            rho[key] = residual_structure(problem, r)
+            recorded = res.material.provenance["uncertainty"]["residual_autocorrelation"]
+            assert recorded == pytest.approx(rho[key], abs=1e-9)
+        assert abs(rho["own"]) < 0.15 and rho["off"] > 0.8 > STRUCTURE_WARN
+        warned = [w for w in off.material.provenance["warnings"] if "follow the angles" in w]
+        assert len(warned) == 1 and f"{rho['off']:.2f}" in warned[0]
+        assert not any("follow the angles" in w for w in own.material.provenance["warnings"])
+
+    def test_stated_errors_judge_the_misfit_by_chi2_instead(self) -> None:
+        """The same misfit with se columns: chi2_red speaks, not the autocorrelation."""
+        wi, wo, tl = capture_geometry(points=40)
+        table = noisy_table("ggx", self.GGX, wi=wi, wo=wo)
+        res = fit(table, "ward", "m2", "hybrid", seed=1, engine="numpy")
+        assert res.material.provenance["uncertainty"]["noise"].startswith("stated")
+        assert not any("follow the angles" in w for w in res.material.provenance["warnings"])

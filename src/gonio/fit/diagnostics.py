@@ -20,7 +20,10 @@
 * **misfit**: a fit to stated standard errors whose ``chi2_red`` exceeds
   :data:`~gonio.fit.uncertainty.CHI2_RED_MAX` (the model misses the data by more than ~3x their
   noise): its intervals are scaled by ``chi2_red`` and describe the misfit, and it gets no ΔE00
-  radii (:func:`uncertainty_record`).
+  radii (:func:`uncertainty_record`);
+* **structured residuals**: without stated standard errors, residuals whose autocorrelation
+  along the captures exceeds ``STRUCTURE_WARN``: the model misses the data systematically,
+  and the intervals (from the residuals' spread) leave that bias out.
 """
 
 from __future__ import annotations
@@ -37,12 +40,14 @@ from .uncertainty import (
     AT_BOUND,
     CHI2_RED_MAX,
     ParameterUncertainty,
+    _groups,
     parameter_covariance,
     profile_points,
 )
 
 __all__ = [
     "RIDGE_SPAN",
+    "STRUCTURE_WARN",
     "attach_uncertainty",
     "bootstrap_fit",
     "data_coverage",
@@ -56,6 +61,8 @@ CELL_DATA_WEIGHT = 1e-3  #: summed basis weight from which a table cell has data
 RIDGE_SPAN = 0.05  # standard error along a direction, as a fraction of the search range
 NULL_MEMBER = 0.25  # component (of the largest) of an exact ridge above which a name is given
 MEMBER = 0.7  # correlation of a parameter with a wide direction above which it is named
+#: residual autocorrelation along the captures above which a fit warns (noise ~0, misfit ~1)
+STRUCTURE_WARN = 0.5
 
 
 def independent_geometries(wi: NDArray[np.float64], wo: NDArray[np.float64]) -> int:
@@ -202,8 +209,46 @@ def fit_warnings(
     out += geometry_warnings(problem, x)
     out += specular_warnings(problem.model, problem, x, unc)
     if unc is not None:
-        out += ridge_warnings(unc) + misfit_warnings(unc)
+        out += ridge_warnings(unc) + misfit_warnings(unc) + structure_warnings(unc)
     return out
+
+
+def residual_structure(problem: FitProblem, r: NDArray[np.float64]) -> float | None:
+    """Mean lag-``L`` autocorrelation of the residuals ``r`` ``(N, 3)`` along each capture
+    (rows by pixel column, else ``theta_r``; ``L = round(n^(1/3))``, the bootstrap's block, past
+    the optics' few-pixel correlation), over captures and channels: ~0 for noise, towards 1
+    for a smooth misfit (the model misses the data systematically). ``None``: too few rows."""
+    table, rows = problem.table, problem.target.rows
+    where = np.full(len(table), -1)
+    where[rows] = np.arange(rows.size)
+    values = []
+    for group in _groups(table):
+        at = where[group]
+        at = at[at >= 0]
+        lag = max(2, round(at.size ** (1.0 / 3.0)))
+        if at.size <= 2 * lag:
+            continue
+        for c in range(r.shape[1]):
+            d = r[at, c] - r[at, c].mean()
+            power = float(d @ d)
+            if power > 0:
+                values.append(float(d[:-lag] @ d[lag:]) / power)
+    return float(np.mean(values)) if values else None
+
+
+def structure_warnings(unc: ParameterUncertainty) -> list[str]:
+    """Residuals that follow the angles (:func:`residual_structure`
+    above :data:`STRUCTURE_WARN`) when the noise was estimated from them: the model misses the
+    data systematically, which the intervals and radii (from the residuals' spread) leave out."""
+    rho = unc.info.get("residual_autocorrelation")
+    if rho is None or rho <= STRUCTURE_WARN or not unc.noise.startswith("residuals"):
+        return []
+    return [
+        f"the residuals follow the angles (autocorrelation {rho:.2f} along the captures, "
+        f"above {STRUCTURE_WARN:g}): the model misses the data systematically. The noise was "
+        "estimated from these residuals, so the intervals and ΔE00 radii describe the fit's "
+        "repeatability, not this bias; the fit's ΔE00 against the data (gonio eval) shows it"
+    ]
 
 
 def misfit_warnings(unc: ParameterUncertainty) -> list[str]:
@@ -253,6 +298,8 @@ def uncertainty_record(
         unc = parameter_covariance(problem, x)
     except GonioError as exc:  # Err: not a sum of squares
         return {"method": None, "note": str(exc)}, fit_warnings(problem, x)
+    r = problem.residuals_precise(np.asarray(x, dtype=np.float64)[None])[0]
+    unc.info["residual_autocorrelation"] = residual_structure(problem, r)
     record = unc.as_dict(level)
     colour = _has_colour(material)
     if colour and unc.misfit is not None:  # a radius from chi2_red x Cov describes the misfit
