@@ -99,12 +99,13 @@ def test_geometry_count_is_the_number_of_distinct_pairs(points: int) -> None:
     assert independent_geometries(wi, wo) == len(known_table("ward", WARD, points=points))
 
 
+GGX = {"kd": [0.2, 0.3, 0.4], "ks": [1.0, 1.0, 1.0], "alpha": 0.2, "eta": 1.5}
+
+
 class TestStructuredResiduals:
     """Without stated errors the noise comes from the residuals, which a model that misses the
     data systematically makes smooth along the captures: `residual_structure` is ~0 for noise
     and near 1 for such a misfit, and only the latter warns."""
-
-    GGX = {"kd": [0.2, 0.3, 0.4], "ks": [1.0, 1.0, 1.0], "alpha": 0.2, "eta": 1.5}
 
     @staticmethod
     def _fitted(truth_model: str, params, model: str, noise: float):
@@ -118,7 +119,7 @@ class TestStructuredResiduals:
         from gonio.fit.diagnostics import STRUCTURE_WARN, residual_structure
 
         own_table, own = self._fitted("ward", WARD, "ward", 0.02)
-        off_table, off = self._fitted("ggx", self.GGX, "ward", 0.005)
+        off_table, off = self._fitted("ggx", GGX, "ward", 0.005)
         rho = {}
         for key, table, res in (("own", own_table, own), ("off", off_table, off)):
             problem = FitProblem(table, res.model, "m2", engine="numpy")
@@ -133,8 +134,7 @@ class TestStructuredResiduals:
 
     def test_stated_errors_judge_the_misfit_by_chi2_instead(self) -> None:
         """The same misfit with se columns: chi2_red speaks, not the autocorrelation."""
-        wi, wo, tl = capture_geometry(points=40)
-        table = noisy_table("ggx", self.GGX, wi=wi, wo=wo)
+        table = noisy_table("ggx", GGX)
         res = fit(table, "ward", "m2", "hybrid", seed=1, engine="numpy")
         assert res.material.provenance["uncertainty"]["noise"].startswith("stated")
         assert not any("follow the angles" in w for w in res.material.provenance["warnings"])

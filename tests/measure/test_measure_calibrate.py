@@ -174,3 +174,11 @@ def test_vignetting_from_the_white_and_the_bias_it_leaves(real_rig: Path, calibr
     assert abs(v1.after - LENS["vignetting"][0]) <= v1.expanded, v1.as_dict()
     med, p90 = _errors(cal.rig)
     assert med <= 0.01 and p90 <= 0.05, (med, p90)
+
+
+@pytest.mark.parametrize("weight", [0.0, -0.1, 1.5, float("nan")])
+def test_an_edge_weight_outside_zero_to_one_is_refused(weight: float) -> None:
+    """Before any photograph is read: 0 would drop the silhouette, which alone fixes the
+    camera distance and offset; above 1 trusts its systematic error more than its noise."""
+    with pytest.raises(GonioError, match=r"edge_weight must lie in \(0, 1\]"):
+        calibrate_rig(Rig.paper(_captures(1000.0)), edge_weight=weight)

@@ -446,6 +446,8 @@ def calibrate_rig(
             f"{rig.origin()}: calibrate models a circular cylinder; an elliptical profile "
             "(semi_axes_mm) is not supported (measure it without --calibrate)"
         )
+    if not 0.0 < edge_weight <= 1.0:  # also NaN
+        raise GonioError(f"calibrate: edge_weight must lie in (0, 1], got {edge_weight}")
     bad = [f for f in fit if f not in DEFAULT_FIT + OPTIONAL_FIT]
     if bad:
         raise GonioError(
