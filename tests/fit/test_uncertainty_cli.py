@@ -194,3 +194,21 @@ def test_a_model_that_misses_its_data_gets_a_note_instead_of_radii(tmp_path) -> 
     flat = " ".join(res.output.split())
     assert "no ΔE00 radius: the model misses the data" in flat
     assert "ΔE00 at 95% (bootstrap)" in flat
+
+
+def test_a_misfit_in_camera_rgb_keeps_the_colour_note() -> None:
+    """Camera RGB has no colour without a characterisation: that note stays, misfit or not."""
+    import dataclasses
+
+    from gonio.fit import fit
+    from gonio.material import sample_material
+
+    paint = sample_material(
+        load_material("nbrdf:gold-metallic-paint"), points=60, noise=0.01, seed=3
+    )
+    extra = {f"se_{c}": 0.01 * paint.rgb[:, k] for k, c in enumerate("RGB")}
+    table = dataclasses.replace(paint, extra=extra, meta={**paint.meta, "channels": "camera_rgb"})
+    prov = fit(table, "abc", "m2", "hybrid", seed=1, engine="numpy").material.provenance
+    assert prov["uncertainty"]["chi2_red"] > 100
+    assert prov["uncertainty"]["color"]["note"].startswith("no colour uncertainty: camera_rgb")
+    assert any(w.startswith("the model misses the data") for w in prov["warnings"])
