@@ -106,7 +106,7 @@ def peak_column(values: np.ndarray, level: float = PEAK_LEVEL) -> tuple[float, f
 def _surface(rig: Rig, w: int, h: int, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
     """World point ``P`` (3, N) and unit normal ``n`` (3, N) where the rays of pixels
     ``(u, v)`` (continuous coordinates) meet the cylinder, through the rig's lens; NaN off it."""
-    from .calibrate import ray_slopes
+    from .white_model import ray_slopes
 
     cam = rig.camera(w, h)
     a, b = ray_slopes(rig, cam, np.atleast_1d(u), np.atleast_1d(v))
