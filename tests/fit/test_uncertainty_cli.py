@@ -212,3 +212,34 @@ def test_a_misfit_in_camera_rgb_keeps_the_colour_note() -> None:
     assert prov["uncertainty"]["chi2_red"] > 100
     assert prov["uncertainty"]["color"]["note"].startswith("no colour uncertainty: camera_rgb")
     assert any(w.startswith("the model misses the data") for w in prov["warnings"])
+
+
+def test_e2539_geometries_between_the_sweeps_are_named_with_what_to_measure(
+    fitted, tmp_path
+) -> None:
+    """The paper's sweeps (0, 20, 30, 40°) hold E2539's 15° set only partly: 15as-45 and
+    15as80 lie between them (3.5° from a sample). The coverage record says so, `gonio eval`
+    prints it with the 15° sweep to add, and a table with that sweep measures them all."""
+    from gonio.color.tables import e2539_reach
+    from gonio.fit.diagnostics import data_coverage
+    from gonio.material import sample_material
+
+    mat = load_material("nbrdf:pearl-paint")
+    paper = data_coverage(sample_material(mat, geometry="in-plane"))
+    fifteen = [g.name for g in GEOMETRY_SETS["astm-e2539"] if g.illumination_deg == 15.0]
+    assert set(paper["astm-e2539"]) >= set(fifteen) and len(fifteen) == 5
+    between = [n for n in fifteen if paper["astm-e2539"][n] == "interpolated"]
+    assert between == ["15as-45", "15as80"]
+    line = e2539_reach(paper)
+    assert line.startswith("E2539 15° geometries between sweeps: 15as-45, 15as80; to measure")
+    assert "θi = 15°" in line
+    plus = sample_material(mat, geometry="in-plane", theta_i=(0.0, 15.0, 20.0, 30.0, 40.0))
+    assert e2539_reach(data_coverage(plus)) == ""
+    table, out, _ = fitted  # the capture geometry: some of the 15° set is not measured
+    shown = e2539_reach(load_material(out).provenance["coverage"])
+    res = runner.invoke(app, ["eval", str(out), str(table)])
+    assert shown and shown in " ".join(res.stdout.split())
+    from gonio.report import write_report
+
+    page = write_report([load_material(out)], read_table(table), tmp_path / "r").read_text()
+    assert shown in html.unescape(page)

@@ -63,8 +63,9 @@ def print_intervals(provenance: Mapping[str, Any], out: Console = console) -> No
 
 
 def print_coverage(provenance: Mapping[str, Any], out: Console = console) -> None:
-    """Which E2194 geometries lie beyond the fitted data, and a table's cells without data."""
-    from ..color.tables import measurement_advice
+    """Which E2194 (and E2539 15°) geometries lie beyond or between the fitted data, and a
+    table's cells without data."""
+    from ..color.tables import e2539_reach, measurement_advice
 
     cov = provenance.get("coverage") or {}
     if not cov:
@@ -78,6 +79,8 @@ def print_coverage(provenance: Mapping[str, Any], out: Console = console) -> Non
     out.print(text, highlight=False)
     if beyond:
         out.print(f"  {measurement_advice(beyond)}", highlight=False)
+    if e2539 := e2539_reach(cov):
+        out.print(f"  {e2539}", highlight=False)
     if "table_cells" in cov:
         n, k = cov["table_cells"], cov["table_cells_with_data"]
         out.print(

@@ -15,7 +15,7 @@ paper's ``theta_l = -20`` reaches ``45as110``; ``45as45`` needs 45 deg).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,7 @@ from .multiangle import MultiAngleColors
 
 __all__ = [
     "NEIGHBOURS",
+    "e2539_reach",
     "geometry_coverage",
     "measurement_advice",
     "rig_coverage",
@@ -244,6 +245,23 @@ def geometry_coverage(
         "extrapolated" if not i else "measured" if m else "interpolated"
         for m, i in zip(measured, inside, strict=True)
     ]
+
+
+def e2539_reach(coverage: Mapping[str, Any]) -> str:
+    """One sentence on E2539's 15° illumination set from ``provenance["coverage"]`` (empty
+    when every one is measured, or the record predates it): which are between the sweeps or
+    beyond them, and what to measure."""
+    status = coverage.get("astm-e2539") or {}
+    e2194 = set(coverage.get("astm-e2194") or {})
+    rest = {n: c for n, c in status.items() if n not in e2194 and c != "measured"}
+    if not rest:
+        return ""
+    parts = [
+        f"{label}: {', '.join(n for n, c in rest.items() if c == kind)}"
+        for kind, label in (("interpolated", "between sweeps"), ("extrapolated", "extrapolated"))
+        if kind in rest.values()
+    ]
+    return f"E2539 15° geometries {'; '.join(parts)}; {measurement_advice(list(rest))}"
 
 
 def measurement_advice(names: Sequence[str]) -> str:

@@ -387,7 +387,8 @@ def bootstrap_fit(
 
 
 def data_coverage(table: Any, model: Any = None, basis: Any = None) -> dict[str, Any]:
-    """Where the fitted data reach, for the provenance: each ASTM E2194 geometry ``measured``,
+    """Where the fitted data reach, for the provenance: each ASTM E2194 geometry (and, under
+    ``astm-e2539``, E2539's set: E2194's and the 15° illumination's) ``measured``,
     ``interpolated`` or ``extrapolated`` in ``(theta_h, theta_d)``
     (:func:`gonio.color.tables.geometry_coverage`), and for a colour-table model the cells
     with no sample under their basis function (their colours are set by the smoothness penalty
@@ -399,13 +400,13 @@ def data_coverage(table: Any, model: Any = None, basis: Any = None) -> dict[str,
     from ..color.tables import geometry_coverage
     from ..models import Geometry
 
-    names = [g.name for g in parse_geometries("astm-e2194")]
-    status = geometry_coverage(table)
+    names = [g.name for g in parse_geometries("astm-e2539")]  # E2194's six and the 15° set
+    status = dict(zip(names, geometry_coverage(table, "astm-e2539"), strict=True))
+    e2194 = [g.name for g in parse_geometries("astm-e2194")]
     out: dict[str, Any] = {
-        "astm-e2194": dict(zip(names, status, strict=True)),
-        "extrapolated_geometries": [
-            n for n, c in zip(names, status, strict=True) if c == "extrapolated"
-        ],
+        "astm-e2194": {n: status[n] for n in e2194},
+        "astm-e2539": status,
+        "extrapolated_geometries": [n for n in e2194 if status[n] == "extrapolated"],
     }
     if model is not None and hasattr(model, "table_basis"):
         if basis is None:

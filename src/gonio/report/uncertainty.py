@@ -46,7 +46,7 @@ def _color_rows(rec: Mapping[str, Any], label: str) -> str:
 
 def _coverage_note(cov: Mapping[str, Any]) -> str:
     """Where the fitted data reach (``provenance["coverage"]``, :mod:`gonio.fit.diagnostics`)."""
-    from ..color.tables import measurement_advice
+    from ..color.tables import e2539_reach, measurement_advice
 
     if not cov:
         return ""
@@ -56,6 +56,8 @@ def _coverage_note(cov: Mapping[str, Any]) -> str:
     if beyond:
         advice = measurement_advice(beyond)
         text += f". {advice[0].upper()}{advice[1:]}"
+    if e2539 := e2539_reach(cov):
+        text += f". {e2539}"
     if "table_cells" in cov:
         n, k = cov["table_cells"], cov["table_cells_with_data"]
         text += f". Colour table: {k} of {n} cells have data, {n - k} follow the smoothness alone"
