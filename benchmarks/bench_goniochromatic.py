@@ -323,12 +323,13 @@ def reach_summary(rows: list[dict[str, Any]]) -> None:
     """Per truth and material, at the geometries inside the table's ``(theta_h, theta_d)``
     reach and at those outside it (extrapolated; :func:`gonio.color.tables.geometry_coverage`,
     the rule ``gonio fit`` reports), the model whose worst ΔE00 max over the noise
-    draws there is least, with that max (and, in the table, its worst mean); then how many
+    draws there is least, with that max (and, in the table, its worst mean over all the
+    geometries, the extrapolated ones included, so it can exceed the max); then how many
     materials meet max <= 2 on each side (the issue's target, which the paper's sweeps reach
     only on the first)."""
     for kind in dict.fromkeys(r["truth"] for r in rows):
         print(f"\nBest model per material, worst over the noise draws; truth: {kind}")
-        print(f"{'material':20s}{'in the table: model':>20s}{'mean':>6s}{'max':>6s}", end="")
+        print(f"{'material':20s}{'in the table: model':>20s}{'mean*':>6s}{'max':>6s}", end="")
         print(f"{'extrapolated: model':>22s}{'max':>6s}  geometries")
         met: dict[bool, list[bool]] = {False: [], True: []}
         for mat in dict.fromkeys(r["material"] for r in rows):
@@ -351,7 +352,8 @@ def reach_summary(rows: list[dict[str, Any]]) -> None:
             print(line)
         print(
             f"  max <= 2.0 in the table: {sum(met[False])} of {len(met[False])} materials; "
-            f"at the extrapolated geometries: {sum(met[True])} of {len(met[True])}"
+            f"at the extrapolated geometries: {sum(met[True])} of {len(met[True])} "
+            "(mean*: over every geometry, the extrapolated ones too)"
         )
 
 
