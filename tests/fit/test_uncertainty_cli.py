@@ -37,7 +37,7 @@ def _noisy(model: str, params, points: int = 25, seed: int = 2) -> SampleTable:
 def fitted(tmp_path_factory) -> tuple[Path, Path, dict]:
     """`gonio fit --bootstrap 12 --json` of a Ward table with alpha bounded below its truth
     0.2 (so a bound warning is due), close enough that the model still fits within ~3x the
-    noise (chi2_red ~ 8; at 0.15 it is ~ 48 and the fit gets no ΔE00 radii)."""
+    noise (chi2_red < 10, checked below; further off, the fit would get no ΔE00 radii)."""
     d = tmp_path_factory.mktemp("unc")
     table = _noisy("ward", WARD).write(d / "t.csv")
     out = d / "m.json"
@@ -63,6 +63,7 @@ def test_fit_json_and_material_carry_both_intervals(fitted) -> None:
     alpha = prov["uncertainty"]["parameters"]["alpha"]
     assert alpha["at_bound"] and (alpha["lower"], alpha["upper"]) == (0.01, 0.18)
     assert any(w.startswith("alpha = 0.18 ends at its upper bound") for w in prov["warnings"])
+    assert prov["uncertainty"]["chi2_red"] < 10 and prov["uncertainty"]["color"]["geometries"]
     assert summary["warnings"] == prov["warnings"]
 
 
