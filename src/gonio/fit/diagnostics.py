@@ -40,7 +40,7 @@ from .uncertainty import (
     AT_BOUND,
     CHI2_RED_MAX,
     ParameterUncertainty,
-    _groups,
+    capture_groups,
     parameter_covariance,
     profile_points,
 )
@@ -222,7 +222,7 @@ def residual_structure(problem: FitProblem, r: NDArray[np.float64]) -> float | N
     where = np.full(len(table), -1)
     where[rows] = np.arange(rows.size)
     values = []
-    for group in _groups(table):
+    for group in capture_groups(table):
         at = where[group]
         at = at[at >= 0]
         lag = max(2, round(at.size ** (1.0 / 3.0)))
@@ -298,8 +298,8 @@ def uncertainty_record(
         unc = parameter_covariance(problem, x)
     except GonioError as exc:  # Err: not a sum of squares
         return {"method": None, "note": str(exc)}, fit_warnings(problem, x)
-    r = problem.residuals_precise(np.asarray(x, dtype=np.float64)[None])[0]
-    unc.info["residual_autocorrelation"] = residual_structure(problem, r)
+    assert unc.residuals is not None  # the delta method's residuals at the optimum
+    unc.info["residual_autocorrelation"] = residual_structure(problem, unc.residuals)
     record = unc.as_dict(level)
     colour = _has_colour(material)
     if colour and unc.misfit is not None:  # a radius from chi2_red x Cov describes the misfit

@@ -65,6 +65,7 @@ __all__ = [
     "ParameterUncertainty",
     "block_counts",
     "bootstrap",
+    "capture_groups",
     "check_bootstrap_args",
     "normal_quantile",
     "parameter_covariance",
@@ -112,6 +113,7 @@ class ParameterUncertainty:
     null_directions: list[Array] = field(default_factory=list)
     draws: Array | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    residuals: Array | None = None  # r at the optimum (N, 3), delta method (not in as_dict)
 
     def __post_init__(self) -> None:
         n = len(self.names)
@@ -318,6 +320,7 @@ def parameter_covariance(
         identified=identified,
         null_directions=nulls,
         info={"scaling": scale, "profile_scale": profile_scale},
+        residuals=r,
     )
 
 
@@ -442,7 +445,7 @@ def block_counts(
     runs of ``block`` consecutive rows (default ``round(n^(1/3))``) to its own length.
     ``captures``: the groups themselves are drawn with replacement first.
     """
-    groups = _groups(table)
+    groups = capture_groups(table)
     counts = np.zeros(len(table), dtype=np.int64)
     chosen = range(len(groups))
     if captures and len(groups) > 1:
@@ -457,7 +460,8 @@ def block_counts(
     return counts
 
 
-def _groups(table: SampleTable) -> list[NDArray[np.intp]]:
+def capture_groups(table: SampleTable) -> list[NDArray[np.intp]]:
+    """Unmasked rows per capture (``extra["capture"]``, else ``theta_l``), by pixel column."""
     rows = np.flatnonzero(table.mask)
     key = table.extra.get("capture")
     key = np.asarray(key)[rows] if key is not None else np.round(table.theta_l[rows], 6)
