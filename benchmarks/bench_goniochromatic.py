@@ -153,12 +153,9 @@ class _SpectrumAsMaterial:
         return self.spectrum.beta(wi, wo, self.wl.wavelengths) @ self.weights / np.pi
 
 
-def gcms_truth(geometries: Any = "astm-e2194") -> tuple[Any, MultiAngleColors]:
-    """The GCMS example as a linear-sRGB table and its generating spectrum's colours at
-    ``geometries`` (default ASTM E2194)."""
-    spectral = read_gcms_csv(GCMS)
-    table = spectral.to_rgb(illuminant="D65", space="srgb")
-    return table, synthetic_colors(spectral, geometries)
+def gcms_table() -> Any:
+    """The GCMS example as a linear-sRGB table (its own sweeps)."""
+    return read_gcms_csv(GCMS).to_rgb(illuminant="D65", space="srgb")
 
 
 def neural_truth(name: str) -> Material:
@@ -183,12 +180,12 @@ def truth_of(
     material; ``truth`` ``"reciprocal"``: table and colours of its reciprocal part (Eq. RC.1).
     ``noise_seed`` draws the table's 2 % noise, ``theta_i`` its sweeps' incidences (deg; the
     GCMS file is its own sweeps: neither applies)."""
+    colors = truth_colors(name, truth, geometries)
     if name == "gcms":  # reciprocal spectrum: both truths are the same
-        table, colors = gcms_truth(geometries)
-        return table, colors, "srgb_linear"
+        return gcms_table(), colors, "srgb_linear"
     mat = truth_material(name, truth)
     table = sample_material(mat, geometry="in-plane", theta_i=theta_i, noise=0.02, seed=noise_seed)
-    return table, material_colors(mat, geometries), mat.channels
+    return table, colors, mat.channels
 
 
 @cache
@@ -199,9 +196,11 @@ def truth_material(name: str, truth: str = "raw") -> Material:
     return reciprocal_material(mat) if truth == "reciprocal" else mat
 
 
+@cache
 def truth_colors(name: str, truth: str, geometries: Any) -> MultiAngleColors:
-    """The truth's colours at ``geometries``, without a table (:func:`truth_of`'s second item)."""
-    if name == "gcms":
+    """The truth's colours at ``geometries`` (a set name or a tuple of geometries), once per
+    run: they do not depend on the noise draw (read-only; :func:`truth_of`'s second item)."""
+    if name == "gcms":  # the generating spectrum's colours
         return synthetic_colors(read_gcms_csv(GCMS), geometries)
     return material_colors(truth_material(name, truth), geometries)
 
