@@ -306,7 +306,7 @@ def _residuals(
 
 
 def _set_weights(
-    strips: list[_Strip], r: np.ndarray, edges: list[np.ndarray], edge_weight: float = 1.0
+    strips: list[_Strip], r: np.ndarray, edges: list[np.ndarray], edge_weight: float
 ) -> None:
     """Inverse noise per pixel from the residual spread of its class (interior or
     silhouette pixels of its capture): rendered or real edges are far noisier. The
@@ -397,7 +397,7 @@ def _as_stated(rig: Rig) -> CalibrationResult:
 
 
 def _fit_white(
-    rig: Rig, fit: tuple[str, ...], max_rms: float, edge_weight: float = EDGE_WEIGHT
+    rig: Rig, fit: tuple[str, ...], max_rms: float, edge_weight: float
 ) -> CalibrationResult:
     """The white's fit of :func:`calibrate_rig` (module doc)."""
     from scipy.optimize import least_squares
@@ -412,8 +412,9 @@ def _fit_white(
     res = least_squares(fun, lay.x0, jac=jac, x_scale=lay.scale, method="trf", max_nfev=MAX_NFEV)
     _check_misfit(strips, _rms(strips, _residuals(start, lay, strips, w, h, res.x)), 3 * max_rms)
     edges: list[np.ndarray] = []
-    r0 = _residuals(start, lay, strips, w, h, res.x, edges=edges)
-    _set_weights(strips, r0, edges, edge_weight)
+    _set_weights(
+        strips, _residuals(start, lay, strips, w, h, res.x, edges=edges), edges, edge_weight
+    )
     res = least_squares(fun, res.x, jac=jac, x_scale=lay.scale, method="trf", max_nfev=MAX_NFEV)
     r = res.fun
     rms = _rms(strips, _residuals(start, lay, strips, w, h, res.x, weighted=False))
