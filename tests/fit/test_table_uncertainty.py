@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from fitdata import table_truth
 
 import gonio.fit.color_table as ct
 from gonio.color import material_colors
@@ -13,27 +14,6 @@ from gonio.material import Material, sample_material
 from gonio.models import get_model
 
 MODEL = "ggx_table2"  # 8 x 6 cells: a few hundred unknowns, fits in a fraction of a second
-
-
-def _truth(model: str = MODEL) -> Material:
-    """A colour-shifting table with zero second differences (no penalty bias): the cells
-    follow a linear trend in the theta_d knot index, a different one per channel."""
-    m = get_model(model)
-    if model.startswith("ggx"):
-        base = {"kd": [0.30, 0.20, 0.10], "ks": [0.8, 0.9, 1.0], "alpha": 0.12, "eta": 1.6}
-    else:  # ABC: its A (the tabulated specular scale) is a log-scaled parameter. The table
-        # absorbs the Fresnel factor's theta_d trend, so the fits take eta to its bound (100):
-        # a truth with eta = 1.6 there would be a biased truth, not a test of the covariance
-        base = {"kd": [0.30, 0.20, 0.10], "A": [2.0, 2.2, 2.4], "B": 300.0, "C": 1.2, "eta": 100.0}
-    params = m.from_base(base)
-    spec = m.table_names[1]
-    for lab in m.table_labels:
-        k = int(lab.split("_")[0])
-        params[f"kd{lab}"] = [0.30 - 0.02 * k, 0.20 + 0.02 * k, 0.10 + 0.01 * k]
-        params[f"{spec}{lab}"] = [
-            v * f for v, f in zip(base[spec], (1 + 0.03 * k, 1 - 0.04 * k, 1), strict=True)
-        ]
-    return Material(m, params, channels="srgb_linear")
 
 
 def _fit_capturing(table, monkeypatch):
@@ -51,7 +31,7 @@ def _fit_capturing(table, monkeypatch):
 def test_fixed_shape_block_is_the_stacked_systems_sandwich(monkeypatch) -> None:
     """Shape held fixed, CT.5 is the sandwich of the linear estimator of Eq. CT.2; computed
     here a second way: the pseudo-inverse of the stacked (data + penalty) system by SVD."""
-    table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=3)
+    table = sample_material(table_truth(), geometry="in-plane", noise=0.02, seed=3)
     res, s = _fit_capturing(table, monkeypatch)
     proj, coef = s["proj"], s["coef"]
     unc = table_covariance(proj, s["shape"], coef, [])
@@ -79,7 +59,7 @@ def test_colour_radii_hold_refits_of_an_unbiased_table(model: str) -> None:
     radius (95 %) of each fit holds the true colour at the six E2194 geometries about 95 %
     of the time (binomial 3 sigma over 240 checks: 0.91-0.99; a radius 2x too small or too
     large fails). ABC's cells are log-scaled parameters: their covariance is in model units."""
-    truth = _truth(model)
+    truth = table_truth(model)
     lab_true = material_colors(truth).lab
     held = []
     for seed in range(40):
@@ -92,7 +72,7 @@ def test_colour_radii_hold_refits_of_an_unbiased_table(model: str) -> None:
 
 
 def test_record_splits_shape_from_cells_and_names_its_method() -> None:
-    table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=5)
+    table = sample_material(table_truth(), geometry="in-plane", noise=0.02, seed=5)
     fit = ct.fit_color_table(table, MODEL, seed=1)
     rec = fit.material.provenance["uncertainty"]
     assert rec["method"] == "sandwich (Eq. CT.5)"
@@ -109,7 +89,7 @@ def test_record_splits_shape_from_cells_and_names_its_method() -> None:
 
 def test_colour_cells_are_the_only_columns_that_move_the_colours() -> None:
     """Perturbing any entry outside :func:`color_cells` leaves the E2194 fr unchanged."""
-    mat = _truth()
+    mat = table_truth()
     m = mat.model
     keep = set(color_cells(m, "astm-e2194").tolist())
     x = m.pack(mat.params)
@@ -134,7 +114,7 @@ def test_a_failed_covariance_leaves_a_note_and_the_fit(monkeypatch) -> None:
     def singular(*args, **kwargs):
         raise np.linalg.LinAlgError("Singular matrix")
 
-    table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=5)
+    table = sample_material(table_truth(), geometry="in-plane", noise=0.02, seed=5)
     monkeypatch.setattr(tu, "table_covariance", singular)
     fit = ct.fit_color_table(table, MODEL, seed=1)
     rec = fit.material.provenance["uncertainty"]
@@ -145,7 +125,7 @@ def test_a_failed_covariance_leaves_a_note_and_the_fit(monkeypatch) -> None:
 def test_fit_passes_uncertainty_through_to_the_table_fit() -> None:
     from gonio.fit import fit
 
-    table = sample_material(_truth(), geometry="in-plane", noise=0.02, seed=5)
+    table = sample_material(table_truth(), geometry="in-plane", noise=0.02, seed=5)
     with_unc = fit(table, MODEL, "m2", "hybrid", seed=1)
     without = fit(table, MODEL, "m2", "hybrid", seed=1, uncertainty=False)
     assert with_unc.material.provenance["uncertainty"]["method"] == "sandwich (Eq. CT.5)"

@@ -133,16 +133,22 @@ def fit_color_table(
 
 def table_uncertainty_record(
     proj: TableProjection, shape: dict[str, float], coef: Any, names: list[str], mat: Material
-) -> dict[str, Any]:
-    """Intervals (Eq. CT.5) and the ΔE00 radius per ASTM E2194 geometry, for the provenance:
-    ``parameters`` holds the shape, ``cells_se`` the table colours' standard errors."""
-    from .diagnostics import color_record
+) -> tuple[dict[str, Any], list[str]]:
+    """Intervals (Eq. CT.5) and the ΔE00 radius per ASTM E2194 geometry, for the provenance
+    (``parameters`` holds the shape, ``cells_se`` the table colours' standard errors), and the
+    fit's warnings. The other models' rules hold: above ``CHI2_RED_MAX`` against stated
+    errors the colour record is a note, not radii (:func:`~gonio.fit.diagnostics.misfit_note`),
+    and the residuals' autocorrelation along the captures is recorded."""
+    from .diagnostics import capture_autocorrelation, color_record, misfit_note, table_warnings
     from .table_uncertainty import color_cells, table_covariance
 
     try:
         unc = table_covariance(proj, shape, coef, names)
     except (GonioError, np.linalg.LinAlgError) as exc:
-        return {"method": None, "note": f"no covariance (Eq. CT.5): {exc}"}
+        return {"method": None, "note": f"no covariance (Eq. CT.5): {exc}"}, []
+    assert unc.residuals is not None
+    rows = np.arange(len(proj.table))
+    unc.info["residual_autocorrelation"] = capture_autocorrelation(proj.table, rows, unc.residuals)
     cells = {f"{n}{lab}" for n in mat.model.table_names for lab in mat.model.table_labels}
     in_table = np.array([p.name in cells for p in mat.model.flat_parameters()])
     # intervals for the shape; the cells' standard errors only (no (6 K + shape)^2 covariance)
@@ -152,9 +158,11 @@ def table_uncertainty_record(
         unc.names[k]: (float(se[k]) if np.isfinite(se[k]) else None)
         for k in np.flatnonzero(in_table)
     }
-    columns = color_cells(mat.model, "astm-e2194")
-    record["color"] = color_record(mat, unc, columns=columns)
-    return record
+    if unc.misfit is not None:
+        record["color"] = {"method": None, "note": misfit_note(unc)}
+    else:
+        record["color"] = color_record(mat, unc, columns=color_cells(mat.model, "astm-e2194"))
+    return record, table_warnings(unc, mat.model)
 
 
 def _fit_color_table(
@@ -218,7 +226,7 @@ def _fit_color_table(
     if uncertainty:
         from .diagnostics import data_coverage
 
-        mat.provenance["uncertainty"] = table_uncertainty_record(
+        mat.provenance["uncertainty"], mat.provenance["warnings"] = table_uncertainty_record(
             proj, shape, coef, [p.name for p in shape_p], mat
         )
         mat.provenance["coverage"] = data_coverage(table, m, basis=proj.basis)

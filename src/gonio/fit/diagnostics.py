@@ -24,10 +24,14 @@
 * **structured residuals**: without stated standard errors, residuals whose autocorrelation
   along the captures exceeds ``STRUCTURE_WARN``: the model misses the data systematically,
   and the intervals (from the residuals' spread) leave that bias out.
+
+The colour-table fits (Eq. CT.5) get the same rules (:func:`table_warnings`): their shape
+parameters at a bound, a count of their table colours at a bound, misfit and structure.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -35,6 +39,7 @@ from numpy.typing import NDArray
 
 from ..errors import GonioError
 from ..models import Model
+from .bounds import Bounds
 from .problem import FitProblem
 from .uncertainty import (
     AT_BOUND,
@@ -53,7 +58,9 @@ __all__ = [
     "data_coverage",
     "fit_warnings",
     "independent_geometries",
+    "misfit_note",
     "ridge_warnings",
+    "table_warnings",
     "uncertainty_record",
 ]
 
@@ -72,10 +79,15 @@ def independent_geometries(wi: NDArray[np.float64], wo: NDArray[np.float64]) -> 
 
 
 def bound_warnings(problem: FitProblem, x: NDArray[np.float64]) -> list[str]:
-    b = problem.bounds
+    return _at_bound_lines(problem.bounds, x, range(problem.bounds.n))
+
+
+def _at_bound_lines(b: Bounds, x: NDArray[np.float64], entries: Iterable[int]) -> list[str]:
+    """One warning per entry of ``x`` (model units) within :data:`AT_BOUND` of a bound."""
     u = b.to_unit(b.clip(x))
     out = []
-    for k, name in enumerate(b.names):
+    for k in entries:
+        name = b.names[k]
         if b.upper[k] <= b.lower[k]:
             continue
         side = "lower" if u[k] <= AT_BOUND else "upper" if u[k] >= 1 - AT_BOUND else None
@@ -218,7 +230,13 @@ def residual_structure(problem: FitProblem, r: NDArray[np.float64]) -> float | N
     (rows by pixel column, else ``theta_r``; ``L = round(n^(1/3))``, the bootstrap's block, past
     the optics' few-pixel correlation), over captures and channels: ~0 for noise, towards 1
     for a smooth misfit (the model misses the data systematically). ``None``: too few rows."""
-    table, rows = problem.table, problem.target.rows
+    return capture_autocorrelation(problem.table, problem.target.rows, r)
+
+
+def capture_autocorrelation(
+    table: Any, rows: NDArray[np.intp], r: NDArray[np.float64]
+) -> float | None:
+    """:func:`residual_structure` of residuals ``r`` of the rows ``rows`` of ``table``."""
     where = np.full(len(table), -1)
     where[rows] = np.arange(rows.size)
     values = []
@@ -241,7 +259,7 @@ def structure_warnings(unc: ParameterUncertainty) -> list[str]:
     above :data:`STRUCTURE_WARN`) when the noise was estimated from them: the model misses the
     data systematically, which the intervals and radii (from the residuals' spread) leave out."""
     rho = unc.info.get("residual_autocorrelation")
-    if rho is None or rho <= STRUCTURE_WARN or not unc.noise.startswith("residuals"):
+    if rho is None or rho <= STRUCTURE_WARN or unc.stated_noise:
         return []
     return [
         f"the residuals follow the angles (autocorrelation {rho:.2f} along the captures, "
@@ -260,10 +278,34 @@ def misfit_warnings(unc: ParameterUncertainty) -> list[str]:
     return [
         f"the model misses the data by chi2_red = {unc.misfit:.3g} against their stated "
         f"standard errors (residuals ~{rms:.3g}x the noise, above {CHI2_RED_MAX:g}): the "
-        "intervals are scaled by it and describe the misfit, and no ΔE00 radii are given. "
+        f"intervals {_widened(unc)} describe the misfit, and no ΔE00 radii are given. "
         "The fit's ΔE00 against the data (gonio eval) is its colour error; if the stated "
         "errors are too small instead, --bootstrap N gives radii from the data's spread"
     ]
+
+
+def table_warnings(unc: ParameterUncertainty, model: Any) -> list[str]:
+    """The warnings of a colour-table fit (``unc``: Eq. CT.5's covariance, its residuals'
+    autocorrelation in ``info``): each shape parameter at a bound, one line for the table
+    colours at a bound (Eq. CT.5 holds them fixed), misfit and structured residuals."""
+    cells = {f"{n}{lab}": n for n in model.table_names for lab in model.table_labels}
+    owner = [cells.get(p.name) for p in model.flat_parameters()]
+    shape = [k for k, o in enumerate(owner) if o is None]
+    out = _at_bound_lines(unc.bounds, unc.x, shape)
+    low = unc.bounds.to_unit(unc.bounds.clip(unc.x)) <= 0.5
+    counts = []
+    for name in model.table_names:
+        at = np.array([o == name for o in owner]) & unc.at_bound
+        sides = [(int((at & low).sum()), "lower"), (int((at & ~low).sum()), "upper")]
+        counts += [f"{name}: {n} at its {side} bound" for n, side in sides if n]
+    if counts:
+        in_table = np.array([o is not None for o in owner])
+        out.append(
+            f"{int((unc.at_bound & in_table).sum())} of {int(in_table.sum())} table colours end "
+            f"at a bound ({', '.join(counts)}): their intervals are one-sided and Eq. CT.5 "
+            "holds them fixed (at 0: a channel without that term at those angles)"
+        )
+    return out + misfit_warnings(unc) + structure_warnings(unc)
 
 
 # ---------------------------------------------------------------------- provenance
@@ -303,18 +345,25 @@ def uncertainty_record(
     record = unc.as_dict(level)
     colour = _has_colour(material)
     if colour and unc.misfit is not None:  # a radius from chi2_red x Cov describes the misfit
-        record["color"] = {"method": None, "note": _misfit_note(unc.misfit)}
+        record["color"] = {"method": None, "note": misfit_note(unc)}
     else:
         ridge = profile_points(problem, unc, level) if colour else None
         record["color"] = color_record(material, unc, level, ridge)
     return record, fit_warnings(problem, x, unc)
 
 
-def _misfit_note(chi2_red: float) -> str:
+def _widened(unc: ParameterUncertainty) -> str:
+    """How the misfit entered the covariance: the delta method scales it by ``chi2_red``,
+    the sandwich of Eq. CT.5 takes the residuals themselves."""
+    return "(scaled by it)" if unc.method == "delta" else "(from these residuals)"
+
+
+def misfit_note(unc: ParameterUncertainty) -> str:
+    """The colour record's note in place of radii when :attr:`~ParameterUncertainty.misfit`."""
     return (
-        f"no ΔE00 radius: the model misses the data by chi2_red = {chi2_red:.3g} "
+        f"no ΔE00 radius: the model misses the data by chi2_red = {unc.misfit:.3g} "
         f"(> {CHI2_RED_MAX:g}) against their stated standard errors, so a radius from the "
-        "covariance scaled by it would describe the misfit, not how well the data pin the "
+        f"covariance {_widened(unc)} would describe the misfit, not how well the data pin the "
         "colour (the fit's ΔE00 against the data, gonio eval, is its colour error; "
         "--bootstrap N gives radii from the data's spread)"
     )

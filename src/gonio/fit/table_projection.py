@@ -256,6 +256,7 @@ class TableProjection:
 
     def __init__(self, table: SampleTable, model: Any, scale: Array, lam: float) -> None:
         t = table.valid_only()
+        self.table = t  # the rows of every per-sample array below
         self.model, self.base = model, model.base_model
         self.g = Geometry.from_vectors(t.wi[None], t.wo[None])  # (1, N) arrays: P shapes broadcast
         cos_i = np.asarray(t.cos_i, dtype=np.float64)

@@ -38,8 +38,9 @@ from scipy.sparse import csr_matrix, hstack
 from ..errors import GonioError
 from ..models.base import CHANNELS
 from .bounds import Bounds, make_bounds
+from .diagnostics import CELL_DATA_WEIGHT
 from .table_projection import _RIDGE, TableProjection
-from .uncertainty import ParameterUncertainty
+from .uncertainty import ParameterUncertainty, reduced_chi2, stated_errors
 
 __all__ = ["color_cells", "table_covariance"]
 
@@ -70,15 +71,14 @@ def table_covariance(
     ns = len(shape_names)
     H = np.zeros((3 * k2 + ns, 3 * k2 + ns))
     M = np.zeros_like(H)  # the sandwich's middle: data rows weighted by their squared residual
-    rms = np.empty(3)
+    res = np.empty((proj.n, 3))
     basis = csr_matrix(proj.basis)  # a sample touches at most 4 cells
     for c in range(3):
         w = proj.w[:, c]
         a = hstack([basis / np.pi, basis.multiply(lobes[c][:, None])]).multiply(w[:, None]).tocsr()
-        r = a @ coef[c] - w * proj.y[:, c]
+        r = res[:, c] = a @ coef[c] - w * proj.y[:, c]
         lev = _leverage(a.toarray(), G[c], proj.basis > 0)
         e2 = r * r / np.clip(1.0 - lev, 0.05, 1.0)  # HC2 (MacKinnon & White 1985)
-        rms[c] = float(np.sqrt(np.mean(r * r)))
         d = (w * (proj.basis @ coef[c, proj.k :]))[None] * dlobe[:, c]  # (ns, N)
         ae = a.multiply(e2[:, None]).tocsr()  # diag(e^2) a
         blk, sh = slice(c * k2, (c + 1) * k2), slice(3 * k2, None)
@@ -107,6 +107,10 @@ def table_covariance(
     cov_u[np.ix_(free, free)] = block_sandwich(H[np.ix_(free, free)], M[np.ix_(free, free)], owner)
     cov = np.zeros((x.size, x.size))
     cov[np.ix_(flat, flat)] = cov_u
+    se = stated_errors(proj.table)
+    has_data = proj.basis.sum(axis=0) >= CELL_DATA_WEIGHT  # knot_coverage's rule
+    data = np.concatenate([np.tile(has_data, 6), np.ones(ns, bool)])
+    n_free = int((free & data).sum())  # the unknowns the data determine (not the penalty)
     return ParameterUncertainty(
         names=tuple(bounds.names),
         x=x,
@@ -115,7 +119,10 @@ def table_covariance(
         method="sandwich (Eq. CT.5)",
         noise="per-sample residuals (HC2 sandwich)",
         at_bound=at_bound,
-        info={"rms_residual_channels": [float(v) for v in rms]},
+        chi2_red=None if se is None else reduced_chi2(res, proj.w * se, n_free),
+        info={"rms_residual_channels": [float(v) for v in np.sqrt(np.mean(res**2, axis=0))]},
+        residuals=res,
+        stated_noise=se is not None,
     )
 
 

@@ -69,6 +69,8 @@ __all__ = [
     "check_bootstrap_args",
     "normal_quantile",
     "parameter_covariance",
+    "reduced_chi2",
+    "stated_errors",
 ]
 
 Array = NDArray[np.float64]
@@ -114,6 +116,7 @@ class ParameterUncertainty:
     draws: Array | None = None
     info: dict[str, Any] = field(default_factory=dict)
     residuals: Array | None = None  # r at the optimum (N, 3), delta method (not in as_dict)
+    stated_noise: bool = False  #: ``chi2_red`` is against the table's stated se_R/G/B
 
     def __post_init__(self) -> None:
         n = len(self.names)
@@ -130,9 +133,8 @@ class ParameterUncertainty:
     def misfit(self) -> float | None:
         """``chi2_red`` when it exceeds :data:`CHI2_RED_MAX` against the table's stated
         standard errors (the model misses the data by more than their noise), else ``None``."""
-        stated = self.method == "delta" and self.noise.startswith("stated")
         big = self.chi2_red is not None and self.chi2_red > CHI2_RED_MAX
-        return float(self.chi2_red) if stated and big else None  # type: ignore[arg-type]
+        return float(self.chi2_red) if self.stated_noise and big else None  # type: ignore[arg-type]
 
     @property
     def z(self) -> Array:
@@ -238,17 +240,32 @@ def _noise(problem: FitProblem, r: Array, n_free: int) -> tuple[Array, str]:
     """Standard deviation of each residual ``sqrt(w) t' se`` ``(N, 3)`` and where it came from."""
     from .separable import linearisation_weights
 
-    table, rows = problem.table, problem.target.rows
-    slope_sq = linearisation_weights(problem.target)  # w_n t'(fm)^2
-    if all(c in table.extra for c in SE_COLUMNS):
-        se = np.stack([np.asarray(table.extra[c], dtype=np.float64)[rows] for c in SE_COLUMNS], 1)
-        if np.all(np.isfinite(se)) and np.all(se >= 0) and np.any(se > 0):
-            return np.sqrt(slope_sq) * se, "stated (se_R, se_G, se_B)"
+    se = stated_errors(problem.table, problem.target.rows)
+    if se is not None:  # w_n t'(fm)^2 se^2
+        return np.sqrt(linearisation_weights(problem.target)) * se, "stated (se_R, se_G, se_B)"
     n = r.shape[0]
     dof = max(3 * n - n_free, 1)
     var_t = (r * r).sum(axis=0) * 3 * n / dof  # per channel, homoscedastic in t
     w = problem.target.weight[:, None]
     return np.sqrt(w * var_t[None]), "residuals (no se_R/se_G/se_B in the table)"
+
+
+def stated_errors(table: SampleTable, rows: Any = None) -> Array | None:
+    """The table's stated standard errors ``(se_R, se_G, se_B)`` of ``rows`` (default all),
+    ``(N, 3)``; ``None`` when it states none (or not finite, negative, or all zero)."""
+    if not all(c in table.extra for c in SE_COLUMNS):
+        return None
+    se = np.stack([np.asarray(table.extra[c], dtype=np.float64) for c in SE_COLUMNS], 1)
+    se = se if rows is None else se[rows]
+    ok = np.all(np.isfinite(se)) and np.all(se >= 0) and np.any(se > 0)
+    return se if ok else None
+
+
+def reduced_chi2(r: Array, sigma: Array, n_free: int) -> float:
+    """``sum (r / sigma)^2 / (r.size - n_free)``; entries with ``sigma = 0`` add nothing."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(sigma > 0, r / sigma, 0.0)
+    return float((ratio * ratio).sum() / max(r.size - n_free, 1))
 
 
 def parameter_covariance(
@@ -295,10 +312,8 @@ def parameter_covariance(
             full[idx] = v
             nulls.append(full)
             identified[idx[np.abs(v) > 0.05]] = False
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(sigma > 0, r / sigma, 0.0)
-        dof = max(r.size - int(free.sum()), 1)
-        chi2_red = float((ratio * ratio).sum() / dof) if noise.startswith("stated") else 1.0
+        stated = noise.startswith("stated")
+        chi2_red = reduced_chi2(r, sigma, int(free.sum())) if stated else 1.0
         k = {"auto": max(1.0, chi2_red), "stated": 1.0, "residual": chi2_red}[scale]
         cov[np.ix_(idx, idx)] = k * cov_free
         # Rotnitzky & Jewell (1990): a working objective's rise 2 dT ~ sum lam_i chi2_1 with
@@ -321,6 +336,7 @@ def parameter_covariance(
         null_directions=nulls,
         info={"scaling": scale, "profile_scale": profile_scale},
         residuals=r,
+        stated_noise=noise.startswith("stated"),
     )
 
 
