@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gonio.fit import fit
-from gonio.material import Material, sample_material
+from gonio.material import Material, load_material, sample_material
 from gonio.models import get_model
 from gonio.report.bands import fr_band
 
@@ -155,3 +155,21 @@ def test_a_fit_far_outside_its_stated_noise_gets_a_note_not_a_band(fitted) -> No
         assert bool(fills) == drawn
         labels = axes[0].get_legend_handles_labels()[1]
         assert any("no band: \u03c7\u00b2red" in lb for lb in labels) != drawn
+
+
+def test_a_colour_table_fit_says_why_it_has_no_band() -> None:
+    """A colour-table record (Eq. CT.5) keeps each cell's se, not the cells' covariance: the
+    legend says so instead of drawing nothing silently; an analytic fit without a record
+    (uncertainty=False) stays silent."""
+    from gonio.fit.color_table import fit_color_table
+    from gonio.report.bands import plotted_band
+    from gonio.report.plots import plot_slices
+
+    table = sample_material(load_material("nbrdf:pearl-paint"), noise=0.02, seed=2)
+    mat = fit_color_table(table, "ggx_table2", seed=1).material
+    note = plotted_band(mat, table.wi[:5], table.wo[:5])
+    assert isinstance(note, str) and note.startswith("no band: colour table")
+    _, axes = plot_slices(table, mat)
+    assert any("no band: colour table" in lb for lb in axes[0].get_legend_handles_labels()[1])
+    bare = fit(table, "abc", "m2", "hybrid", seed=1, uncertainty=False).material
+    assert plotted_band(bare, table.wi[:5], table.wo[:5]) is None

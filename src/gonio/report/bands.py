@@ -10,7 +10,8 @@ is ``fr +- q sd`` with ``q`` the normal quantile: the propagation of the ΔE00 r
 instead of CIELAB. ``tests/report/test_bands.py`` checks it against Monte Carlo draws.
 Parameters the fit marks unidentified (an exact ridge, along which fr does not change to
 first order) add nothing; the ΔE00 radii's widening along a ridge is not repeated here.
-Materials without such a record (bootstrap fits, colour tables, published fits) have none.
+Materials without such a record (bootstrap fits, colour tables, published fits) have none;
+a colour table's legend says why (its record keeps each cell's se, not their covariance).
 A fit to stated standard errors that misses the data by far more than them (``chi2_red`` above
 :data:`CHI2_RED_MAX`) has its covariance scaled by ``chi2_red``; its band then describes the
 misfit, and the plots leave it out and say so (:attr:`FrBand.describes_fit`).
@@ -103,10 +104,20 @@ def fr_band(material: Any, wi: ArrayLike, wo: ArrayLike) -> FrBand | None:
 def plotted_band(material: Any, wi: ArrayLike, wo: ArrayLike, weight: Any = 1.0) -> Any:
     """What a plot draws: ``(lower, upper, level)`` of :func:`fr_band` times ``weight`` (e.g.
     ``cos theta_i``), a note when the band would describe the misfit
-    (:attr:`FrBand.describes_fit`), or ``None`` (no delta-method record)."""
+    (:attr:`FrBand.describes_fit`) or the record cannot give one (a colour table), or ``None``
+    (no uncertainty record)."""
     band = fr_band(material, wi, wo)
     if band is None:
-        return None
+        return _why_no_band(material)
     if not band.describes_fit:
         return f"no band: \u03c7\u00b2red {band.chi2_red:.1g} > {CHI2_RED_MAX:g}"
     return band.lower * weight, band.upper * weight, band.level
+
+
+def _why_no_band(material: Any) -> str | None:
+    """The legend's note for a colour-table fit: its record (Eq. CT.5) keeps each cell's
+    standard error, not the cells' covariance a band needs; its ΔE00 radii are in the record."""
+    rec = (getattr(material, "provenance", None) or {}).get("uncertainty") or {}
+    if str(rec.get("method", "")).startswith("sandwich (Eq. CT.5)"):
+        return "no band: colour table (per-cell se only; ΔE00 radii in the record)"
+    return None
