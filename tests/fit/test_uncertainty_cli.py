@@ -103,9 +103,12 @@ def test_report_shows_intervals_colour_and_warnings(fitted, tmp_path) -> None:
         assert f"<th>{g['name']}</th>" in text
     for w in mat.provenance["warnings"]:
         assert f"Warning: {w}" in text
-    beyond = mat.provenance["coverage"]["extrapolated_geometries"]
+    cov = mat.provenance["coverage"]
+    beyond = cov["extrapolated_geometries"]
     assert beyond  # the capture geometry does not reach 45as-15
-    assert f"(extrapolated): {', '.join(beyond)}." in text
+    between = [n for n, c in cov["astm-e2194"].items() if c == "interpolated"]
+    tail = f"; between sweeps or captures: {', '.join(between)}." if between else "."
+    assert f"(extrapolated): {', '.join(beyond)}{tail}" in text
 
 
 @pytest.mark.parametrize(
@@ -126,8 +129,9 @@ def test_bad_bootstrap_arguments(extra, match, tmp_path) -> None:
 
 
 def test_extrapolated_geometries_come_with_what_to_measure(fitted, tmp_path) -> None:
-    """The advice names the sweeps' incidences, and a sweep at that incidence holds the
-    geometry: a table with it no longer extrapolates there."""
+    """The advice names the sweeps' incidences for the E2194 geometries beyond or between
+    the data, and a sweep at that incidence holds the geometry: a table with it no longer
+    extrapolates there."""
     from gonio.color.tables import geometry_coverage, measurement_advice
     from gonio.material import sample_material
     from gonio.report import write_report
@@ -135,8 +139,9 @@ def test_extrapolated_geometries_come_with_what_to_measure(fitted, tmp_path) -> 
     table, out, _ = fitted
     prov = load_material(out).provenance
     beyond = prov["coverage"]["extrapolated_geometries"]
-    assert beyond
-    advice = measurement_advice(beyond)
+    unmeasured = [n for n, c in prov["coverage"]["astm-e2194"].items() if c != "measured"]
+    assert beyond and set(beyond) <= set(unmeasured)
+    advice = measurement_advice(unmeasured)
     res = runner.invoke(app, ["eval", str(out), str(table)])
     assert advice in " ".join(res.stdout.split()), res.stdout
     page = write_report([load_material(out)], read_table(table), tmp_path / "r").read_text()
@@ -244,3 +249,27 @@ def test_e2539_geometries_between_the_sweeps_are_named_with_what_to_measure(
 
     page = write_report([load_material(out)], read_table(table), tmp_path / "r").read_text()
     assert shown in html.unescape(page)
+
+
+def test_geometries_between_the_sweeps_get_the_advice_too() -> None:
+    """A geometry between the sweeps (45as110 on the paper's) is as unmeasured as one beyond
+    them: the advice names it, in E2194's order; with none unmeasured there is no advice.
+    The CLI and the report print these same lines (`coverage_lines`, one definition)."""
+    from gonio.color.tables import coverage_lines, measurement_advice
+    from gonio.fit.diagnostics import data_coverage
+    from gonio.material import sample_material
+
+    paper = data_coverage(sample_material(load_material("nbrdf:pearl-paint"), geometry="in-plane"))
+    lines = coverage_lines(paper)
+    assert lines[0].endswith("(extrapolated): 45as-15; between sweeps or captures: 45as110")
+    assert lines[1] == measurement_advice(["45as-15", "45as110"])
+    only_between = {
+        "extrapolated_geometries": [],
+        "astm-e2194": {g.name: "measured" for g in GEOMETRY_SETS["astm-e2194"]}
+        | {"45as110": "interpolated"},
+    }
+    assert coverage_lines(only_between)[1] == measurement_advice(["45as110"])
+    measured = {**only_between, "astm-e2194": dict.fromkeys(only_between["astm-e2194"], "measured")}
+    assert coverage_lines(measured) == [
+        "E2194 geometries beyond the fitted data's (θh, θd) reach (extrapolated): none"
+    ]

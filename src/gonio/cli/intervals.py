@@ -63,31 +63,12 @@ def print_intervals(provenance: Mapping[str, Any], out: Console = console) -> No
 
 
 def print_coverage(provenance: Mapping[str, Any], out: Console = console) -> None:
-    """Which E2194 (and E2539 15°) geometries lie beyond or between the fitted data, and a
-    table's cells without data."""
-    from ..color.tables import e2539_reach, measurement_advice
+    """Which E2194 (and E2539 15°) geometries lie beyond or between the fitted data, what to
+    measure, and a table's cells without data (:func:`gonio.color.tables.coverage_lines`)."""
+    from ..color.tables import coverage_lines
 
-    cov = provenance.get("coverage") or {}
-    if not cov:
-        return
-    beyond = cov.get("extrapolated_geometries") or []
-    between = [n for n, c in (cov.get("astm-e2194") or {}).items() if c == "interpolated"]
-    text = "  E2194 geometries beyond the fitted data's (θh, θd) reach (extrapolated): "
-    text += ", ".join(beyond) if beyond else "none"
-    if between:
-        text += f"; between sweeps or captures: {', '.join(between)}"
-    out.print(text, highlight=False)
-    if beyond:
-        out.print(f"  {measurement_advice(beyond)}", highlight=False)
-    if e2539 := e2539_reach(cov):
-        out.print(f"  {e2539}", highlight=False)
-    if "table_cells" in cov:
-        n, k = cov["table_cells"], cov["table_cells_with_data"]
-        out.print(
-            f"  colour table: {k} of {n} cells have data; the other {n - k} are set by the "
-            "smoothness penalty alone (extrapolated; list in provenance.coverage)",
-            highlight=False,
-        )
+    for line in coverage_lines(provenance.get("coverage") or {}):
+        out.print(f"  {line}", highlight=False)
 
 
 def _interval_text(p: Mapping[str, Any]) -> str:

@@ -29,6 +29,7 @@ from .multiangle import MultiAngleColors
 
 __all__ = [
     "NEIGHBOURS",
+    "coverage_lines",
     "e2539_reach",
     "geometry_coverage",
     "measurement_advice",
@@ -245,6 +246,34 @@ def geometry_coverage(
         "extrapolated" if not i else "measured" if m else "interpolated"
         for m, i in zip(measured, inside, strict=True)
     ]
+
+
+def coverage_lines(coverage: Mapping[str, Any]) -> list[str]:
+    """The sentences on where the fitted data reach (``provenance["coverage"]``) that `gonio
+    fit` / `gonio eval` print and the report shows: E2194's geometries beyond or between the
+    data, what to measure for both, E2539's 15° set (:func:`e2539_reach`) and a colour table's
+    cells without data. Empty without a record."""
+    if not coverage:
+        return []
+    beyond = list(coverage.get("extrapolated_geometries") or [])
+    between = [n for n, c in (coverage.get("astm-e2194") or {}).items() if c == "interpolated"]
+    text = "E2194 geometries beyond the fitted data's (θh, θd) reach (extrapolated): "
+    text += ", ".join(beyond) if beyond else "none"
+    if between:
+        text += f"; between sweeps or captures: {', '.join(between)}"
+    lines = [text]
+    unmeasured = [n for n, c in (coverage.get("astm-e2194") or {}).items() if c != "measured"]
+    if unmeasured or beyond:  # in E2194's order (records before the status map: beyond)
+        lines.append(measurement_advice(unmeasured or beyond))
+    if e2539 := e2539_reach(coverage):
+        lines.append(e2539)
+    if "table_cells" in coverage:
+        n, k = coverage["table_cells"], coverage["table_cells_with_data"]
+        lines.append(
+            f"colour table: {k} of {n} cells have data; the other {n - k} are set by the "
+            "smoothness penalty alone (extrapolated; list in provenance.coverage)"
+        )
+    return lines
 
 
 def e2539_reach(coverage: Mapping[str, Any]) -> str:

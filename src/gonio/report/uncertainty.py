@@ -45,23 +45,13 @@ def _color_rows(rec: Mapping[str, Any], label: str) -> str:
 
 
 def _coverage_note(cov: Mapping[str, Any]) -> str:
-    """Where the fitted data reach (``provenance["coverage"]``, :mod:`gonio.fit.diagnostics`)."""
-    from ..color.tables import e2539_reach, measurement_advice
+    """Where the fitted data reach (:func:`gonio.color.tables.coverage_lines`), as one note."""
+    from ..color.tables import coverage_lines
 
-    if not cov:
+    lines = coverage_lines(cov)
+    if not lines:
         return ""
-    beyond = cov.get("extrapolated_geometries") or []
-    text = "E2194 geometries beyond the fitted data's (θh, θd) reach (extrapolated): "
-    text += ", ".join(beyond) if beyond else "none"
-    if beyond:
-        advice = measurement_advice(beyond)
-        text += f". {advice[0].upper()}{advice[1:]}"
-    if e2539 := e2539_reach(cov):
-        text += f". {e2539}"
-    if "table_cells" in cov:
-        n, k = cov["table_cells"], cov["table_cells_with_data"]
-        text += f". Colour table: {k} of {n} cells have data, {n - k} follow the smoothness alone"
-    return f"<p class=note>{_e(text)}.</p>"
+    return f"<p class=note>{_e('. '.join(t[0].upper() + t[1:] for t in lines))}.</p>"
 
 
 def uncertainty_html(provenance: Mapping[str, Any]) -> str:
