@@ -134,8 +134,8 @@ def test_thin_film_units_and_round_trips() -> None:
 
 
 def test_a_registered_thin_film_model_reaches_the_gltf_file(tmp_path: Path) -> None:
-    # a thin-film model of the goniochromatic work is not in this branch: register its
-    # parameter names (thickness in micrometres here) and export the parameters alone
+    # any model can register its film's parameter names (thickness in micrometres here);
+    # gonio's own thin_film is registered by gonio.export.thin_film
     tf.register_thin_film("film_test", tf.ThinFilmKeys("d_um", "n_film", thickness_scale=1000.0))
     try:
         film = tf.thin_film_of("film_test", {"d_um": 0.31, "n_film": 1.47})
@@ -149,3 +149,6 @@ def test_a_registered_thin_film_model_reaches_the_gltf_file(tmp_path: Path) -> N
     finally:
         del tf.THIN_FILM_MODELS["film_test"]
     assert tf.thin_film_of("ggx", {"alpha": 0.1}) is None
+    assert tf.thin_film_of("thin_film", {"d": 350.0, "eta_film": 1.45}) == tf.ThinFilm(
+        1.0, 1.45, 350.0
+    )

@@ -152,3 +152,49 @@ def test_export_all_removes_its_files_when_a_target_fails(tmp_path: Path, monkey
     with pytest.raises(GonioError, match="refused"):
         export_all(_ggx(), tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt"]
+
+
+@pytest.mark.parametrize(
+    ("model", "params", "brdf"),
+    [
+        ("thin_film", {"kd": [0.05] * 3, "ks": [1.0] * 3, "alpha": 0.2, "d": 380.0,
+                       "eta_film": 1.5, "eta": 1.5, "kappa": 0.0}, False),
+        ("abc_rgb", {"kd": [0.2, 0.3, 0.4], "A": [3.0, 2.0, 1.0], "B": [300.0, 200.0, 60.0],
+                     "C": [0.9, 1.1, 0.6], "eta": [1.4, 1.5, 2.0]}, True),
+    ],
+)  # fmt: skip
+def test_export_all_of_a_goniochromatic_model_says_which_target_cannot_hold_it(
+    tmp_path: Path, monkeypatch, model: str, params: dict, brdf: bool
+) -> None:
+    """`gonio export --all` exported nothing for the new models (the BRDF Explorer target,
+    which needs GLSL, failed the whole run). Now a target that cannot hold the model is named
+    with why, in the summary, the output and the page, and the others are written; the
+    per-channel lobes have GLSL (generated from their base's), so they reach it too. Asking
+    for that target alone fails at once, with no file."""
+    from gonio.export import targets
+
+    src = Material(get_model(model), params, name=model, channels="srgb_linear")
+    small = sample_material(src, theta_i=(10.0, 50.0), step=6.0)
+    monkeypatch.setattr(targets, "source_table", lambda m: small)
+    path = src.save(tmp_path / "m.json")
+    out = tmp_path / "out"
+    out.mkdir()
+    res = runner.invoke(app, ["export", str(path), "--all", "-o", str(out), "--size", "32"])
+    assert res.exit_code == 0, res.output
+    rows = json.loads((out / "export-summary.json").read_text())
+    written = [r["target"] for r in rows if r["file"]]
+    assert written == [t for t in TARGETS if brdf or t != "brdf"]
+    skipped = [r for r in rows if r.get("skipped")]
+    page = (out / "index.html").read_text()
+    if brdf:
+        assert not skipped and (out / f"{model}-brdf.brdf").is_file()
+    else:
+        assert [r["target"] for r in skipped] == ["brdf"]
+        assert "no GLSL for model 'thin_film'" in skipped[0]["skipped"]
+        assert "BRDF Explorer .brdf: not exported: no GLSL" in " ".join(res.output.split())
+        assert "Not exported" in page
+        one = runner.invoke(
+            app, ["export", str(path), "--to", "brdf", "-o", str(tmp_path / "x.brdf")]
+        )
+        assert one.exit_code == 2 and "cannot hold thin_film" in one.output
+        assert not (tmp_path / "x.brdf").exists()

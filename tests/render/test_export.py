@@ -28,7 +28,7 @@ def _dirs(rng: np.random.Generator, n: int) -> np.ndarray:
 
 
 #: models whose formula BRDF Explorer's GLSL export does not (yet) hold
-NO_GLSL = {"abc_rgb", "ggx_rgb", "thin_film", "abc_table", "ggx_table", "abc_table2", "ggx_table2"}
+NO_GLSL = {"thin_film", "abc_table", "ggx_table", "abc_table2", "ggx_table2"}
 NO_GLSL |= {"abc_table2f", "ggx_table2f"}
 
 

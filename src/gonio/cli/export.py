@@ -118,21 +118,29 @@ def export_command(
 def _export_all(mat: Any, output: Path, seed: int, scene: dict[str, int], json_out: bool) -> None:
     """``--all``: every target, export-summary.json and the index.html fidelity page."""
     from ..atomic import atomic_write, json_default
-    from ..export import export_all
+    from ..export import TARGETS, export_all, unsupported_targets
     from ..report.export_page import write_export_report
 
+    skipped = unsupported_targets(mat)
     results = export_all(mat, output, seed=seed, scene=scene)
+    rows = [r.row() for r in results]
+    rows += [  # the targets that cannot hold the model: named, with why, not written
+        {"target": name, "title": TARGETS[name].title, "file": None, "skipped": why}
+        for name, why in skipped.items()
+    ]
     summary = output / "export-summary.json"
     with atomic_write(summary, "w") as fh:
-        json.dump([r.row() for r in results], fh, indent=2, default=json_default)
+        json.dump(rows, fh, indent=2, default=json_default)
         fh.write("\n")
     if json_out:
-        print_json([r.row() for r in results])
+        print_json(rows)
     else:
         _table(results)
         for r in results:
             console.print(r.limitation(), highlight=False, soft_wrap=True)
-    page = write_export_report(mat, results, output)
+        for name, why in skipped.items():
+            console.print(f"{TARGETS[name].title}: not exported: {why}", highlight=False)
+    page = write_export_report(mat, results, output, skipped=skipped)
     err_console.print(f"wrote {len(results)} files, {summary} and {page}", highlight=False)
 
 

@@ -8,6 +8,21 @@
 """
 
 from .brdfs import TARGET_MODELS
-from .targets import TARGETS, TargetResult, export_all, export_to, source_table
+from .targets import (
+    TARGETS,
+    TargetResult,
+    export_all,
+    export_to,
+    source_table,
+    unsupported_targets,
+)
 
-__all__ = ["TARGETS", "TARGET_MODELS", "TargetResult", "export_all", "export_to", "source_table"]
+__all__ = [
+    "TARGETS",
+    "TARGET_MODELS",
+    "TargetResult",
+    "export_all",
+    "export_to",
+    "source_table",
+    "unsupported_targets",
+]

@@ -82,8 +82,18 @@ def write_gltf(
     path = Path(path)
     if path.suffix.lower() not in SUFFIXES:
         raise GonioError(f"{path}: the glTF export writes .gltf or .glb")
-    if material.model.name != "gltf_pbr":
+    if material.model.name not in ("gltf_pbr", "gltf_pbr_iridescence"):
         raise GonioError(f"material {material.name!r}: glTF export needs a gltf_pbr fit")
+    if material.model.name == "gltf_pbr_iridescence":  # the film is the material's own
+        if iridescence is not None:
+            raise GonioError(f"material {material.name!r}: its film is in its parameters")
+        d = float(material.params["iridescence_thickness"])
+        iridescence = {
+            "iridescenceFactor": 1.0,
+            "iridescenceIor": float(material.params["iridescence_ior"]),
+            "iridescenceThicknessMinimum": d,
+            "iridescenceThicknessMaximum": d,
+        }
     if not path.parent.is_dir():
         raise GonioError(f"{path}: folder {path.parent} does not exist")
     pos, nrm, faces = sphere_mesh()
@@ -160,4 +170,26 @@ def read_gltf(path: str | Path, index: int = 0) -> tuple[Material, dict[str, Any
         "specular": float(spec.get("specularFactor", 1.0)),
         "specular_color": [float(c) for c in spec.get("specularColorFactor", [1.0, 1.0, 1.0])],
     }
+    film = ext.get(IRIDESCENCE)
+    if film and float(film.get("iridescenceFactor", 0.0)) > 0.0:
+        return _iridescent(path, params, film, m.name or path.stem), ext
     return Material(TARGET_MODELS["gltf_pbr"], params, name=m.name or path.stem), ext
+
+
+def _iridescent(path: Path, params: dict[str, Any], film: dict[str, Any], name: str) -> Material:
+    """A ``KHR_materials_iridescence`` material as :class:`GltfIridescence` (factor 1 and no
+    thickness texture: the thickness is ``iridescenceThicknessMaximum``)."""
+    from .gltf_iridescence import GltfIridescence
+
+    factor = float(film.get("iridescenceFactor", 0.0))
+    if factor != 1.0 or "iridescenceThicknessTexture" in film or "iridescenceTexture" in film:
+        raise GonioError(
+            f"{path}: KHR_materials_iridescence with factor {factor:g} or a texture; gonio "
+            "reads a film at factor 1 without textures"
+        )
+    params = {
+        **params,
+        "iridescence_ior": float(film.get("iridescenceIor", 1.3)),
+        "iridescence_thickness": float(film.get("iridescenceThicknessMaximum", 400.0)),
+    }
+    return Material(GltfIridescence(), params, name=name)

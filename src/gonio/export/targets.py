@@ -31,7 +31,15 @@ from ..models import Model
 from ..samples import SampleTable, read_table
 from .brdfs import TARGET_MODELS
 
-__all__ = ["TARGETS", "Target", "TargetResult", "export_all", "export_to", "source_table"]
+__all__ = [
+    "TARGETS",
+    "Target",
+    "TargetResult",
+    "export_all",
+    "export_to",
+    "source_table",
+    "unsupported_targets",
+]
 
 FIT_THETA_I = (0.0, 15.0, 30.0, 45.0, 60.0)
 
@@ -68,10 +76,11 @@ class TargetResult:
 
     def limitation(self) -> str:
         """One sentence: what the target could not hold, with the worst ΔE00."""
+        text = self.extra.get("cannot_hold", self.target.cannot_hold)
         if self.target.model is None:
-            return f"{self.target.title}: {self.target.cannot_hold}"
+            return f"{self.target.title}: {text}"
         g, v = self.worst_geometry
-        return f"{self.target.title}: {self.target.cannot_hold}: ΔE00 at {g} = {v:.1f}"
+        return f"{self.target.title}: {text}: ΔE00 at {g} = {v:.1f}"
 
     def row(self) -> dict[str, Any]:
         d = np.array(list(self.de00.values()))
@@ -109,13 +118,23 @@ def source_table(material: Material) -> SampleTable:
 
 
 def _fit(
-    model: Model, table: SampleTable, seed: int, name: str, cache: dict | None = None
+    model: Model,
+    table: SampleTable,
+    seed: int,
+    name: str,
+    cache: dict | None = None,
+    fixed: dict[str, float] | None = None,
 ) -> Material:
+    """The target's BRDF fitted to the data (hybrid, M2); ``fixed``: parameters held at a
+    value (a source's film, written one to one)."""
     from ..fit import fit
 
     if cache is not None and model.name in cache:
         return cache[model.name]
-    result = fit(table, model=model, metric="m2", optimizer="hybrid", seed=seed, restarts=2)
+    bounds = {k: (v, v) for k, v in (fixed or {}).items()} or None
+    result = fit(
+        table, model=model, metric="m2", optimizer="hybrid", seed=seed, restarts=2, bounds=bounds
+    )
     m = result.material
     out = Material(m.model, m.params, name=name, channels=table.channels, provenance=m.provenance)
     if cache is not None:
@@ -146,11 +165,10 @@ def _read_native(p: Path) -> Material:
 
 
 def _write_gltf(m: Material, p: Path, source: Material | None = None, **scene: Any) -> Path:
+    """The fit as glTF; a film fit (``gltf_pbr_iridescence``) carries its film itself."""
     from .gltf import write_gltf
-    from .thin_film import thin_film_of, to_gltf
 
-    film = thin_film_of(source.model.name, source.params) if source is not None else None
-    return write_gltf(m, p, iridescence=to_gltf(film) if film else None)
+    return write_gltf(m, p)
 
 
 def _read_gltf(p: Path) -> Material:
@@ -160,11 +178,12 @@ def _read_gltf(p: Path) -> Material:
 
 
 def _write_openpbr(m: Material, p: Path, source: Material | None = None, **scene: Any) -> Path:
+    """The fit as OpenPBR. A source's film is not written: the base is fitted without one
+    (gonio has no model of an OpenPBR renderer's film yet), so a film on it would count the
+    film's colour twice."""
     from .openpbr import write_openpbr
-    from .thin_film import thin_film_of, to_openpbr
 
-    film = thin_film_of(source.model.name, source.params) if source is not None else None
-    return write_openpbr(m, p, thin_film=to_openpbr(film) if film else None)
+    return write_openpbr(m, p)
 
 
 def _read_openpbr(p: Path) -> Material:
@@ -281,14 +300,16 @@ def export_to(
     """
     scene = scene or {}
     t = get_target(target)
+    if why := unsupported_targets(material).get(target):
+        raise GonioError(f"{t.title} cannot hold {material.model.name}: {why}")
     path = Path(path)
     table = source_table(material) if table is None else table
     source_scores = score(material, table)
     if t.model is None:
         written = t.write(material, path, **scene)
-        back = material
+        back, extra = material, {}
     else:
-        fitted = _fit(t.model, table, seed, name=material.name, cache=fits)
+        fitted, extra = _best_fit(t, material, table, seed, fits)
         with outside_transaction():  # the file must be in place to be read back
             written = t.write(fitted, path, source=material, **scene)
         try:
@@ -304,7 +325,56 @@ def export_to(
         scores=score(back, table),
         source_scores=source_scores,
         de00=_de00(material, back),
+        extra=extra,
     )
+
+
+def _best_fit(
+    t: Target, source: Material, table: SampleTable, seed: int, fits: dict | None
+) -> tuple[Material, dict[str, Any]]:
+    """The target's fit, and notes. A source with a thin film
+    (:func:`gonio.export.thin_film.thin_film_of`) is fitted for glTF twice: with
+    ``KHR_materials_iridescence`` (its film one to one, the rest fitted) and without; the one
+    closer to the source in ΔE00 (worst E2194 geometry) is written, and the note says why."""
+    from .gltf_iridescence import GltfIridescence
+    from .thin_film import thin_film_of
+
+    assert t.model is not None
+    plain = _fit(t.model, table, seed, name=source.name, cache=fits)
+    film = thin_film_of(source.model.name, source.params) if t.name == "gltf" else None
+    if film is None:
+        return plain, {}
+    fixed = {"iridescence_ior": film.ior, "iridescence_thickness": film.thickness_nm}
+    filmed = _fit(GltfIridescence(), table, seed, name=source.name, cache=fits, fixed=fixed)
+    worst = {k: max(_de00(source, m).values()) for k, m in (("film", filmed), ("plain", plain))}
+    what = (
+        f"the film of KHR_materials_iridescence (thickness {film.thickness_nm:.4g} nm, index "
+        f"{film.ior:.4g}, one to one; the extension's two orders with Schlick interfaces and no "
+        "base extinction, against gonio's exact Airy series)"
+    )
+    if worst["film"] <= worst["plain"]:
+        note = f"one GGX lobe over Lambert with {what}; without it ΔE00 max {worst['plain']:.1f}"
+        return filmed, {"cannot_hold": note}
+    note = (
+        f"{t.cannot_hold}; {what} was left out: with it ΔE00 max {worst['film']:.1f}, "
+        f"without it {worst['plain']:.1f}"
+    )
+    return plain, {"cannot_hold": note}
+
+
+def unsupported_targets(material: Material) -> dict[str, str]:
+    """The targets that cannot hold ``material``'s model, each with why (one sentence). The
+    BRDF Explorer needs the formula as GLSL: neural BRDFs and the models without a shader
+    (:data:`gonio.render.glsl.SHADERS`: the thin film's Airy series, the colour tables) have
+    none. The other targets hold every model, exactly or by a fit to their own BRDF."""
+    from ..render.glsl import SHADERS
+
+    model = material.model
+    if getattr(model, "is_neural", False):
+        return {"brdf": "a neural BRDF has no formula to write as GLSL"}
+    if model.name not in SHADERS:
+        return {"brdf": f"no GLSL for model {model.name!r} (GLSL: {', '.join(sorted(SHADERS))})"}
+    return {}
 
 
 def export_all(
@@ -315,7 +385,8 @@ def export_all(
     stem: str | None = None,
     scene: dict[str, Any] | None = None,
 ) -> list[TargetResult]:
-    """Every target into ``folder`` (``<stem>-<target><suffix>``), on one data table.
+    """Every target that can hold the material (:func:`unsupported_targets` names the
+    others) into ``folder`` (``<stem>-<target><suffix>``), on one data table.
 
     All or nothing: when one target fails, the files this call added to ``folder`` (the
     exports and the scenes' assets) are removed again.
@@ -327,9 +398,10 @@ def export_all(
     table = source_table(material)
     out = []
     fits: dict[str, Material] = {}
+    skip = unsupported_targets(material)
     with removing_new_files(folder):  # the files and scene assets written here
         for name, t in TARGETS.items():
-            if name == "brdf" and getattr(material.model, "is_neural", False):
+            if name in skip:
                 continue
             path = folder / f"{stem}-{name}{t.suffix}"
             out.append(

@@ -127,3 +127,7 @@ def from_openpbr(inputs: Mapping[str, Any]) -> ThinFilm:
         float(inputs.get("thin_film_ior", 1.4)),
         float(inputs.get("thin_film_thickness", 0.5)) * 1000.0,
     )
+
+
+#: gonio's thin-film model (Eq. TF.1): its film goes to the glTF file one to one
+register_thin_film("thin_film", ThinFilmKeys(thickness="d", ior="eta_film"))

@@ -111,6 +111,43 @@ SHADERS: dict[str, str] = {
 }
 
 
+_DECLARATION = re.compile(r"^\s*(?:float|vec3) (\w+) = ")
+_SCALED_LOBE = re.compile(r"vec3\((\w+)_r, \1_g, \1_b\) \* (\w+)\)")
+
+
+def per_channel_shader(body: str, shape: tuple[str, ...]) -> str:
+    """The GLSL body of a per-channel-lobe model (Eq. PC.1) from its base model's ``body``:
+    the base declarations once per channel, every local and every ``shape`` parameter renamed
+    ``name_r`` / ``_g`` / ``_b``, and the base's ``vec3(s_r, s_g, s_b) * lobe`` made
+    ``vec3(s_r * lobe_r, s_g * lobe_g, s_b * lobe_b)``: the base's GLSL, not a second copy."""
+    lines = body.rstrip("\n").split("\n")
+    *declarations, ret = lines
+    names = {m.group(1) for ln in declarations if (m := _DECLARATION.match(ln))} | set(shape)
+    renamed = re.compile(r"\b(" + "|".join(sorted(names, key=len, reverse=True)) + r")\b")
+    out = [renamed.sub(rf"\1_{c}", ln) for c in "rgb" for ln in declarations]
+    scaled = _SCALED_LOBE.search(ret)
+    if scaled is None or scaled.group(2) not in names:
+        raise GonioError(f"GLSL: no per-channel form of the return line {ret.strip()!r}")
+    s, lobe = scaled.groups()
+    per = ", ".join(f"{s}_{c} * {lobe}_{c}" for c in "rgb")
+    out.append(ret[: scaled.start()] + f"vec3({per}))" + ret[scaled.end() :])
+    return "\n".join(out) + "\n"
+
+
+def _per_channel_shaders() -> dict[str, str]:
+    """GLSL of every registered per-channel-lobe model whose base model has one."""
+    from ..models import MODELS
+
+    return {
+        name: per_channel_shader(SHADERS[m.base_model.name], m.per_channel_shape)
+        for name, m in MODELS.items()
+        if getattr(m, "per_channel_shape", None) and m.base_model.name in SHADERS
+    }
+
+
+SHADERS.update(_per_channel_shaders())
+
+
 def shader_source(model_name: str) -> str:
     """GLSL of ``vec3 BRDF(vec3 L, vec3 V, vec3 N, vec3 X, vec3 Y)`` (fr in 1/sr)."""
     if model_name not in SHADERS:

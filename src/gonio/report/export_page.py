@@ -10,7 +10,7 @@ geometry; a sentence per target says what it could not hold.
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -58,8 +58,11 @@ def write_export_report(
     out_dir: str | os.PathLike[str],
     *,
     title: str | None = None,
+    skipped: Mapping[str, str] | None = None,
 ) -> Path:
-    """Write ``out_dir/index.html`` (``out_dir`` must exist) and return its path."""
+    """Write ``out_dir/index.html`` (``out_dir`` must exist) and return its path;
+    ``skipped``: the targets that could not hold the material, with why
+    (:func:`gonio.export.targets.unsupported_targets`)."""
     out = Path(out_dir)
     if not out.is_dir():
         raise GonioError(f"{out}: not a folder")
@@ -80,6 +83,7 @@ def write_export_report(
             "data (the source's data table, or dense samples of the source material); ΔE00 "
             "against the source material at the ASTM E2194 geometries (bold: the worst).</p>",
             fidelity_table(results),
+            _skipped_note(skipped or {}),
             "</section>",
             "<section><h2>Multi-angle colour (ASTM E2194)</h2>",
             "<p>Radiance factor β = π fr at each geometry as a colour patch (linear sRGB, "
@@ -93,3 +97,11 @@ def write_export_report(
     with atomic_write(target, "w", encoding="utf-8") as fh:
         fh.write(document(title, body))
     return target
+
+
+def _skipped_note(skipped: Mapping[str, str]) -> str:
+    """The targets not written, each with why."""
+    if not skipped:
+        return ""
+    items = "".join(f"<li>{esc(name)}: {esc(why)}</li>" for name, why in skipped.items())
+    return f"<p>Not exported (the target cannot hold this model):</p><ul>{items}</ul>"

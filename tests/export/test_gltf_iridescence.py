@@ -1,0 +1,177 @@
+"""glTF's KHR_materials_iridescence as gonio evaluates it (`gonio.export.gltf_iridescence`), and
+a thin-film material's glTF export: the film one to one, scored as the extension draws it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gonio.backend import NUMPY, drjit_ops, has_llvm
+from gonio.errors import GonioError
+from gonio.export.gltf import read_gltf, write_gltf
+from gonio.export.gltf_iridescence import GltfIridescence, _sensitivity, iridescent_fresnel
+from gonio.export.targets import export_to
+from gonio.material import Material, sample_material
+from gonio.models import Geometry, get_model
+from gonio.models.thin_film import film_reflectance
+
+FILM = {"ks": [1.0, 1.0, 1.0], "alpha": 0.15, "d": 400.0, "eta_film": 1.6}
+BASE = {"base_color": [0.2, 0.1, 0.05], "metallic": 0.0, "roughness": 0.4, "ior": 1.5}
+BASE |= {"specular": 1.0, "specular_color": [1.0, 1.0, 1.0]}
+
+
+def _cmf() -> tuple[np.ndarray, np.ndarray]:
+    import colour
+
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    return np.asarray(cmfs.wavelengths, float), np.asarray(cmfs.values, float)
+
+
+def _xyz_to_rgb() -> np.ndarray:
+    import colour
+
+    return np.asarray(colour.RGB_COLOURSPACES["sRGB"].matrix_XYZ_to_RGB, float)
+
+
+@pytest.mark.parametrize(
+    ("opd", "tol"), [(0.0, 0.002), (150.0, 0.01), (300.0, 0.01), (1000.0, 0.03)]
+)
+def test_sensitivity_is_the_fourier_transform_of_the_cie_observer(opd: float, tol: float) -> None:
+    """The extension's Gaussian fit: the XYZ observer's cosine transform at ``opd`` (nm),
+    normalised by the integral of y-bar (colour-science's tabulated CIE 1931); the fit's own
+    error grows with the path, to ~0.03 at 1000 nm."""
+    lam, cmf = _cmf()
+    w = np.gradient(lam)
+    exact = (cmf * (np.cos(2 * np.pi * opd / lam) * w)[:, None]).sum(0) / (cmf[:, 1] * w).sum()
+    rgb = np.array([float(v[0]) for v in _sensitivity(NUMPY, np.array([opd]), [0.0] * 3)])
+    np.testing.assert_allclose(np.linalg.solve(_xyz_to_rgb(), rgb), exact, atol=tol)
+
+
+def _per_wavelength(cos1: float, n2: float, d: float, f0: float) -> np.ndarray:
+    """The extension's film, computed a second way: its interfaces and two orders at every
+    wavelength, integrated against the CIE observer (the oscillating part in linear sRGB)."""
+    lam, cmf = _cmf()
+    w = np.gradient(lam)
+
+    def schlick(r: float, c: float) -> float:
+        return r + (1 - r) * (1 - c) ** 5
+
+    cos2 = np.sqrt(1 - (1 - cos1**2) / n2**2)
+    r12 = schlick(((n2 - 1) / (n2 + 1)) ** 2, cos1)
+    n3 = (1 + np.sqrt(f0 + 1e-4)) / (1 - np.sqrt(f0 + 1e-4))
+    r23 = schlick(((n3 - n2) / (n3 + n2)) ** 2, cos2)
+    phi = np.pi + (np.pi if n3 < n2 else 0.0)
+    r = np.clip(r12 * r23, 1e-5, 0.9999)
+    rs = (1 - r12) ** 2 * r23 / (1 - r)
+    osc = sum(
+        (rs - (1 - r12))
+        * r ** (m / 2)
+        * 2
+        * np.cos(2 * np.pi * m * 2 * n2 * d * cos2 / lam + m * phi)
+        for m in (1, 2)
+    )
+    xyz = (cmf * (osc * w)[:, None]).sum(0) / (cmf[:, 1] * w).sum()
+    return r12 + rs + _xyz_to_rgb() @ xyz
+
+
+@pytest.mark.parametrize(
+    ("cos1", "n2", "d", "f0", "tol"),
+    [(1.0, 1.3, 300.0, 0.04, 0.01), (0.6, 2.0, 250.0, 0.04, 0.01), (0.9, 1.6, 500.0, 0.5, 0.03)],
+)
+def test_film_fresnel_equals_a_per_wavelength_evaluation(cos1, n2, d, f0, tol) -> None:
+    """Within the Gaussian fit's error times the orders' weight (larger on a bright base)."""
+    got = np.array(
+        [float(v[0]) for v in iridescent_fresnel(NUMPY, np.array([cos1]), n2, d, [f0] * 3)]
+    )
+    np.testing.assert_allclose(got, _per_wavelength(cos1, n2, d, f0), atol=tol)
+
+
+@pytest.mark.parametrize(("n2", "d"), [(1.3, 200.0), (1.3, 600.0), (2.0, 200.0), (2.0, 600.0)])
+def test_at_normal_incidence_the_film_is_close_to_the_exact_airy_film(n2: float, d: float) -> None:
+    """Where Schlick is exact (normal incidence) the extension's film is within 0.015 of
+    gonio's exact Airy series (Eq. TF.4, D65 sRGB) on a glass base: its illuminant (equal
+    energy) and its two orders are all that differ. A phase off by pi would be 2-4x further."""
+    c = np.array([1.0])
+    got = np.array([float(v[0]) for v in iridescent_fresnel(NUMPY, c, n2, d, [0.04] * 3)])
+    exact = np.array([float(v[0]) for v in film_reflectance(NUMPY, c, d, n2, 1.5, 0.0)])
+    assert np.abs(got - exact).max() < 0.015
+
+
+@pytest.mark.skipif(not has_llvm(), reason="needs Dr.Jit LLVM")
+def test_drjit_path_equals_the_numpy_reference() -> None:
+    from drjit.llvm import Float
+
+    rng = np.random.default_rng(5)
+    d = rng.normal(size=(2, 20_000, 3))
+    d[..., 2] = np.abs(d[..., 2]) + 0.05
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    d = d.astype(np.float32).astype(np.float64)
+    ops, model = drjit_ops(), GltfIridescence()
+    g = Geometry.from_components(
+        ops, [Float(d[0][:, k]) for k in range(3)], [Float(d[1][:, k]) for k in range(3)]
+    )
+    film = [(0.0, 1.6, 380.0), (1.0, 1.3, 700.0)]
+    for metallic, n2, d_nm in film:
+        p = {**BASE, "metallic": metallic, "iridescence_ior": n2, "iridescence_thickness": d_nm}
+        ref = model.evaluate(d[0], d[1], p)
+        fast = np.stack([np.asarray(c) for c in model.fr(ops, g, p)], axis=-1)
+        rel = np.abs(fast - ref) / np.maximum(ref, 1e-12)
+        # float32: the film's sum of orders cancels in places (rel. 1e-2 at the worst sample)
+        assert np.quantile(rel, 0.999) < 1e-4 and rel.max() < 2e-2, rel.max()
+
+
+def test_gltf_file_round_trips_the_film(tmp_path: Path) -> None:
+    params = {**BASE, "iridescence_ior": 1.45, "iridescence_thickness": 320.0}
+    path = write_gltf(Material(GltfIridescence(), params, name="film"), tmp_path / "f.gltf")
+    ext = json.loads(path.read_text())["materials"][0]["extensions"]["KHR_materials_iridescence"]
+    assert ext == {
+        "iridescenceFactor": 1.0,
+        "iridescenceIor": 1.45,
+        "iridescenceThicknessMinimum": 320.0,
+        "iridescenceThicknessMaximum": 320.0,
+    }
+    back, _ = read_gltf(path)
+    assert back.model.name == "gltf_pbr_iridescence" and back.params == params
+    doc = json.loads(path.read_text())
+    doc["materials"][0]["extensions"]["KHR_materials_iridescence"]["iridescenceFactor"] = 0.5
+    (tmp_path / "half.gltf").write_text(json.dumps(doc))
+    with pytest.raises(GonioError, match=r"factor 0\.5"):
+        read_gltf(tmp_path / "half.gltf")
+
+
+def _source(**base) -> Material:
+    return Material(get_model("thin_film"), {**FILM, **base}, name="film", channels="srgb_linear")
+
+
+def test_a_thin_film_reaches_gltf_one_to_one_and_is_scored_as_drawn(tmp_path: Path) -> None:
+    """A film on glass: the glTF file holds it (thickness and index exactly the source's),
+    the read-back material is the extension's BRDF, and it is closer to the source than the
+    same target without the film (the note gives that figure). OpenPBR gets no film: its base
+    is fitted without one."""
+    src = _source(eta=1.5, kappa=0.0, kd=[0.05, 0.05, 0.05])
+    table = sample_material(src, theta_i=(0.0, 20.0, 40.0, 60.0), step=2.0)
+    res = export_to(src, "gltf", tmp_path / "f.gltf", table=table)
+    assert res.material.model.name == "gltf_pbr_iridescence"
+    ext = json.loads(res.path.read_text())["materials"][0]["extensions"]
+    assert ext["KHR_materials_iridescence"]["iridescenceThicknessMaximum"] == 400.0
+    assert ext["KHR_materials_iridescence"]["iridescenceIor"] == 1.6
+    note = res.limitation()
+    without = float(note.split("without it ΔE00 max ", 1)[1].split(":")[0])
+    assert max(res.de00.values()) < without
+    mtlx = export_to(src, "openpbr", tmp_path / "f.mtlx", table=table).path.read_text()
+    assert "thin_film" not in mtlx
+
+
+def test_a_film_the_extension_draws_worse_is_left_out_and_said_so(tmp_path: Path) -> None:
+    """A 34 nm, index 2.46 film on a conductor (the thin_film fit of the GCMS example): the
+    extension (index from colour, no extinction) draws it far from gonio's film, so the plain
+    glTF fit is written and the note gives both figures."""
+    src = _source(d=33.9, eta_film=2.46, eta=3.05, kappa=1.15, kd=[0.42, 0.14, 0.02])
+    table = sample_material(src, theta_i=(0.0, 20.0, 40.0, 60.0), step=2.0)
+    res = export_to(src, "gltf", tmp_path / "f.gltf", table=table)
+    assert res.material.model.name == "gltf_pbr"
+    assert "was left out: with it ΔE00 max" in res.limitation()
+    assert "KHR_materials_iridescence" not in res.path.read_text()
