@@ -23,3 +23,24 @@ def random_params(model: Model, rng: np.random.Generator) -> np.ndarray:
     llo = np.log10(np.where(log, lo, 1.0))
     lhi = np.log10(np.where(log, hi, 1.0))
     return np.where(log, 10 ** (llo + u * (lhi - llo)), lo + u * (hi - lo))
+
+
+def drjit_relative_errors(model: Model, params: dict, seed: int, n: int = 20_000) -> np.ndarray:
+    """``|fr_drjit - fr_numpy| / fr_numpy`` of ``model`` at ``params`` on ``n`` random pairs
+    of upper directions (float32-representable, so both paths see the same inputs)."""
+    from drjit.llvm import Float
+
+    from gonio.backend import drjit_ops
+    from gonio.models import Geometry
+
+    d = np.random.default_rng(seed).normal(size=(2, n, 3))
+    d[..., 2] = np.abs(d[..., 2]) + 0.05
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    d = d.astype(np.float32).astype(np.float64)
+    ops = drjit_ops()
+    g = Geometry.from_components(
+        ops, [Float(d[0][:, k]) for k in range(3)], [Float(d[1][:, k]) for k in range(3)]
+    )
+    ref = model.evaluate(d[0], d[1], params)
+    fast = np.stack([np.asarray(c) for c in model.fr(ops, g, params)], axis=-1)
+    return np.abs(fast - ref) / np.maximum(ref, 1e-12)

@@ -9,14 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gonio.backend import NUMPY, drjit_ops, has_llvm
+from gonio.backend import NUMPY, has_llvm
 from gonio.errors import GonioError
 from gonio.export.gltf import read_gltf, write_gltf
 from gonio.export.gltf_iridescence import GltfIridescence, _sensitivity, iridescent_fresnel
 from gonio.export.targets import export_to
 from gonio.material import Material, sample_material
-from gonio.models import Geometry, get_model
+from gonio.models import get_model
 from gonio.models.thin_film import film_reflectance
+from gonio_testing import drjit_relative_errors
 
 FILM = {"ks": [1.0, 1.0, 1.0], "alpha": 0.15, "d": 400.0, "eta_film": 1.6}
 BASE = {"base_color": [0.2, 0.1, 0.05], "metallic": 0.0, "roughness": 0.4, "ior": 1.5}
@@ -102,23 +103,9 @@ def test_at_normal_incidence_the_film_is_close_to_the_exact_airy_film(n2: float,
 
 @pytest.mark.skipif(not has_llvm(), reason="needs Dr.Jit LLVM")
 def test_drjit_path_equals_the_numpy_reference() -> None:
-    from drjit.llvm import Float
-
-    rng = np.random.default_rng(5)
-    d = rng.normal(size=(2, 20_000, 3))
-    d[..., 2] = np.abs(d[..., 2]) + 0.05
-    d /= np.linalg.norm(d, axis=2, keepdims=True)
-    d = d.astype(np.float32).astype(np.float64)
-    ops, model = drjit_ops(), GltfIridescence()
-    g = Geometry.from_components(
-        ops, [Float(d[0][:, k]) for k in range(3)], [Float(d[1][:, k]) for k in range(3)]
-    )
-    film = [(0.0, 1.6, 380.0), (1.0, 1.3, 700.0)]
-    for metallic, n2, d_nm in film:
+    for metallic, n2, d_nm in ((0.0, 1.6, 380.0), (1.0, 1.3, 700.0)):
         p = {**BASE, "metallic": metallic, "iridescence_ior": n2, "iridescence_thickness": d_nm}
-        ref = model.evaluate(d[0], d[1], p)
-        fast = np.stack([np.asarray(c) for c in model.fr(ops, g, p)], axis=-1)
-        rel = np.abs(fast - ref) / np.maximum(ref, 1e-12)
+        rel = drjit_relative_errors(GltfIridescence(), p, seed=5)
         # float32: the film's sum of orders cancels in places (rel. 1e-2 at the worst sample)
         assert np.quantile(rel, 0.999) < 1e-4 and rel.max() < 2e-2, rel.max()
 

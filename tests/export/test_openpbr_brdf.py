@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gonio.backend import NUMPY, drjit_ops, has_llvm
+from gonio.backend import NUMPY, has_llvm
 from gonio.export.brdfs import TARGET_MODELS
 from gonio.export.openpbr import from_openpbr, read_inputs, read_openpbr, write_openpbr
 from gonio.export.openpbr_brdf import (
@@ -22,8 +22,8 @@ from gonio.export.openpbr_brdf import (
     modulated_ior,
 )
 from gonio.material import Material
-from gonio.models.base import Geometry
 from gonio.models.terms import fresnel_dielectric
+from gonio_testing import drjit_relative_errors
 
 MODEL = TARGET_MODELS["openpbr_surface"]
 WHITE = {
@@ -180,24 +180,11 @@ def test_openpbr_material_writes_and_reads_back_one_to_one(tmp_path: Path) -> No
 
 @pytest.mark.skipif(not has_llvm(), reason="Dr.Jit LLVM backend unavailable")
 def test_drjit_path_equals_the_numpy_reference() -> None:
-    from drjit.llvm import Float
-
-    rng = np.random.default_rng(11)
-    d = rng.normal(size=(2, 20_000, 3))
-    d[..., 2] = np.abs(d[..., 2]) + 0.05
-    d /= np.linalg.norm(d, axis=2, keepdims=True)
-    d = d.astype(np.float32).astype(np.float64)
-    ops = drjit_ops()
-    g = Geometry.from_components(
-        ops, [Float(d[0][:, k]) for k in range(3)], [Float(d[1][:, k]) for k in range(3)]
-    )
     for p in (
         {**WHITE, "base_color": [0.5, 0.25, 0.125], "specular_roughness": 0.25},
         {**WHITE, "base_metalness": 0.75, "specular_color": [1.0, 0.5, 0.25]},
     ):
-        ref = MODEL.evaluate(d[0], d[1], p)
-        fast = np.stack([np.asarray(c) for c in MODEL.fr(ops, g, p)], axis=-1)
-        rel = np.abs(fast - ref) / np.maximum(ref, 1e-12)
+        rel = drjit_relative_errors(MODEL, p, seed=11)
         assert np.quantile(rel, 0.999) < 1e-4 and rel.max() < 1e-3, rel.max()
 
 
