@@ -143,13 +143,18 @@ class GltfPBR(Model):
         "specular_color": [1.0, 1.0, 1.0],
     }
 
-    def rgb(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> tuple[Any, Any, Any]:
-        alpha = q["roughness"] * q["roughness"]
-        s = microfacet_separable(ops, g, alpha)
-        w = schlick_weight(ops, g.cos_d)
+    @staticmethod
+    def dielectric_f0(ops: Ops, q: Mapping[str, Any]) -> list[Any]:
+        """``f0_d`` per channel: ``min(((ior - 1)/(ior + 1))^2 specular_color, 1) specular``."""
         r0 = (q["ior"] - 1.0) / (q["ior"] + 1.0)
-        f0 = [ops.minimum(r0 * r0 * q["specular_color"][c], 1.0) * q["specular"] for c in range(3)]
-        fd = [f + (q["specular"] - f) * w for f in f0]
+        return [
+            ops.minimum(r0 * r0 * q["specular_color"][c], 1.0) * q["specular"] for c in range(3)
+        ]
+
+    def rgb(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> tuple[Any, Any, Any]:
+        s = microfacet_separable(ops, g, q["roughness"] * q["roughness"])
+        w = schlick_weight(ops, g.cos_d)
+        fd = [f + (q["specular"] - f) * w for f in self.dielectric_f0(ops, q)]
         diffuse_weight = 1.0 - _max3(ops, *fd)
         m = q["metallic"]
         out = []

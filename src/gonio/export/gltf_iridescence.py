@@ -124,13 +124,10 @@ class GltfIridescence(GltfPBR):
     )
 
     def rgb(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> tuple[Any, Any, Any]:
-        alpha = q["roughness"] * q["roughness"]
-        s = microfacet_separable(ops, g, alpha)
+        s = microfacet_separable(ops, g, q["roughness"] * q["roughness"])
         cos1 = ops.clip(g.cos_d, 0.0, 1.0)
-        r0 = (q["ior"] - 1.0) / (q["ior"] + 1.0)
-        f0 = [ops.minimum(r0 * r0 * q["specular_color"][c], 1.0) * q["specular"] for c in range(3)]
         film, thick = q["iridescence_ior"], q["iridescence_thickness"]
-        f_diel = iridescent_fresnel(ops, cos1, film, thick, f0)
+        f_diel = iridescent_fresnel(ops, cos1, film, thick, self.dielectric_f0(ops, q))
         f_metal = iridescent_fresnel(ops, cos1, film, thick, list(q["base_color"]))
         diffuse_weight = 1.0 - _max3(ops, *f_diel)
         m = q["metallic"]
