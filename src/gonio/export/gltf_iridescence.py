@@ -27,9 +27,11 @@ n.v)``) with the film at full strength (``iridescenceFactor`` 1)::
     metal      = F S_l                                          (F with f0 = base_color)
     fr         = (1 - metallic) dielectric + metallic metal
 
-With the film gone (``F`` replaced by Schlick) this is :class:`GltfPBR` (test). Checked
-against an independent transfer-matrix film (``tmm``, exact Fresnel, CIE integration) at
-normal incidence, where Schlick is exact: ``tests/export/test_gltf_iridescence.py``.
+With Schlick's ``F`` in place of the film's this is :class:`GltfPBR` (which shares its
+``f0``). Checked (``tests/export/test_gltf_iridescence.py``): ``S`` against the cosine transform
+of colour-science's CIE 1931 observer; ``F`` against the same series evaluated per wavelength
+and integrated against that observer; at normal incidence, where Schlick is exact, ``F``
+within 0.015 of gonio's exact Airy film (Eq. TF.4) on glass; the Dr.Jit path against numpy.
 """
 
 from __future__ import annotations
