@@ -64,7 +64,7 @@ def _parse_brdf_file(text: str) -> tuple[dict[str, tuple[float, float, float]], 
     return params, "\n".join(lines[s0 + 1 : s1])
 
 
-@pytest.mark.parametrize("name", ["abc", "lafortune", "ggx"])
+@pytest.mark.parametrize("name", ["abc", "lafortune", "ggx", "abc_rgb", "ggx_rgb"])
 def test_brdf_file_round_trip(tmp_path: Path, name: str) -> None:
     mat = material(name)
     path = export_material(mat, tmp_path / f"{name}.brdf")
