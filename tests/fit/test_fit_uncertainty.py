@@ -13,12 +13,8 @@ import pytest
 
 from gonio.errors import GonioError
 from gonio.fit import FitProblem, fit
-from gonio.fit.uncertainty import (
-    block_counts,
-    bootstrap,
-    normal_quantile,
-    parameter_covariance,
-)
+from gonio.fit.bootstrap import block_counts, bootstrap
+from gonio.fit.uncertainty import normal_quantile, parameter_covariance
 from gonio.models import get_model
 from gonio.samples import SampleTable, capture_geometry
 

@@ -128,3 +128,25 @@ def test_gonio_fit_prints_the_table_fits_warnings(gold, tmp_path) -> None:
     assert "warning: the model misses the data by chi2_red" in flat
     assert "no ΔE00 radius: the model misses the data" in flat
     assert json.loads(out.read_text())["provenance"]["warnings"]
+
+
+def test_a_table_fits_bootstrap_refits_by_its_own_estimator(gold) -> None:
+    """Each draw refits Eq. CT.2 with the fit's smoothness and scale (``provenance.table_fit``)
+    from the fit's shape. It used to be the plain LM polish of every cell on exact M2 with no
+    smoothness penalty: another estimator, whose draws of the coarse table's B on this paint
+    all lay below the fit's own value. Now the draws bracket it; a table fit without the
+    settings is refused."""
+    from gonio.errors import GonioError
+    from gonio.fit import fit
+    from gonio.fit.diagnostics import bootstrap_fit
+
+    result = fit(gold, "abc_table", "m2", "hybrid", seed=1)
+    settings = result.material.provenance["table_fit"]
+    assert settings["smoothness"] > 0 and len(settings["scale"]) == 2
+    unc = bootstrap_fit(result, gold, 8, seed=2)
+    for name in ("B", "C"):
+        k = list(unc.names).index(name)
+        assert unc.draws[:, k].min() < result.x[k] < unc.draws[:, k].max(), name
+    del result.material.provenance["table_fit"]
+    with pytest.raises(GonioError, match="table_fit"):
+        bootstrap_fit(result, gold, 4, seed=2)

@@ -133,7 +133,7 @@ def fit_command(
         retry_at_bound=retry_at_bound,
     )
     if bootstrap:
-        from ..fit.uncertainty import check_bootstrap_args
+        from ..fit.bootstrap import check_bootstrap_args
 
         check_bootstrap_args(bootstrap, block, workers)
     if instrument_spec(table) is not None:  # a multi-angle instrument export (file.csv#SAMPLE)

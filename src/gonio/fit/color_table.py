@@ -193,41 +193,17 @@ def _fit_color_table(
     lin = m.table_names
     scale = np.array([np.maximum(np.asarray(base.params[n], float), 1e-3) for n in lin])
     proj = TableProjection(table, m, scale, smoothness)
-    cells = {f"{n}{lab}" for n in lin for lab in m.table_labels}
-    shape_p = [p for p in m.parameters if p.name not in cells]
-
-    def to_shape(z: NDArray[np.float64]) -> dict[str, float]:
-        return {
-            p.name: float(10.0**v if p.log_scale else v) for p, v in zip(shape_p, z, strict=True)
-        }
-
-    def search(p: Any, v: float) -> float:
-        return float(np.log10(v) if p.log_scale else v)
-
-    z0 = np.array([search(p, float(base.params[p.name])) for p in shape_p])
-    lo = np.array([search(p, p.lower) for p in shape_p])
-    hi = np.array([search(p, p.upper) for p in shape_p])
-    sol = _projected_least_squares(
-        proj,
-        to_shape,
-        np.clip(z0, lo, hi),
-        lo,
-        hi,
-        max_nfev=200 if m.table_dims[1] == 1 else POLISH_MAX_NFEV,
-    )
-    shape = to_shape(sol.x)
-    coef = proj.solve([shape])[1][0]
-    params: dict[str, Any] = dict(shape)
-    for j, n in enumerate(lin):
-        for k, lab in enumerate(m.table_labels):
-            params[f"{n}{lab}"] = [float(coef[c, j * proj.k + k]) for c in range(3)]
+    shape_names, params, coef, nfev = polish_table(proj, base.params)
+    shape = {n: params[n] for n in shape_names}
     mat = Material(m, params, name=f"{model}-fit", channels=table.channels)
+    # the estimator's settings, for a bootstrap that refits the same way (refit_table)
+    mat.provenance["table_fit"] = {"smoothness": smoothness, "scale": scale.tolist()}
     t_record = time.perf_counter()
     if uncertainty:
         from .diagnostics import data_coverage
 
         mat.provenance["uncertainty"], mat.provenance["warnings"] = table_uncertainty_record(
-            proj, shape, coef, [p.name for p in shape_p], mat
+            proj, shape, coef, shape_names, mat
         )
         mat.provenance["coverage"] = data_coverage(table, m, basis=proj.basis)
     t_record = time.perf_counter() - t_record
@@ -239,12 +215,57 @@ def _fit_color_table(
         knot_coverage(table, m, proj.basis),
         time.perf_counter() - t0,
         {
-            "nfev": int(sol.nfev),
+            "nfev": nfev,
             "smoothness": smoothness,
             "active_set": proj.n_active_set,
             "uncertainty_s": t_record,
         },
     )
+
+
+def polish_table(
+    proj: TableProjection, start: dict[str, Any], max_nfev: int | None = None
+) -> tuple[list[str], dict[str, Any], NDArray[np.float64], int]:
+    """The shape polish of Eq. CT.2 from the shape of ``start`` (a parameter set holding the
+    shape): ``(shape names, the table model's parameters, the colours (3, 2K), projections
+    evaluated)``."""
+    m = proj.model
+    cells = {f"{n}{lab}" for n in m.table_names for lab in m.table_labels}
+    shape_p = [p for p in m.parameters if p.name not in cells]
+
+    def to_shape(z: NDArray[np.float64]) -> dict[str, float]:
+        return {
+            p.name: float(10.0**v if p.log_scale else v) for p, v in zip(shape_p, z, strict=True)
+        }
+
+    def search(p: Any, v: float) -> float:
+        return float(np.log10(v) if p.log_scale else v)
+
+    z0 = np.array([search(p, float(start[p.name])) for p in shape_p])
+    lo = np.array([search(p, p.lower) for p in shape_p])
+    hi = np.array([search(p, p.upper) for p in shape_p])
+    if max_nfev is None:
+        max_nfev = 200 if m.table_dims[1] == 1 else POLISH_MAX_NFEV
+    sol = _projected_least_squares(proj, to_shape, np.clip(z0, lo, hi), lo, hi, max_nfev)
+    shape = to_shape(sol.x)
+    coef = proj.solve([shape])[1][0]
+    params: dict[str, Any] = dict(shape)
+    for j, n in enumerate(m.table_names):
+        for k, lab in enumerate(m.table_labels):
+            params[f"{n}{lab}"] = [float(coef[c, j * proj.k + k]) for c in range(3)]
+    return [p.name for p in shape_p], params, coef, int(sol.nfev)
+
+
+def refit_table(
+    table: SampleTable, model: str, x: NDArray[np.float64], settings: dict[str, Any]
+) -> NDArray[np.float64]:
+    """A bootstrap replicate of a table fit: Eq. CT.2 with the fit's own smoothness and scale
+    (``settings``, the material's ``provenance["table_fit"]``) on ``table`` (reweighted),
+    polished from the fit's shape ``x`` (flat, model units) -> the refitted flat vector."""
+    m = get_model(model)
+    proj = TableProjection(table, m, np.asarray(settings["scale"]), float(settings["smoothness"]))
+    _, params, _, _ = polish_table(proj, m.unpack(np.asarray(x, dtype=np.float64)))
+    return np.asarray(m.pack(params), dtype=np.float64)
 
 
 def _projected_least_squares(

@@ -39,13 +39,13 @@ from numpy.typing import NDArray
 
 from ..errors import GonioError
 from ..models import Model
+from .bootstrap import capture_groups
 from .bounds import Bounds
 from .problem import FitProblem
 from .uncertainty import (
     AT_BOUND,
     CHI2_RED_MAX,
     ParameterUncertainty,
-    capture_groups,
     parameter_covariance,
     profile_points,
 )
@@ -402,10 +402,17 @@ def bootstrap_fit(
 ) -> ParameterUncertainty:
     """Bootstrap a :class:`~gonio.fit.FitResult` on the table it was fitted to and record it
     under ``provenance["bootstrap"]`` (intervals, ΔE00 spread per geometry)."""
-    from .uncertainty import bootstrap
+    from .bootstrap import bootstrap
+
+    from .color_table import is_color_table
 
     mat = result.material
     prov = mat.provenance
+    if is_color_table(result.model) and "table_fit" not in prov:
+        raise GonioError(
+            f"{mat.name}: a colour-table fit without its estimator's settings "
+            "(provenance.table_fit); refit it with this gonio to bootstrap it"
+        )
     if prov.get("footprint", {}).get("corrected"):  # the data the fit saw (Eq. FP.1)
         from .footprint import correct_table, footprint_bias
 
@@ -427,6 +434,7 @@ def bootstrap_fit(
         captures=captures,
         workers=workers,
         progress=progress,
+        table_fit=prov.get("table_fit"),
     )
     record = unc.as_dict(level)
     record.pop("cov_search")
