@@ -403,7 +403,6 @@ def bootstrap_fit(
     """Bootstrap a :class:`~gonio.fit.FitResult` on the table it was fitted to and record it
     under ``provenance["bootstrap"]`` (intervals, ΔE00 spread per geometry)."""
     from .bootstrap import bootstrap
-
     from .color_table import is_color_table
 
     mat = result.material
