@@ -84,6 +84,7 @@ def test_export_cli(tmp_path: Path, abc: Path) -> None:
         assert res.exit_code == 0, res.output
         assert out.stat().st_size > 0
     res = runner.invoke(app, ["export", "nbrdf:pearl-paint", "-o", str(tmp_path / "n.brdf")])
-    assert res.exit_code == 2 and "analytic models" in res.output
+    assert res.exit_code == 2 and "cannot hold nbrdf:pearl-paint: a neural BRDF" in res.output
+    assert not (tmp_path / "n.brdf").exists()
     res = runner.invoke(app, ["export", str(abc), "-o", str(tmp_path / "e.txt")])
     assert res.exit_code == 2
