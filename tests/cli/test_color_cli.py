@@ -480,3 +480,27 @@ def test_color_reciprocity_column_against_colour_science() -> None:
     assert fixed["reciprocity"]["summary"]["dE00_max"] == 0.0
     text = runner.invoke(app, ["color", "nbrdf:cc-ibiza-sunset", "--reciprocity"])
     assert text.exit_code == 0 and "ΔE00 f(wo,wi)" in text.stdout and "reciprocity" in text.stdout
+
+
+def test_color_of_a_fit_says_which_colours_its_data_measure(tmp_path: Path) -> None:
+    """A fitted material's multi-angle colours come with how the data it was fitted to reach
+    each geometry (its provenance's coverage): on the paper's sweeps 45as-15 is extrapolated
+    and 45as110 between the sweeps, the others measured; the advice on what to measure
+    follows. A material that is not a fit (nbrdf:NAME) has no such column."""
+    from gonio.color.tables import coverage_lines
+    from gonio.fit import fit
+    from gonio.material import load_material, sample_material
+
+    table = sample_material(load_material("nbrdf:pearl-paint"), geometry="in-plane", noise=0.01)
+    mat = fit(table, "ward", "m2", "hybrid", seed=1, engine="numpy").material
+    path = mat.save(tmp_path / "w.json")
+    doc = _json(runner.invoke(app, ["color", str(path), "--json"]))
+    reach = {r["name"]: r["fit_data"] for r in doc["geometries"]}
+    assert reach["45as-15"] == "extrapolated" and reach["45as110"] == "between sweeps"
+    assert {reach[g] for g in ("45as15", "45as25", "45as45", "45as75")} == {"measured"}
+    assert doc["fit_coverage"] == coverage_lines(mat.provenance["coverage"])
+    res = runner.invoke(app, ["color", str(path)])
+    flat = " ".join(res.stdout.split())
+    assert "fitted data" in flat and "extrapolated" in flat and "to measure them" in flat
+    plain = _json(runner.invoke(app, ["color", "nbrdf:pearl-paint", "--json"]))
+    assert "fit_coverage" not in plain and all("fit_data" not in r for r in plain["geometries"])

@@ -116,6 +116,7 @@ def color_command(
     from ..atomic import check_outputs
     from ..color import compare_colors, parse_geometries
     from ..color.sources import source_colors
+    from ..color.tables import coverage_lines
     from ..errors import GonioError
     from ..sources.spectral import observer_name
 
@@ -163,6 +164,9 @@ def color_command(
     }
     if test.coverage is not None:
         doc["rig_coverage"] = test.coverage
+    if test.fit_coverage is not None:  # a fit: which colours its data measure
+        _add_fit_reach(rows, test.fit_coverage)
+        doc["fit_coverage"] = coverage_lines(test.fit_coverage)
     if reciprocity:
         doc["reciprocity"] = _reciprocity(source, geos, test.colors.space, rows)
     if ref is not None:
@@ -187,6 +191,25 @@ def color_command(
         print_json(doc)
     else:
         _print_table(doc, rows, ref is not None)
+
+
+#: how a fitted material's colour at a geometry stands to the data it was fitted to
+FIT_REACH = {
+    "measured": "measured",
+    "interpolated": "between sweeps",
+    "extrapolated": "extrapolated",
+}
+
+
+def _add_fit_reach(rows: list[dict[str, Any]], coverage: dict[str, Any]) -> None:
+    """Each row's ``fit_data``: measured, between sweeps or extrapolated in the fitted data
+    (``provenance["coverage"]``, the E2194 and E2539 sets; others are not in the record)."""
+    status: dict[str, str] = {}
+    for key in ("astm-e2539", "astm-e2194"):
+        status.update(coverage.get(key) or {})
+    for r in rows:
+        if r["name"] in status:
+            r["fit_data"] = FIT_REACH.get(status[r["name"]], status[r["name"]])
 
 
 def _reciprocity(source: str, geos: Any, space: Any, rows: list[dict[str, Any]]) -> dict:
@@ -296,6 +319,8 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
         cols += ["ΔE00", "ΔL*", "ΔC*", "ΔH*", "pass"]
     if any("how" in r for r in rows):
         cols.append("data")
+    if any("fit_data" in r for r in rows):
+        cols.append("fitted data")
     if "reciprocity" in doc:
         cols.append("ΔE00 f(wo,wi)")
     for c in cols:
@@ -307,6 +332,8 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
             cells.append("—" if r.get("pass") is None else ("pass" if r["pass"] else "FAIL"))
         if "data" in cols:
             cells.append(r.get("how", ""))
+        if "fitted data" in cols:
+            cells.append(r.get("fit_data", ""))
         if "reciprocity" in doc:
             cells.append(_fmt(r.get("dE00_reciprocity")))
         t.add_row(*cells)
@@ -328,6 +355,8 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
             f"max {_fmt(s['dE00_max'])}; 0 for a reciprocal BRDF",
             highlight=False,
         )
+    for line in doc.get("fit_coverage") or []:
+        console.print(f"  {line}", highlight=False)
     for g in doc.get("rig_coverage") or []:
         state = f"measured by theta_l {g['captures']}" if g["measured"] else "needs a model"
         console.print(

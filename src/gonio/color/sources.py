@@ -42,6 +42,8 @@ class ColorSource:
     notes: list[str] = field(default_factory=list)
     coverage: list[dict[str, Any]] | None = None
     table: Any = None
+    #: a fitted material's ``provenance["coverage"]``: where the data it was fitted to reach
+    fit_coverage: dict[str, Any] | None = None
 
 
 def split_sample(spec: str) -> tuple[str, str | None]:
@@ -72,6 +74,7 @@ def source_colors(
         space = color_space_or_fallback(mat.channels, mat.provenance, characterisation)
         out = ColorSource(material_colors(mat, geos, space=space), "material")
         out.notes += _space_notes(space.note, mat.channels, illuminant, observer)
+        out.fit_coverage = (mat.provenance or {}).get("coverage") or None
         return out
     if not path.is_file():
         raise GonioError(f"{text}: no such file (a material JSON, nbrdf:NAME, table or export)")
