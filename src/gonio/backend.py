@@ -100,6 +100,10 @@ class Ops:
         """``(sin x, cos x)`` (radians)."""
         raise NotImplementedError
 
+    def atan2(self, y: Any, x: Any) -> Any:
+        """The angle of ``(x, y)`` in ``(-pi, pi]`` (radians)."""
+        raise NotImplementedError
+
     def while_loop(
         self, state: tuple[Any, ...], cond: Any, body: Any, keep: tuple[int, ...] | None = None
     ) -> tuple[Any, ...]:
@@ -218,6 +222,9 @@ class NumpyOps(Ops):
     def sincos(self, x: Any) -> tuple[Any, Any]:
         return np.sin(x), np.cos(x)
 
+    def atan2(self, y: Any, x: Any) -> Any:
+        return np.arctan2(y, x)
+
     def while_loop(
         self, state: tuple[Any, ...], cond: Any, body: Any, keep: tuple[int, ...] | None = None
     ) -> tuple[Any, ...]:
@@ -325,6 +332,9 @@ class DrJitOps(Ops):
 
     def sincos(self, x: Any) -> tuple[Any, Any]:
         return self.dr.sincos(x)
+
+    def atan2(self, y: Any, x: Any) -> Any:
+        return self.dr.atan2(y, x)
 
     def while_loop(
         self, state: tuple[Any, ...], cond: Any, body: Any, keep: tuple[int, ...] | None = None

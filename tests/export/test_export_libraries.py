@@ -64,9 +64,11 @@ def test_openpbr_document_validates_and_round_trips(tmp_path: Path) -> None:
     doc.setDataLibrary(lib)
     shader = doc.getNodes("open_pbr_surface")[0]
     assert shader.getNodeDef().getName() == "ND_open_pbr_surface_surfaceshader"
-    back = read_openpbr(a)  # gonio's OpenPBR model of the document's inputs
-    assert back.name == HOSTILE and back.model.name == "openpbr_surface"
-    assert back.params == to_openpbr_params(from_gltf(_f32(GLTF)))  # float32 exactly
+    back = read_openpbr(a)  # gonio's OpenPBR model of the document's inputs (its film too)
+    assert back.name == HOSTILE and back.model.name == "openpbr_surface_film"
+    base = {k: v for k, v in back.params.items() if not k.startswith("thin_film")}
+    assert base == to_openpbr_params(from_gltf(_f32(GLTF)))  # float32 exactly
+    assert back.params["thin_film_thickness"] == pytest.approx(0.35, rel=1e-6)
     inputs, _ = read_inputs(a)
     assert inputs["thin_film_thickness"] == pytest.approx(0.35, rel=1e-7)  # micrometres
     gltf_back = Material(TARGET_MODELS["gltf_pbr"], to_gltf_params(inputs), name=HOSTILE)

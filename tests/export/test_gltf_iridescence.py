@@ -136,8 +136,9 @@ def _source(**base) -> Material:
 def test_a_thin_film_reaches_gltf_one_to_one_and_is_scored_as_drawn(tmp_path: Path) -> None:
     """A film on glass: the glTF file holds it (thickness and index exactly the source's),
     the read-back material is the extension's BRDF, and it is closer to the source than the
-    same target without the film (the note gives that figure). OpenPBR gets no film: its base
-    is fitted without one."""
+    same target without the film (the note gives that figure). OpenPBR gets the same film one
+    to one (thickness in micrometres), as MaterialX evaluates it, and beats its film-less fit
+    too."""
     src = _source(eta=1.5, kappa=0.0, kd=[0.05, 0.05, 0.05])
     table = sample_material(src, theta_i=(0.0, 20.0, 40.0, 60.0), step=2.0)
     res = export_to(src, "gltf", tmp_path / "f.gltf", table=table)
@@ -148,8 +149,15 @@ def test_a_thin_film_reaches_gltf_one_to_one_and_is_scored_as_drawn(tmp_path: Pa
     note = res.limitation()
     without = float(note.split("without it ΔE00 max ", 1)[1].split(":")[0])
     assert max(res.de00.values()) < without
-    mtlx = export_to(src, "openpbr", tmp_path / "f.mtlx", table=table).path.read_text()
-    assert "thin_film" not in mtlx
+    from gonio.export.openpbr import read_inputs
+
+    opbr = export_to(src, "openpbr", tmp_path / "f.mtlx", table=table)
+    assert opbr.material.model.name == "openpbr_surface_film"
+    inputs, _ = read_inputs(opbr.path)
+    assert inputs["thin_film_thickness"] == pytest.approx(0.4, rel=1e-6)  # float32 in the file
+    assert inputs["thin_film_ior"] == pytest.approx(1.6, rel=1e-6)
+    without = float(opbr.limitation().split("without it ΔE00 max ", 1)[1].split(":")[0])
+    assert max(opbr.de00.values()) < without
 
 
 def test_a_film_the_extension_draws_worse_is_left_out_and_said_so(tmp_path: Path) -> None:

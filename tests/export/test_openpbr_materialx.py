@@ -75,6 +75,49 @@ def test_openpbr_model_matches_materialx_generated_shader(tmp_path: Path) -> Non
     assert np.median(proxy / fr_mx[2]) > 1.08  # the glTF proxy: +16 % in the benchmark
 
 
+FILMS = {
+    "film 1.6 on glass": {"specular_roughness": 0.3, "thin_film_thickness": 0.4,
+                          "thin_film_ior": 1.6},
+    "film 1.3 on glass": {"specular_roughness": 0.3, "thin_film_thickness": 0.3,
+                          "thin_film_ior": 1.3},
+    "film 2.2 on ior 1.8": {"specular_roughness": 0.5, "specular_ior": 1.8,
+                            "thin_film_thickness": 0.25, "thin_film_ior": 2.2},
+    "film 1.4 on a metal": {"base_color": [0.9, 0.6, 0.3], "base_metalness": 1.0,
+                            "specular_roughness": 0.3, "thin_film_thickness": 0.3,
+                            "thin_film_ior": 1.4},
+}  # fmt: skip
+
+
+def test_openpbr_thin_film_matches_materialx_generated_shader(tmp_path: Path) -> None:
+    """``thin_film_*`` (`gonio.export.openpbr_film`) against MaterialX's own shader: the ratio
+    of fr is 1 within the same bounds as the film-less model, near highlights too (a dark
+    base, so the film's lobe carries the colour); the film-less model misses these sets."""
+    from gonio.export.openpbr_film import OpenPBRFilm
+
+    bench = _harness()
+    rng = np.random.default_rng(7)
+    d = rng.normal(size=(2, 200, 3))
+    d[..., 2] = np.abs(d[..., 2]) + 0.05
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    full = [
+        {**bench.DEFAULTS, "base_color": [0.05, 0.05, 0.05], "thin_film_weight": 1.0, **s}
+        for s in FILMS.values()
+    ]
+    out = bench.run(full, np.hstack([d[0], d[1]]), str(tmp_path))
+    assert "error" not in out, out.get("error")
+    fr_mx = np.array(out["sets"]) / d[0][None, :, 2:3]
+    for k, name in enumerate(FILMS):
+        film = {key: v for key, v in full[k].items() if key.startswith("thin_film")}
+        params = {**to_openpbr_params(full[k]), **film}
+        ratio = (OpenPBRFilm().evaluate(d[0], d[1], params) / fr_mx[k]).ravel()
+        assert abs(np.median(ratio) - 1.0) < 0.005, name
+        lo, hi = np.percentile(ratio, [1, 99])
+        assert lo > 0.96 and hi < 1.04, (name, lo, hi)
+        bare = TARGET_MODELS["openpbr_surface"].evaluate(d[0], d[1], to_openpbr_params(full[k]))
+        lo, hi = np.percentile(bare / fr_mx[k], [1, 99])
+        assert lo < 0.96 or hi > 1.04, name  # the film is seen: the check can fail
+
+
 def test_viewer_draws_the_openpbr_fit_like_the_numpy_model(tmp_path: Path) -> None:
     from gonio.export.targets import export_to
     from gonio.material import Material, sample_material

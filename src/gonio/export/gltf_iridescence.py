@@ -44,7 +44,7 @@ from ..backend import Ops
 from ..models.base import Geometry, Parameter
 from .brdfs import GltfPBR, _max3, microfacet_separable, schlick_weight
 
-__all__ = ["GltfIridescence", "iridescent_fresnel"]
+__all__ = ["GltfIridescence", "iridescent_fresnel", "sensitivity_xyz"]
 
 #: the extension's Gaussian fit of the CIE XYZ sensitivities: (val, pos, var) per component,
 #: plus a second lobe on X; and its XYZ -> linear Rec.709 matrix (rows: R, G, B)
@@ -64,9 +64,10 @@ def _schlick(ops: Ops, f0: Any, c: Any) -> Any:
     return f0 + (1.0 - f0) * schlick_weight(ops, c)
 
 
-def _sensitivity(ops: Ops, opd: Any, shift: list[Any]) -> list[Any]:
-    """The extension's ``evalSensitivity``: linear sRGB of the film's m-th Fourier term at path
-    ``opd`` (nm), the XYZ component ``k`` shifted by ``shift[k]`` (the extension's indexing)."""
+def sensitivity_xyz(ops: Ops, opd: Any, shift: list[Any]) -> list[Any]:
+    """The extension's ``evalSensitivity`` before its matrix (MaterialX's
+    ``mx_eval_sensitivity``): CIE XYZ of the film's m-th Fourier term at path ``opd`` (nm),
+    component ``k`` shifted by ``shift[k]``, normalised so that a flat spectrum gives 1."""
     phase = (2.0 * math.pi * 1e-9) * opd
     p2 = phase * phase
     xyz = []
@@ -75,7 +76,13 @@ def _sensitivity(ops: Ops, opd: Any, shift: list[Any]) -> list[Any]:
         xyz.append(amp * ops.sincos(_POS[k] * phase + shift[k])[1] * ops.exp(-_VAR[k] * p2))
     amp2 = _X2[0] * math.sqrt(2.0 * math.pi * _X2[2])
     xyz[0] = xyz[0] + amp2 * ops.sincos(_X2[1] * phase + shift[0])[1] * ops.exp(-_X2[2] * p2)
-    return [sum(row[k] * xyz[k] for k in range(3)) / _NORM for row in _XYZ_TO_RGB]
+    return [v / _NORM for v in xyz]
+
+
+def _sensitivity(ops: Ops, opd: Any, shift: list[Any]) -> list[Any]:
+    """The extension's ``evalSensitivity``: :func:`sensitivity_xyz` in linear sRGB."""
+    xyz = sensitivity_xyz(ops, opd, shift)
+    return [sum(row[k] * xyz[k] for k in range(3)) for row in _XYZ_TO_RGB]
 
 
 def iridescent_fresnel(

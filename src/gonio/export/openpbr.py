@@ -9,8 +9,8 @@ an OpenPBR renderer evaluate the same BRDF (checked against MaterialX's generate
 the two specifications share (:func:`from_gltf`); a UsdPreviewSurface fit maps its clearcoat to
 ``coat_*`` (:func:`from_usd_preview`); a thin film maps to ``thin_film_*`` in micrometres
 (:mod:`gonio.export.thin_film`). Reading a document gives the ``openpbr_surface`` material of
-its inputs (:func:`read_openpbr`; coat, fuzz and the other lobes gonio does not model are
-ignored there).
+its inputs, ``openpbr_surface_film`` (:mod:`gonio.export.openpbr_film`) when it has a thin film
+(:func:`read_openpbr`; coat, fuzz and the other lobes gonio does not model are ignored there).
 
 Documents are built and written with the MaterialX library (names and strings are escaped by
 it), values as the shortest float32 strings (MaterialX stores float32), and validated against
@@ -166,7 +166,11 @@ def write_openpbr(
     path = Path(path)
     if path.suffix.lower() != ".mtlx":
         raise GonioError(f"{path}: the OpenPBR export writes .mtlx")
-    makers = {"openpbr_surface": from_openpbr, "gltf_pbr": from_gltf}
+    makers = {
+        "openpbr_surface": from_openpbr,
+        "openpbr_surface_film": _from_openpbr_film,
+        "gltf_pbr": from_gltf,
+    }
     if material.model.name not in makers:
         raise GonioError(
             f"material {material.name!r}: OpenPBR export writes an openpbr_surface or gltf_pbr "
@@ -207,6 +211,23 @@ def read_inputs(path: str | Path) -> tuple[dict[str, Any], str]:
 
 
 def read_openpbr(path: str | Path) -> Material:
-    """A document's OpenPBR inputs as the ``openpbr_surface`` material of gonio's model."""
+    """A document's OpenPBR inputs as the ``openpbr_surface`` material of gonio's model, or
+    ``openpbr_surface_film`` (:mod:`gonio.export.openpbr_film`) when it has a thin film."""
     inputs, name = read_inputs(path)
-    return Material(TARGET_MODELS["openpbr_surface"], to_openpbr_params(inputs), name=name)
+    params = to_openpbr_params(inputs)
+    if float(inputs.get("thin_film_weight", 0.0)) > 0.0:
+        from .openpbr_film import OpenPBRFilm
+
+        for key, default in _FILM_DEFAULTS.items():
+            params[key] = float(inputs.get(key, default))
+        return Material(OpenPBRFilm(), params, name=name)
+    return Material(TARGET_MODELS["openpbr_surface"], params, name=name)
+
+
+#: OpenPBR 1.1's thin-film inputs and their defaults (thickness in micrometres)
+_FILM_DEFAULTS = {"thin_film_weight": 0.0, "thin_film_thickness": 0.5, "thin_film_ior": 1.4}
+
+
+def _from_openpbr_film(params: dict[str, Any]) -> dict[str, Any]:
+    """OpenPBR inputs of an ``openpbr_surface_film`` parameter set, its film included."""
+    return {**from_openpbr(params), **{k: float(params[k]) for k in _FILM_DEFAULTS}}

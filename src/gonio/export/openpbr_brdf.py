@@ -2,8 +2,9 @@
 
 The subset: ``base_weight = 1``, ``base_color``, ``base_metalness``, ``base_diffuse_roughness =
 0`` (Lambert), ``specular_weight``, ``specular_color``, ``specular_roughness``, ``specular_ior``;
-no coat, fuzz, transmission, subsurface or thin film. The structure is the specification's
-(``mix(dielectric-base, metal, base_metalness)``, ``dielectric-base = layer(diffuse, gloss)``),
+no coat, fuzz, transmission or subsurface (a thin film: :mod:`gonio.export.openpbr_film`).
+The structure is the specification's (``mix(dielectric-base, metal, base_metalness)``,
+``dielectric-base = layer(diffuse, gloss)``),
 with the closed forms of MaterialX's ``open_pbr_surface`` node graph (its reference
 implementation, checked against MaterialX's generated shader in
 ``tests/export/test_openpbr_materialx.py``). With ``a = specular_roughness^2``, ``mu_o = n.v``,
@@ -165,6 +166,15 @@ class OpenPBRSurface(Model):
     )
 
     def rgb(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> tuple[Any, Any, Any]:
+        return self.layers(ops, g, q)
+
+    def layers(
+        self, ops: Ops, g: Geometry, q: Mapping[str, Any], film: Any = None
+    ) -> tuple[Any, Any, Any]:
+        """fr of the module docstring; ``film(eta, f0w) -> (F_d, F_m)`` (per channel) puts a
+        thin film's Fresnel in place of the exact dielectric and the F82 metal one
+        (:mod:`gonio.export.openpbr_film`); the diffuse slab's albedo scaling keeps the
+        film-less ``f0w`` as MaterialX's does, its energy compensation the film's ``F``."""
         r = q["specular_roughness"]
         alpha = ops.clip(r * r, 1e-8, 1.0)
         mu_o = ops.maximum(g.cos_o, 1e-8)
@@ -177,17 +187,21 @@ class OpenPBRSurface(Model):
         loss = (1.0 - (a_alb + b_alb)) / ops.maximum(a_alb + b_alb, _TINY)  # (1 - E) / E
         w = q["specular_weight"]
         eta, f0w = modulated_ior(ops, q["specular_ior"], w)
-        fd = fresnel_dielectric(ops, g.cos_d, eta)
-        comp_d = 1.0 + fd * loss
-        through = 1.0 - (f0w * a_alb + b_alb) * comp_d
+        if film is None:
+            fd = fresnel_dielectric(ops, g.cos_d, eta)
+            f_diel = [fd, fd, fd]
+            f_metal = [fresnel_f82(ops, g.cos_d, q["base_color"][c], q["specular_color"][c])
+                       for c in range(3)]  # fmt: skip
+        else:
+            f_diel, f_metal = film(eta, f0w)
         m = q["base_metalness"]
         out = []
         for c in range(3):
-            base = q["base_color"][c]
+            comp_d = 1.0 + f_diel[c] * loss
+            through = 1.0 - (f0w * a_alb + b_alb) * comp_d
             tint = q["specular_color"][c]
-            diel = tint * fd * s * comp_d + through * base / ops.pi
-            fm = fresnel_f82(ops, g.cos_d, base, tint)
-            metal = w * fm * s * (1.0 + fm * loss)
+            diel = tint * f_diel[c] * s * comp_d + through * q["base_color"][c] / ops.pi
+            metal = w * f_metal[c] * s * (1.0 + f_metal[c] * loss)
             out.append((1.0 - m) * diel + m * metal)
         return tuple(out)  # type: ignore[return-value]
 

@@ -178,9 +178,7 @@ def _read_gltf(p: Path) -> Material:
 
 
 def _write_openpbr(m: Material, p: Path, source: Material | None = None, **scene: Any) -> Path:
-    """The fit as OpenPBR. A source's film is not written: the base is fitted without one
-    (gonio has no model of an OpenPBR renderer's film yet), so a film on it would count the
-    film's colour twice."""
+    """The fit as OpenPBR; a film fit (``openpbr_surface_film``) carries its film itself."""
     from .openpbr import write_openpbr
 
     return write_openpbr(m, p)
@@ -329,31 +327,68 @@ def export_to(
     )
 
 
+#: the targets whose files can hold a thin film: the film's model there, and its parameters
+#: (the target's names) from gonio's film (thickness in nm, index)
+FILM_TARGETS: dict[str, tuple[str, Any]] = {
+    "gltf": (
+        "gltf_iridescence.GltfIridescence",
+        lambda f: {"iridescence_ior": f.ior, "iridescence_thickness": f.thickness_nm},
+    ),
+    "openpbr": (
+        "openpbr_film.OpenPBRFilm",
+        lambda f: {
+            "thin_film_weight": 1.0,
+            "thin_film_thickness": f.thickness_nm / 1000.0,  # OpenPBR: micrometres
+            "thin_film_ior": f.ior,
+        },
+    ),
+}
+_FILM_NOTES = {  # the film target's lobe, and how its film is evaluated
+    "gltf": (
+        "one GGX lobe over Lambert",
+        "KHR_materials_iridescence (the extension's two orders with Schlick interfaces and no "
+        "base extinction, against gonio's exact Airy series)",
+    ),
+    "openpbr": (
+        "one GGX lobe over an albedo-scaled Lambertian base",
+        "thin_film_* (as MaterialX's open_pbr_surface evaluates it: two orders, exact "
+        "interfaces, a metal's index from its colour)",
+    ),
+}
+
+
+def _film_model(t: Target) -> Model:
+    import importlib
+
+    module, cls = FILM_TARGETS[t.name][0].rsplit(".", 1)
+    return getattr(importlib.import_module(f"{__package__}.{module}"), cls)()
+
+
 def _best_fit(
     t: Target, source: Material, table: SampleTable, seed: int, fits: dict | None
 ) -> tuple[Material, dict[str, Any]]:
     """The target's fit, and notes. A source with a thin film
-    (:func:`gonio.export.thin_film.thin_film_of`) is fitted for glTF twice: with
-    ``KHR_materials_iridescence`` (its film one to one, the rest fitted) and without; the one
-    closer to the source in ΔE00 (worst E2194 geometry) is written, and the note says why."""
-    from .gltf_iridescence import GltfIridescence
+    (:func:`gonio.export.thin_film.thin_film_of`) is fitted for a target that can hold one
+    (:data:`FILM_TARGETS`) twice: with the film one to one (held fixed, the rest fitted) and
+    without; the one closer to the source in ΔE00 (worst E2194 geometry) is written, and the
+    note says which and gives the other figure."""
     from .thin_film import thin_film_of
 
     assert t.model is not None
     plain = _fit(t.model, table, seed, name=source.name, cache=fits)
-    film = thin_film_of(source.model.name, source.params) if t.name == "gltf" else None
+    film = thin_film_of(source.model.name, source.params) if t.name in FILM_TARGETS else None
     if film is None:
         return plain, {}
-    fixed = {"iridescence_ior": film.ior, "iridescence_thickness": film.thickness_nm}
-    filmed = _fit(GltfIridescence(), table, seed, name=source.name, cache=fits, fixed=fixed)
+    fixed = FILM_TARGETS[t.name][1](film)
+    filmed = _fit(_film_model(t), table, seed, name=source.name, cache=fits, fixed=fixed)
     worst = {k: max(_de00(source, m).values()) for k, m in (("film", filmed), ("plain", plain))}
+    lobe, how = _FILM_NOTES[t.name]
     what = (
-        f"the film of KHR_materials_iridescence (thickness {film.thickness_nm:.4g} nm, index "
-        f"{film.ior:.4g}, one to one; the extension's two orders with Schlick interfaces and no "
-        "base extinction, against gonio's exact Airy series)"
+        f"the film as {how}, thickness {film.thickness_nm:.4g} nm and index {film.ior:.4g} "
+        "one to one"
     )
     if worst["film"] <= worst["plain"]:
-        note = f"one GGX lobe over Lambert with {what}; without it ΔE00 max {worst['plain']:.1f}"
+        note = f"{lobe}, with {what}; without it ΔE00 max {worst['plain']:.1f}"
         return filmed, {"cannot_hold": note}
     note = (
         f"{t.cannot_hold}; {what} was left out: with it ΔE00 max {worst['film']:.1f}, "
