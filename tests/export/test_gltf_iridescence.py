@@ -94,7 +94,8 @@ def test_film_fresnel_equals_a_per_wavelength_evaluation(cos1, n2, d, f0, tol) -
 def test_at_normal_incidence_the_film_is_close_to_the_exact_airy_film(n2: float, d: float) -> None:
     """Where Schlick is exact (normal incidence) the extension's film is within 0.015 of
     gonio's exact Airy series (Eq. TF.4, D65 sRGB) on a glass base: its illuminant (equal
-    energy) and its two orders are all that differ. A phase off by pi would be 2-4x further."""
+    energy) and its two orders are all that differ; a phase off by pi would flip the
+    oscillating part, twice its amplitude, beyond the bound on these films."""
     c = np.array([1.0])
     got = np.array([float(v[0]) for v in iridescent_fresnel(NUMPY, c, n2, d, [0.04] * 3)])
     exact = np.array([float(v[0]) for v in film_reflectance(NUMPY, c, d, n2, 1.5, 0.0)])
