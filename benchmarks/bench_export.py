@@ -1,9 +1,11 @@
 """Benchmark (fidelity, not speed): ``gonio export --all`` of the shipped materials and a fit.
 
-For each of the seven shipped neural BRDFs (RGL/MERL-like, ``nbrdf:NAME``) and one *measured
+For each of the seven shipped neural BRDFs (RGL/MERL-like, ``nbrdf:NAME``), one *measured
 fit* (ABC fitted to a simulated cylinder capture of ``nbrdf:blue-metallic-paint`` with 3 %
-noise, the table attached as its data), run :func:`gonio.export.export_all` and check every
-written file with its own library, independently of gonio's readers:
+noise, the table attached as its data) and two thin-film materials (``thin_film``, a 400 nm film
+of index 1.6 on glass and on a metal: glTF and OpenPBR then carry the film where it beats the
+film-less fit, and the row after theirs says which), run :func:`gonio.export.export_all` and
+check every written file with its own library, independently of gonio's readers:
 
 * ``pygltflib`` loads the ``.gltf`` (one material, one mesh);
 * ``MaterialX`` reads the ``.mtlx`` and ``Document.validate()`` passes against its libraries;
@@ -73,6 +75,24 @@ def measured_fit(folder: Path) -> Material:
                     provenance=prov)  # fmt: skip
 
 
+#: gonio thin-film materials (Eq. TF.1): a film on glass and one on a metal, exported as a
+#: fitted thin_film material would be (glTF and OpenPBR can hold the film; see docs/export.md)
+THIN_FILMS = {
+    "film-400nm-n1.6-on-glass": {"kd": [0.05] * 3, "eta": 1.5, "kappa": 0.0},
+    "film-400nm-n1.6-on-metal": {"kd": [0.0] * 3, "eta": 0.3, "kappa": 3.0},
+}
+
+
+def thin_film_materials() -> list[Material]:
+    from gonio.models import get_model
+
+    film = {"ks": [1.0] * 3, "alpha": 0.15, "d": 400.0, "eta_film": 1.6}
+    return [
+        Material(get_model("thin_film"), {**film, **base}, name=name, channels="srgb_linear")
+        for name, base in THIN_FILMS.items()
+    ]
+
+
 def check_file(target: str, path: Path) -> str:
     """'ok' or what the target's own library said about the file."""
     try:
@@ -126,6 +146,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         materials = [load_material(f"nbrdf:{n}") for n in names] + [measured_fit(folder)]
+        materials += thin_film_materials()
         print(f"{'material':26s} {'target':15s} {'M2':>9s} {'src M2':>9s} {'dE00 max':>9s} "
               f"{'at':8s} check")  # fmt: skip
         for m in materials:
@@ -143,6 +164,8 @@ def main() -> int:
                     f"{row['source_M2']:9.4g} {row['dE00_max']:9.2f} "
                     f"{row['dE00_worst_geometry']:8s} {status}"
                 )
+                if "film" in row["cannot_hold"]:  # a thin film: written or left out, and why
+                    print(f"{'':26s} {row['cannot_hold'][-160:]}")
                 row = {k: v for k, v in row.items() if k != "file"}
                 rows.append({"material": m.name, "export_s": seconds, "check": status, **row})
     write_result("bench_export", {"benchmark": "export", "rows": rows})
