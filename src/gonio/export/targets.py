@@ -327,29 +327,21 @@ def export_to(
     )
 
 
-#: the targets whose files can hold a thin film: the film's model there, and its parameters
-#: (the target's names) from gonio's film (thickness in nm, index)
-FILM_TARGETS: dict[str, tuple[str, Any]] = {
+#: the targets whose files can hold a thin film: its parameters there (the target's names)
+#: from gonio's film (thickness in nm, index), the target's lobe, how it evaluates the film
+FILM_TARGETS: dict[str, tuple[Callable[[Any], dict[str, float]], str, str]] = {
     "gltf": (
-        "gltf_iridescence.GltfIridescence",
         lambda f: {"iridescence_ior": f.ior, "iridescence_thickness": f.thickness_nm},
-    ),
-    "openpbr": (
-        "openpbr_film.OpenPBRFilm",
-        lambda f: {
-            "thin_film_weight": 1.0,
-            "thin_film_thickness": f.thickness_nm / 1000.0,  # OpenPBR: micrometres
-            "thin_film_ior": f.ior,
-        },
-    ),
-}
-_FILM_NOTES = {  # the film target's lobe, and how its film is evaluated
-    "gltf": (
         "one GGX lobe over Lambert",
         "KHR_materials_iridescence (the extension's two orders with Schlick interfaces and no "
         "base extinction, against gonio's exact Airy series)",
     ),
     "openpbr": (
+        lambda f: {
+            "thin_film_weight": 1.0,
+            "thin_film_thickness": f.thickness_nm / 1000.0,  # OpenPBR: micrometres
+            "thin_film_ior": f.ior,
+        },
         "one GGX lobe over an albedo-scaled Lambertian base",
         "thin_film_* (as MaterialX's open_pbr_surface evaluates it: two orders, exact "
         "interfaces, a metal's index from its colour)",
@@ -358,10 +350,11 @@ _FILM_NOTES = {  # the film target's lobe, and how its film is evaluated
 
 
 def _film_model(t: Target) -> Model:
-    import importlib
+    """The target's BRDF with its own film (:mod:`.gltf_iridescence`, :mod:`.openpbr_film`)."""
+    from .gltf_iridescence import GltfIridescence
+    from .openpbr_film import OpenPBRFilm
 
-    module, cls = FILM_TARGETS[t.name][0].rsplit(".", 1)
-    return getattr(importlib.import_module(f"{__package__}.{module}"), cls)()
+    return {"gltf": GltfIridescence, "openpbr": OpenPBRFilm}[t.name]()
 
 
 def _best_fit(
@@ -379,10 +372,9 @@ def _best_fit(
     film = thin_film_of(source.model.name, source.params) if t.name in FILM_TARGETS else None
     if film is None:
         return plain, {}
-    fixed = FILM_TARGETS[t.name][1](film)
-    filmed = _fit(_film_model(t), table, seed, name=source.name, cache=fits, fixed=fixed)
+    to_params, lobe, how = FILM_TARGETS[t.name]
+    filmed = _fit(_film_model(t), table, seed, name=source.name, cache=fits, fixed=to_params(film))
     worst = {k: max(_de00(source, m).values()) for k, m in (("film", filmed), ("plain", plain))}
-    lobe, how = _FILM_NOTES[t.name]
     what = (
         f"the film as {how}, thickness {film.thickness_nm:.4g} nm and index {film.ior:.4g} "
         "one to one"
