@@ -32,6 +32,7 @@ from gonio.measure.simulate import SimulateOptions, simulate
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
 from record import write_result
+from seeds import parse_seeds
 
 GOLD = {"type": "roughconductor", "material": "Au", "alpha": 0.3}
 LENS = {"distortion": (-0.05, 0.0, 0.0, 0.0), "vignetting": (-0.2,)}
@@ -104,7 +105,7 @@ def main() -> None:
     )
     args = ap.parse_args()
     print(f"allocator: {steady_allocator()}")  # no timing here; every benchmark sets it
-    seeds = _seeds(args.seeds)
+    seeds = parse_seeds(args.seeds)
     weights = [float(x) for x in args.edge_weight.split(",")]
     rows = [
         {**run_setting(name, seed, ew), "setting": name if len(weights) == 1 else f"{name}@{ew:g}"}
@@ -125,13 +126,6 @@ def main() -> None:
     if len(seeds) > 1:
         summarise(rows)
     write_result("bench_calibrate_noise", rows)
-
-
-def _seeds(text: str) -> list[int]:
-    if "-" in text:
-        lo, hi = map(int, text.split("-"))
-        return list(range(lo, hi + 1))
-    return [int(s) for s in text.split(",")]
 
 
 def summarise(rows: list[dict]) -> None:

@@ -86,6 +86,7 @@ from gonio.sources.spectral import GoniochromaticSpectrum, channel_weights, read
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
 from record import write_result
+from seeds import parse_seeds
 
 GCMS = Path(__file__).parents[1] / "examples" / "gcms_example.csv"
 SHARED = next(
@@ -261,14 +262,6 @@ def run(
 
 
 _GCMS_ROWS: dict[tuple[str, tuple[str, ...], Options], list[dict[str, Any]]] = {}
-
-
-def parse_seeds(text: str) -> list[int]:
-    """``"3"``, ``"0-4"`` or ``"0,2,3"`` -> the noise seeds."""
-    if "-" in text.strip("-"):
-        a, b = text.split("-", 1)
-        return list(range(int(a), int(b) + 1))
-    return [int(v) for v in text.split(",")]
 
 
 def worst_over_seeds(rows: list[dict[str, Any]]) -> None:
