@@ -171,10 +171,12 @@ class OpenPBRSurface(Model):
     def layers(
         self, ops: Ops, g: Geometry, q: Mapping[str, Any], film: Any = None
     ) -> tuple[Any, Any, Any]:
-        """fr of the module docstring; ``film(eta, f0w) -> (F_d, F_m)`` (per channel) puts a
-        thin film's Fresnel in place of the exact dielectric and the F82 metal one
-        (:mod:`gonio.export.openpbr_film`); the diffuse slab's albedo scaling keeps the
-        film-less ``f0w`` as MaterialX's does, its energy compensation the film's ``F``."""
+        """fr of the module docstring; ``film(eta, f0w) -> (F_d, F_m, weight)`` adds a thin
+        film (:mod:`gonio.export.openpbr_film`): its Fresnels (per channel) in place of the
+        exact dielectric and the F82 metal ones, mixed with the film-less layers by ``weight``
+        as MaterialX mixes the two BSDFs (the lobe and albedo terms are shared). The diffuse
+        slab's albedo scaling keeps the film-less ``f0w`` as MaterialX's does, its energy
+        compensation the film's ``F``."""
         r = q["specular_roughness"]
         alpha = ops.clip(r * r, 1e-8, 1.0)
         mu_o = ops.maximum(g.cos_o, 1e-8)
@@ -187,22 +189,26 @@ class OpenPBRSurface(Model):
         loss = (1.0 - (a_alb + b_alb)) / ops.maximum(a_alb + b_alb, _TINY)  # (1 - E) / E
         w = q["specular_weight"]
         eta, f0w = modulated_ior(ops, q["specular_ior"], w)
-        if film is None:
-            fd = fresnel_dielectric(ops, g.cos_d, eta)
-            f_diel = [fd, fd, fd]
-            f_metal = [fresnel_f82(ops, g.cos_d, q["base_color"][c], q["specular_color"][c])
-                       for c in range(3)]  # fmt: skip
-        else:
-            f_diel, f_metal = film(eta, f0w)
+        fd = fresnel_dielectric(ops, g.cos_d, eta)
+        plain = (
+            [fd, fd, fd],
+            [fresnel_f82(ops, g.cos_d, q["base_color"][c], q["specular_color"][c])
+             for c in range(3)],
+        )  # fmt: skip
+        mixture: list[tuple[tuple[list[Any], list[Any]], Any]] = [(plain, 1.0)]
+        if film is not None:
+            f_diel, f_metal, share = film(eta, f0w)
+            mixture = [(plain, 1.0 - share), ((f_diel, f_metal), share)]
         m = q["base_metalness"]
-        out = []
-        for c in range(3):
-            comp_d = 1.0 + f_diel[c] * loss
-            through = 1.0 - (f0w * a_alb + b_alb) * comp_d
-            tint = q["specular_color"][c]
-            diel = tint * f_diel[c] * s * comp_d + through * q["base_color"][c] / ops.pi
-            metal = w * f_metal[c] * s * (1.0 + f_metal[c] * loss)
-            out.append((1.0 - m) * diel + m * metal)
+        out: list[Any] = [0.0, 0.0, 0.0]
+        for (f_diel, f_metal), share in mixture:
+            for c in range(3):
+                comp_d = 1.0 + f_diel[c] * loss
+                through = 1.0 - (f0w * a_alb + b_alb) * comp_d
+                tint = q["specular_color"][c]
+                diel = tint * f_diel[c] * s * comp_d + through * q["base_color"][c] / ops.pi
+                metal = w * f_metal[c] * s * (1.0 + f_metal[c] * loss)
+                out[c] = out[c] + share * ((1.0 - m) * diel + m * metal)
         return tuple(out)  # type: ignore[return-value]
 
     def sampling_roughness(self, params: Mapping[str, Any]) -> float:

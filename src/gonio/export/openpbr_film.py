@@ -133,12 +133,10 @@ class OpenPBRFilm(OpenPBRSurface):
         c1 = ops.clip(g.cos_d, 0.0, 1.0)
         d_nm = q["thin_film_thickness"] * 1000.0
 
-        def film(eta: Any, f0w: Any) -> tuple[list[Any], list[Any]]:
+        def film(eta: Any, f0w: Any) -> tuple[list[Any], list[Any], Any]:
             f_diel = airy_fresnel(ops, c1, q["thin_film_ior"], d_nm, {"ior": eta})
             base = {"f0": list(q["base_color"]), "f82": list(q["specular_color"])}
-            return f_diel, airy_fresnel(ops, c1, q["thin_film_ior"], d_nm, base)
+            f_metal = airy_fresnel(ops, c1, q["thin_film_ior"], d_nm, base)
+            return f_diel, f_metal, q["thin_film_weight"]
 
-        with_film = self.layers(ops, g, q, film)
-        w = q["thin_film_weight"]
-        plain = self.layers(ops, g, q)
-        return tuple(w * a + (1.0 - w) * b for a, b in zip(with_film, plain, strict=True))  # type: ignore[return-value]
+        return self.layers(ops, g, q, film)
