@@ -117,7 +117,9 @@ def plotted_band(material: Any, wi: ArrayLike, wo: ArrayLike, weight: Any = 1.0)
 def _why_no_band(material: Any) -> str | None:
     """The legend's note for a colour-table fit: its record (Eq. CT.5) keeps each cell's
     standard error, not the cells' covariance a band needs; its ΔE00 radii are in the record."""
-    rec = (getattr(material, "provenance", None) or {}).get("uncertainty") or {}
-    if str(rec.get("method", "")).startswith("sandwich (Eq. CT.5)"):
+    from ..fit.color_table import is_color_table
+
+    rec = (getattr(material, "provenance", None) or {}).get("uncertainty")
+    if rec and getattr(material, "model", None) is not None and is_color_table(material.model):
         return "no band: colour table (per-cell se only; ΔE00 radii in the record)"
     return None
