@@ -125,6 +125,8 @@ MODELS = (
     "ggx_table2",
     "abc_table2f",
     "ggx_table2f",
+    "abc_table2c",
+    "ggx_table2c",
 )
 
 

@@ -273,7 +273,8 @@ def main() -> None:
 #: issue 12's fast-path targets (ch-eval/s on 2 cores): thin_film 2e8, the other new models 5e8
 GONIO_TARGETS = {"thin_film": 2e8}
 GONIO_MODELS = ("abc_rgb", "ggx_rgb", "thin_film", "abc_table", "ggx_table", "abc_table2",
-                "ggx_table2", "abc_table2f", "ggx_table2f")  # fmt: skip
+                "ggx_table2", "abc_table2f", "ggx_table2f", "abc_table2c",
+                "ggx_table2c")  # fmt: skip
 
 
 def goniochromatic_targets(rows: list[dict], abc: dict | None) -> None:

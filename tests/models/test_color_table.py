@@ -162,3 +162,64 @@ def test_coverage_names_the_extrapolated_knots() -> None:
     assert cov["theta_d_range_deg"][1] < 33.0
     assert cov["extrapolated_knots_deg"] == [50.0, 60.0, 70.0]
     assert knot_coverage(table)["extrapolated_knots_deg"] == []
+
+
+def _snell_angles(wi: np.ndarray, wo: np.ndarray, n: float) -> tuple[np.ndarray, np.ndarray]:
+    """theta_d', theta_h' (rad) by the vector form of Snell's law (ray ``i``, normal ``z``:
+    ``t = i / n + (cos_i / n - cos_t) z``) and arc cosines: a second implementation of
+    Eq. CT.6."""
+
+    def refract(w: np.ndarray) -> np.ndarray:
+        i = -w  # the ray travels into the surface
+        cos_i = -i[:, 2]
+        cos_t = np.sqrt(1.0 - (1.0 - cos_i**2) / n**2)
+        t = i / n + (cos_i / n - cos_t)[:, None] * np.array([0.0, 0.0, 1.0])
+        return -t  # back to a direction pointing out of the surface, inside the coat
+
+    lp, vp = refract(wi), refract(wo)
+    h = lp + vp
+    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    return np.arccos(np.clip(np.sum(lp * h, axis=1), -1, 1)), np.arccos(np.clip(h[:, 2], -1, 1))
+
+
+def test_coat_angles_are_snells_refracted_angles() -> None:
+    """Eq. CT.6 against the vector form of Snell's law, in-plane against the closed form
+    ``theta_d' = (a' + b') / 2``, ``theta_h' = |b' - a'| / 2`` (``sin a' = sin a / n``), and
+    ``n = 1`` against the air angles of :class:`Geometry`."""
+    from gonio.models.color_table import coat_angles
+
+    rng = np.random.default_rng(11)
+    wi, wo = random_upper_dirs(rng, 4000), random_upper_dirs(rng, 4000)
+    sin2_d, sin2_h = coat_angles(NUMPY, wi.T, wo.T, 1.5)
+    td, th = _snell_angles(wi, wo, 1.5)
+    np.testing.assert_allclose(sin2_d, np.sin(td) ** 2, atol=1e-12)
+    np.testing.assert_allclose(sin2_h, np.sin(th) ** 2, atol=1e-12)
+    np.testing.assert_allclose(coat_angles(NUMPY, wo.T, wi.T, 1.5), (sin2_d, sin2_h), atol=0)
+    a, b = np.radians(np.linspace(0.0, 89.0, 90)), np.radians(np.linspace(89.0, 0.0, 90))
+    wi = np.stack([-np.sin(a), 0 * a, np.cos(a)], 1)  # in-plane, on opposite sides
+    wo = np.stack([np.sin(b), 0 * b, np.cos(b)], 1)
+    ap, bp = np.arcsin(np.sin(a) / 1.5), np.arcsin(np.sin(b) / 1.5)
+    sin2_d, sin2_h = coat_angles(NUMPY, wi.T, wo.T, 1.5)
+    np.testing.assert_allclose(sin2_d, np.sin((ap + bp) / 2) ** 2, atol=1e-12)
+    np.testing.assert_allclose(sin2_h, np.sin(np.abs(bp - ap) / 2) ** 2, atol=1e-12)
+    g = Geometry.from_vectors(wi, wo)
+    np.testing.assert_allclose(
+        coat_angles(NUMPY, wi.T, wo.T, 1.0), (g.sin2_d, g.sin2_h), atol=1e-12
+    )
+
+
+def test_coat_table_indexes_the_refracted_angles() -> None:
+    """``abc_table2c``'s basis is the tensor interpolation at the refracted angles (Eq. CT.6) on
+    its refracted knots; 45as-15 (theta_i 45, theta_r 60 deg) lies 2.46 deg of theta_d' beyond
+    the 40 deg sweep's sample at the same aspecular angle (theta_r 55 deg; 5 deg in air)."""
+    model = get_model("abc_table2c")
+    assert model.table_coat_index == 1.5 and model.d_knots[-1] == pytest.approx(38.79)
+    rng = np.random.default_rng(12)
+    wi, wo = random_upper_dirs(rng, 2000), random_upper_dirs(rng, 2000)
+    td, th = _snell_angles(wi, wo, 1.5)
+    want = _interp_basis(model.d_knots, np.sin(td) ** 2)[:, :, None]
+    want = (want * _interp_basis(model.h_knots, np.sin(th) ** 2)[:, None, :]).reshape(2000, -1)
+    np.testing.assert_allclose(model.table_basis(Geometry.from_vectors(wi, wo)), want, atol=1e-9)
+    ref = [np.arcsin(np.sin(np.radians(t)) / 1.5) for t in (40.0, 55.0, 45.0, 60.0)]
+    reach, target = np.degrees(ref[0] + ref[1]) / 2, np.degrees(ref[2] + ref[3]) / 2
+    assert target - reach == pytest.approx(2.46, abs=0.01)

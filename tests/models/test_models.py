@@ -79,11 +79,14 @@ class TestEveryModel:
             rel = np.abs(fast - ref)[big] / ref[big]
             # colour tables: the float32 error of a hat weight (~6e-8) times the ratio of two
             # neighbouring cell colours, which random sets draw up to 5 decades apart; the
-            # fine tables' knots are up to 5x closer (weight error = error of s / spacing)
+            # fine tables' knots are up to 5x closer (weight error = error of s / spacing), the
+            # coat tables' (refracted, Eq. CT.6) 2.2x closer still near the peak
             table = "_table" in name
-            tol = 1e-5 if not table else (4e-4 if name.endswith("2f") else 1e-4)
+            tol = 1e-5 if not table else (4e-4 if name.endswith(("2f", "2c")) else 1e-4)
             assert np.quantile(rel, 0.999) < tol
-            assert rel.max() < (1e-4 if not table else (1e-2 if name.endswith("2f") else 2e-3))
+            assert rel.max() < (
+                1e-4 if not table else (1e-2 if name.endswith(("2f", "2c")) else 2e-3)
+            )
 
     def test_parameter_layout_round_trip(self, name: str, rng: np.random.Generator) -> None:
         model = get_model(name)

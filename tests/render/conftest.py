@@ -61,7 +61,7 @@ PARAMS: dict[str, dict[str, Any]] = {
 
 
 # the tensor tables: their 1-D table's colours in every theta_h cell, the theta_h cells tinted
-for _name, _suffix in [(n, s) for n in ("abc_table", "ggx_table") for s in ("2", "2f")]:
+for _name, _suffix in [(n, s) for n in ("abc_table", "ggx_table") for s in ("2", "2f", "2c")]:
     _flat = get_model(_name + _suffix).from_base(
         {k: v for k, v in PARAMS[_name].items() if not k[-1].isdigit()}
         | {n: PARAMS[_name][f"{n}0"] for n in get_model(_name).table_names}

@@ -52,15 +52,19 @@ from .ggx import GGX
 
 __all__ = [
     "CELLS",
+    "COAT_INDEX",
     "H_FINE_KNOTS_DEG",
     "H_KNOTS_DEG",
     "KNOTS_DEG",
     "ABCColorTable",
     "ABCColorTable2D",
+    "ABCColorTable2DCoat",
     "ABCColorTable2DFine",
     "GGXColorTable",
     "GGXColorTable2D",
+    "GGXColorTable2DCoat",
     "GGXColorTable2DFine",
+    "coat_angles",
     "color_table_model",
 ]
 
@@ -75,6 +79,7 @@ def color_table_model(
     h_knots_deg: tuple[float, ...] | None = None,
     d_knots_deg: tuple[float, ...] = KNOTS_DEG,
     smoothness: float = 1e-6,
+    coat_index: float | None = None,
 ) -> type[Model]:
     """Eq. CT.1 over the separable ``base``: its two linear scales become tables over knots.
 
@@ -83,6 +88,8 @@ def color_table_model(
     ``k_j``; without, over ``theta_d`` only, cells named ``k``. ``d_knots_deg``: the
     ``theta_d`` knots (increasing, deg; default :data:`KNOTS_DEG`). ``smoothness``: the
     recommended ``lambda`` of Eq. CT.2 for this layout (:attr:`default_smoothness`).
+    ``coat_index``: the table's angles are those refracted into a clear coat of this index
+    (Eq. CT.6, :func:`coat_angles`; knots in refracted degrees); ``None``: the angles in air.
     """
     assert base.linear is not None
     lin = base.linear
@@ -113,14 +120,19 @@ def color_table_model(
         h_knots = h_deg
         d_knots = d_deg
         default_smoothness = smoothness
+        table_coat_index = coat_index
 
         def sample_terms(self, ops: Ops, g: Geometry) -> tuple[Any, ...]:
             """``(k, f[, e])``: the first cell ``k`` of the lane and the fractions ``f`` along
             ``theta_d`` (and ``e`` along ``theta_h``) within its knot intervals."""
-            i, f = ops.interval(d_s, g.sin2_d)
+            if coat_index is None:
+                sin2_d, sin2_h = g.sin2_d, g.sin2_h
+            else:
+                sin2_d, sin2_h = coat_angles(ops, g.wi, g.wo, coat_index)
+            i, f = ops.interval(d_s, sin2_d)
             if not h_deg:
                 return i, f
-            j, e = ops.interval(h_s, g.sin2_h)
+            j, e = ops.interval(h_s, sin2_h)
             return i * len(h_deg) + j, f, e
 
         def table_cells(self, ops: Ops, g: Geometry) -> list[tuple[Any, Any]]:
@@ -210,7 +222,8 @@ def color_table_model(
         f"{base.convention}; {lin[0]}, {lin[1]} tabulated at theta_d = "
         f"{', '.join(f'{t:g}' for t in d_deg)} deg"
         + (f" x theta_h = {', '.join(f'{t:g}' for t in h_deg)} deg" if h_deg else "")
-        + " (hat functions in sin^2)"
+        + " (hat functions in sin^2"
+        + (f"; angles refracted into a coat of index {coat_index:g})" if coat_index else ")")
     )
     suffix = "ColorTable2D" if h_deg else "ColorTable"
     ColorTable.__name__ = ColorTable.__qualname__ = f"{base.__name__}{suffix}"
@@ -258,4 +271,50 @@ ABCColorTable2DFine = color_table_model(
 )
 GGXColorTable2DFine = color_table_model(
     GGX, "ggx_table2f", H_FINE_KNOTS_DEG, smoothness=FINE_SMOOTHNESS
+)
+
+
+def coat_angles(ops: Ops, wi: Any, wo: Any, n: float) -> tuple[Any, Any]:
+    """Eq. CT.6: ``(sin^2 theta_d', sin^2 theta_h')`` of ``wi``, ``wo`` refracted into a coat
+    of index ``n`` (local frame, z = normal).
+
+    Snell's law divides the tangential part by ``n``: ``w' = (wx / n, wy / n, sqrt(1 -
+    (wx^2 + wy^2) / n^2))``, a unit vector. With ``s = l' + v'``: ``sin^2 theta_h' = (sx^2 +
+    sy^2) / |s|^2`` and ``sin^2 theta_d' = |l' x v'|^2 / |s|^2`` (``|l' x v'| = sin 2 theta_d'``,
+    ``|s| = 2 cos theta_d'``), free of the cancellation of ``1 - cos^2`` near the peak and the
+    retro-reflection. Symmetric in ``wi``, ``wo`` (reciprocal); ``n = 1`` gives the air angles.
+    """
+
+    def refract(w: Any) -> tuple[Any, Any, Any]:
+        x, y = w[0] * (1.0 / n), w[1] * (1.0 / n)
+        return x, y, ops.safe_sqrt(1.0 - x * x - y * y)
+
+    (lx, ly, lz), (vx, vy, vz) = refract(wi), refract(wo)
+    sx, sy, sz = lx + vx, ly + vy, lz + vz
+    inv = 1.0 / ops.maximum(sx * sx + sy * sy + sz * sz, 1e-30)
+    cx, cy, cz = ly * vz - lz * vy, lz * vx - lx * vz, lx * vy - ly * vx
+    sin2_d = ops.minimum((cx * cx + cy * cy + cz * cz) * inv, 1.0)
+    return sin2_d, ops.minimum((sx * sx + sy * sy) * inv, 1.0)
+
+
+COAT_INDEX = (
+    1.5  #: clear-coat index of the coat tables (Eq. CT.6): a typical automotive / print varnish
+)
+
+
+def _refracted_deg(knots_deg: tuple[float, ...], n: float = COAT_INDEX) -> tuple[float, ...]:
+    """Snell's images ``asin(sin t / n)`` of air angles (deg, rounded to 0.01)."""
+    return tuple(
+        round(math.degrees(math.asin(math.sin(math.radians(t)) / n)), 2) for t in knots_deg
+    )
+
+
+#: knots of the coat tables (refracted deg): the images of the fine tables' air knots
+COAT_D_KNOTS_DEG = _refracted_deg(KNOTS_DEG)
+COAT_H_KNOTS_DEG = _refracted_deg(H_FINE_KNOTS_DEG)
+ABCColorTable2DCoat = color_table_model(
+    ABCMicrofacet, "abc_table2c", COAT_H_KNOTS_DEG, COAT_D_KNOTS_DEG, FINE_SMOOTHNESS, COAT_INDEX
+)
+GGXColorTable2DCoat = color_table_model(
+    GGX, "ggx_table2c", COAT_H_KNOTS_DEG, COAT_D_KNOTS_DEG, FINE_SMOOTHNESS, COAT_INDEX
 )

@@ -8,9 +8,11 @@ from .base import Model
 from .color_table import (
     ABCColorTable,
     ABCColorTable2D,
+    ABCColorTable2DCoat,
     ABCColorTable2DFine,
     GGXColorTable,
     GGXColorTable2D,
+    GGXColorTable2DCoat,
     GGXColorTable2DFine,
 )
 from .cook_torrance import CookTorrance, CookTorranceConstantFresnel
@@ -57,5 +59,7 @@ for _cls in (
     GGXColorTable2D,
     ABCColorTable2DFine,
     GGXColorTable2DFine,
+    ABCColorTable2DCoat,
+    GGXColorTable2DCoat,
 ):
     register_model(_cls())
