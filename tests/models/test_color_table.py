@@ -223,3 +223,9 @@ def test_coat_table_indexes_the_refracted_angles() -> None:
     ref = [np.arcsin(np.sin(np.radians(t)) / 1.5) for t in (40.0, 55.0, 45.0, 60.0)]
     reach, target = np.degrees(ref[0] + ref[1]) / 2, np.degrees(ref[2] + ref[3]) / 2
     assert target - reach == pytest.approx(2.46, abs=0.01)
+    from gonio.fit.diagnostics import data_coverage
+    from gonio.samples import SampleTable
+
+    t = SampleTable.from_vectors(wi, wo, np.ones((2000, 3)))
+    assert data_coverage(t, model)["coat_index"] == 1.5  # the cells' knots are refracted
+    assert "coat_index" not in data_coverage(t, get_model("abc_table2f"))

@@ -448,7 +448,8 @@ def data_coverage(table: Any, model: Any = None, basis: Any = None) -> dict[str,
     ``interpolated`` or ``extrapolated`` in ``(theta_h, theta_d)``
     (:func:`gonio.color.tables.geometry_coverage`), and for a colour-table model the cells
     with no sample under their basis function (their colours are set by the smoothness penalty
-    of Eq. CT.2 alone: extrapolated), as ``[theta_d, theta_h]`` knots in degrees. A cell has
+    of Eq. CT.2 alone: extrapolated), as ``[theta_d, theta_h]`` knots in degrees (a coat
+    table's refracted angles, Eq. CT.6: then ``coat_index`` says so). A cell has
     data when its samples' basis weights add up to :data:`CELL_DATA_WEIGHT` (a sample on the
     edge of its support, weight ~1e-9 by rounding, does not count). ``basis``: the cells'
     basis at the valid samples, ``(N, K)``, when the caller has it (the table fit does)."""
@@ -477,4 +478,6 @@ def data_coverage(table: Any, model: Any = None, basis: Any = None) -> dict[str,
         out["table_cells"] = int(rows.size)
         out["table_cells_with_data"] = int(rows.sum())
         out["extrapolated_cells_deg"] = [knots[i] for i in np.flatnonzero(~rows)]
+        if getattr(model, "table_coat_index", None) is not None:
+            out["coat_index"] = float(model.table_coat_index)
     return out

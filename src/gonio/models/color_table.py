@@ -221,6 +221,8 @@ def color_table_model(
             return out
 
     axes = "theta_d x theta_h" if h_deg else "theta_d"
+    if coat_index is not None:
+        axes += f" refracted into a clear coat (n = {coat_index:g})"
     ColorTable.name = name
     ColorTable.title = f"{base.title}, colour table over {axes}"
     ColorTable.equation = f"Eq. CT.1 over {base.name}: {base.equation}"
