@@ -270,6 +270,12 @@ class SampleTable:
             meta=dict(tables[0].meta),
         )
 
+    def color_meta(self) -> dict[str, Any]:
+        """What the channels mean in colour, for a fitted material's provenance: the camera's
+        ``characterisation`` (camera RGB -> XYZ) and the ``white_xyz`` of XYZ channels, where
+        present (:func:`gonio.color.colorimetry.color_space` reads them there)."""
+        return {k: self.meta[k] for k in ("characterisation", "white_xyz") if k in self.meta}
+
     def with_rgb(self, rgb: ArrayLike, **meta: Any) -> SampleTable:
         """Same geometry and columns, new fr values (e.g. a model's prediction)."""
         out = self.select(np.arange(len(self)))

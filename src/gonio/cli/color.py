@@ -137,7 +137,7 @@ def color_command(
             raise GonioError(f"{source}: a rig file has no colours (only its coverage)")
         _rig_coverage(Path(source), geos, table_tolerance, json_out)
         return
-    char = _characterisation(characterisation, illuminant, observer)
+    char = characterisation_option(characterisation, illuminant, observer)
     opts = dict(
         illuminant=illuminant,
         observer=observer,
@@ -273,7 +273,10 @@ def _check_illuminant(name: str) -> None:
     channel_weights(np.arange(400.0, 701.0, 10.0), illuminant=name, space="xyz")
 
 
-def _characterisation(spec: str | None, illuminant: str | None, observer: str | None) -> Any:
+def characterisation_option(
+    spec: str | None, illuminant: str | None = None, observer: str | None = None
+) -> Any:
+    """The ``--characterisation`` of a command (None when not given); D65, 10 deg unless said."""
     if spec is None:
         return None
     from ..measure.chart import load_characterisation

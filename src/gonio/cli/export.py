@@ -9,6 +9,7 @@ from typing import Any
 import typer
 
 from ..errors import GonioError
+from .color import CHAR_HELP, characterisation_option
 from .common import console, err_console, guarded, print_json
 
 _LEGACY = {".xml": "mitsuba", ".py": "mitsuba", ".brdf": "brdf"}
@@ -88,10 +89,16 @@ def export_command(
     size: int = typer.Option(512, "--size", help="Image size written into the scene."),
     seed: int = typer.Option(1, "--seed", help="Seed of the target fits."),
     json_out: bool = typer.Option(False, "--json", help="Print the fidelity rows as JSON."),
+    characterisation: str | None = typer.Option(
+        None,
+        "--characterisation",
+        help=f"{CHAR_HELP} For camera_rgb materials: the files hold linear sRGB (Eq. EX.1).",
+    ),
 ) -> None:
     """Export a material, fitted to the target's own BRDF, and report what the file holds."""
     from ..atomic import check_outputs, removing_new_files
     from ..export import export_to
+    from ..export.channels import with_characterisation
     from ..material import load_material
 
     if all_targets and not output.is_dir():
@@ -99,6 +106,8 @@ def export_command(
     planned = [output / "export-summary.json", output / "index.html"] if all_targets else [output]
     check_outputs([material], planned)
     mat = load_material(material)
+    if (char := characterisation_option(characterisation)) is not None:
+        mat = with_characterisation(mat, char)
     if all_targets:
         with removing_new_files(output):  # the exports are in place already (read back)
             _export_all(mat, output, seed, {"spp": spp, "size": size}, json_out)

@@ -30,6 +30,7 @@ from ..metrics import score
 from ..models import Model
 from ..samples import SampleTable, read_table
 from .brdfs import TARGET_MODELS
+from .channels import converted_note, srgb_table
 
 __all__ = [
     "TARGETS",
@@ -303,11 +304,17 @@ def export_to(
     path = Path(path)
     table = source_table(material) if table is None else table
     source_scores = score(material, table)
-    if t.model is None:
+    if t.model is None:  # the model's own parameters, in the material's channels
         written = t.write(material, path, **scene)
-        back, extra = material, {}
+        back, extra, data = material, {}, table
+        if converted_note(material):
+            extra["cannot_hold"] = (
+                f"{t.cannot_hold}; its colours are {material.channels}, as fitted (not "
+                "converted: the parameters are written as they are)"
+            )
     else:
-        fitted, extra = _best_fit(t, material, table, seed, fits)
+        data = srgb_table(material, table)  # Eq. EX.1: the file's colours are linear sRGB
+        fitted, extra = _best_fit(t, material, data, seed, fits)
         with outside_transaction():  # the file must be in place to be read back
             written = t.write(fitted, path, source=material, **scene)
         try:
@@ -315,12 +322,14 @@ def export_to(
         except BaseException:
             Path(written).unlink(missing_ok=True)
             raise
-        back = Material(read.model, read.params, name=read.name, channels=material.channels)
+        back = Material(read.model, read.params, name=read.name, channels=data.channels)
+        if note := converted_note(material):
+            extra["cannot_hold"] = f"{extra.get('cannot_hold', t.cannot_hold)}; {note}"
     return TargetResult(
         target=t,
         path=written,
         material=back,
-        scores=score(back, table),
+        scores=score(back, data),
         source_scores=source_scores,
         de00=_de00(material, back),
         extra=extra,

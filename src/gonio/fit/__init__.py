@@ -483,7 +483,7 @@ def _fit(
             **({"ga_metric": extra["ga_metric"]} if "ga_metric" in extra else {}),
             **({"footprint": extra["footprint"]} if "footprint" in extra else {}),
             # what the channels mean in colour (camera RGB -> XYZ; the xyz white): gonio color
-            **{k: table.meta[k] for k in ("characterisation", "white_xyz") if k in table.meta},
+            **table.color_meta(),
             "gonio_version": __version__,
         },
     )

@@ -196,6 +196,7 @@ def _fit_color_table(
     shape_names, params, coef, nfev = polish_table(proj, base.params)
     shape = {n: params[n] for n in shape_names}
     mat = Material(m, params, name=f"{model}-fit", channels=table.channels)
+    mat.provenance.update(table.color_meta())  # camera RGB -> XYZ: gonio color, export
     # the estimator's settings, for a bootstrap that refits the same way (refit_table)
     mat.provenance["table_fit"] = {"smoothness": smoothness, "scale": scale.tolist()}
     t_record = time.perf_counter()

@@ -1,0 +1,115 @@
+"""Export colours (Eq. EX.1): a camera-RGB or XYZ material reaches the files as linear sRGB."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import colour
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from gonio.cli.main import app
+from gonio.color.characterisation import Characterisation
+from gonio.errors import GonioError
+from gonio.export.channels import srgb_table, with_characterisation
+from gonio.export.gltf import read_gltf
+from gonio.export.targets import export_to, source_table
+from gonio.material import Material
+from gonio.models import get_model
+
+runner = CliRunner()
+GGX = {"kd": [0.15, 0.25, 0.4], "ks": [0.9, 0.7, 0.5], "alpha": 0.2, "eta": 1.5}
+#: a linear camera (camera RGB -> XYZ) with an illuminant-A-like white: not sRGB, not D65
+CAMERA = Characterisation(
+    matrix=np.array([[0.52, 0.32, 0.14], [0.25, 0.68, 0.07], [0.02, 0.12, 0.21]]),
+    white_xyz=np.array([0.98, 1.0, 0.35]),
+    source="test camera",
+)
+SRGB = colour.RGB_COLOURSPACES["sRGB"]
+
+
+def _camera_of(rgb: np.ndarray) -> np.ndarray:
+    """Linear sRGB -> the test camera's RGB with the same CIELAB (Eq. EX.1 inverted), by
+    colour-science's sRGB matrix: the independent route."""
+    xyz = np.asarray(rgb) @ np.asarray(SRGB.matrix_RGB_to_XYZ).T
+    d65 = np.asarray(SRGB.matrix_RGB_to_XYZ).sum(axis=1)
+    return np.linalg.solve(CAMERA.matrix, (xyz * (CAMERA.white_xyz / d65)).T).T
+
+
+def _camera_ggx() -> Material:
+    """The GGX paint in the test camera's RGB: the same BRDF (GGX is linear in kd, ks)."""
+    params = dict(GGX, kd=list(_camera_of(GGX["kd"])), ks=list(_camera_of(GGX["ks"])))
+    assert min(params["kd"] + params["ks"]) > 0  # a physical material in either space
+    return with_characterisation(
+        Material(get_model("ggx"), params, name="ggx-paint", channels="camera_rgb"), CAMERA
+    )
+
+
+def test_conversion_keeps_every_colours_cielab() -> None:
+    """Eq. EX.1 on XYZ data of a non-D65 white: CIELAB of the converted sRGB under D65 equals
+    CIELAB of the source under its white (colour-science's XYZ_to_Lab, both sides)."""
+    white = np.array([1.0985, 1.0, 0.3558])  # illuminant A
+    mat = Material(get_model("ggx"), GGX, channels="xyz", provenance={"white_xyz": white.tolist()})
+    table = source_table(Material(get_model("ggx"), GGX))
+    out = srgb_table(mat, table)
+    assert out.channels == "srgb_linear" and out.meta["converted_from"] == "xyz"
+    beta_in, beta_out = np.pi * table.rgb, np.pi * out.rgb
+    lab_in = colour.XYZ_to_Lab(beta_in * white, colour.XYZ_to_xy(white))
+    xyz_out = beta_out @ np.asarray(SRGB.matrix_RGB_to_XYZ).T
+    white_out = np.asarray(SRGB.matrix_RGB_to_XYZ).sum(axis=1)  # XYZ of sRGB (1, 1, 1)
+    lab_out = colour.XYZ_to_Lab(xyz_out, colour.XYZ_to_xy(white_out))
+    np.testing.assert_allclose(lab_out, lab_in, atol=1e-6)
+    srgb = Material(get_model("ggx"), GGX, channels="srgb_linear")
+    assert srgb_table(srgb, table) is table  # linear sRGB: nothing to convert
+
+
+def test_a_camera_material_exports_the_same_gltf_as_its_srgb_twin(tmp_path: Path) -> None:
+    """The camera-RGB twin of a linear-sRGB material (the same BRDF, other primaries and white)
+    exports to the same glTF base colour and the same ΔE00 as the sRGB one: the file holds
+    linear sRGB, and the fidelity is the target's BRDF, not the channel space."""
+    twin = export_to(_camera_ggx(), "gltf", tmp_path / "camera.gltf")
+    ref = export_to(Material(get_model("ggx"), GGX, name="ggx-paint"), "gltf", tmp_path / "s.gltf")
+    got, want = read_gltf(twin.path)[0].params, read_gltf(ref.path)[0].params
+    np.testing.assert_allclose(got["base_color"], want["base_color"], rtol=0.02, atol=2e-3)
+    assert max(twin.de00.values()) == pytest.approx(max(ref.de00.values()), abs=0.15)
+    assert "converted from camera_rgb" in twin.limitation()
+    assert "converted" not in ref.limitation()
+
+
+def test_camera_rgb_without_a_characterisation_is_refused_before_any_file(tmp_path: Path) -> None:
+    mat = Material(get_model("ggx"), GGX, channels="camera_rgb")
+    with pytest.raises(GonioError, match="characterisation"):
+        export_to(mat, "gltf", tmp_path / "x.gltf")
+    assert not list(tmp_path.iterdir())
+
+
+def test_the_plugin_scene_says_its_colours_are_the_cameras(tmp_path: Path) -> None:
+    r = export_to(_camera_ggx(), "mitsuba", tmp_path / "scene.xml")
+    assert "camera_rgb, as fitted" in r.limitation()
+
+
+def test_cli_export_takes_a_characterisation(tmp_path: Path) -> None:
+    src = tmp_path / "cam.json"
+    Material(get_model("ggx"), GGX, name="cam", channels="camera_rgb").save(src)
+    out = tmp_path / "cam.gltf"
+    res = runner.invoke(app, ["export", str(src), "--to", "gltf", "-o", str(out)])
+    assert res.exit_code != 0 and "characterisation" in res.output and not out.exists()
+    res = runner.invoke(
+        app, ["export", str(src), "--to", "gltf", "-o", str(out), "--characterisation",
+              "nikon-d200"]
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert out.is_file() and "converted from camera_rgb" in res.output
+
+
+def test_a_colour_table_fit_keeps_the_cameras_characterisation() -> None:
+    """A table fit of camera-RGB data records the characterisation, as the analytic fits do,
+    so `gonio color` and `gonio export` can turn its colours into CIELAB."""
+    from gonio.fit.color_table import fit_color_table
+    from gonio.material import sample_material
+
+    table = sample_material(_camera_ggx(), theta_i=(0.0, 20.0, 40.0), step=2.0)
+    table.meta.update(channels="camera_rgb", characterisation=CAMERA.to_dict())
+    res = fit_color_table(table, "ggx_table", seed=1)
+    assert res.material.provenance["characterisation"] == CAMERA.to_dict()
