@@ -293,6 +293,24 @@ def test_gcms_xyz_says_xyz_and_takes_the_10_degree_observer(tmp_path: Path) -> N
     assert res.exit_code == 2 and "2 deg" in res.stderr
 
 
+def test_gcms_camera_tables_carry_the_cameras_characterisation(tmp_path: Path) -> None:
+    """`gonio gcms --space camera` records the characterisation of its camera under its
+    illuminant, so `gonio color` gives the colours `--characterisation nikon-d200` gives,
+    without the flag and without the "indicative only" fallback."""
+    from gonio.color.characterisation import characterise_sensitivities
+
+    src, out = EXAMPLES.parent / "gcms_example.csv", tmp_path / "cam.csv"
+    assert runner.invoke(app, ["gcms", str(src), "-o", str(out)]).exit_code == 0
+    meta = read_table(out).meta
+    assert meta["channels"] == "camera_rgb"
+    assert meta["characterisation"] == characterise_sensitivities("nikon-d200").to_dict()
+    plain = runner.invoke(app, ["color", str(out), "--json"])
+    flag = runner.invoke(app, ["color", str(out), "--json", "--characterisation", "nikon-d200"])
+    assert plain.exit_code == flag.exit_code == 0 and "indicative" not in plain.stderr
+    rows = [json.loads(r.stdout)["geometries"] for r in (plain, flag)]
+    assert [g["L"] for g in rows[0]] == pytest.approx([g["L"] for g in rows[1]], abs=1e-9)
+
+
 def test_eval_shows_de00_and_warns_once_for_uncharacterised_camera_rgb(tmp_path: Path) -> None:
     import colour
 

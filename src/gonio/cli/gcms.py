@@ -52,6 +52,11 @@ def gcms_command(
     check_outputs(table_files(file), [*table_files(output), *table_files(spectral_out)])
     spectral = read_gcms_csv(file)
     table = spectral.to_rgb(camera=camera, illuminant=illuminant, space=space, observer=observer)
+    if table.channels == "camera_rgb":  # what gonio color, fit and export turn into CIELAB
+        from ..color.characterisation import characterise_sensitivities
+
+        char = characterise_sensitivities(camera, rig_illuminant=illuminant)
+        table.meta["characterisation"] = char.to_dict()
     table.write(output)
     if spectral_out is not None:
         spectral.write(spectral_out)
