@@ -11,8 +11,8 @@ converted before a target's BRDF is fitted to them::
 root-polynomial; XYZ as it is), ``W_src`` its reference white (``Y = 1``), ``W_D65`` sRGB's and
 ``M_sRGB`` linear sRGB -> XYZ. The middle step is the von Kries transform in XYZ ("XYZ
 scaling"): it maps the source white onto D65 and leaves every colour's CIELAB unchanged
-(``L*, a*, b*`` depend on ``XYZ / W`` only), so an export's ΔE00 against the source (Eq. 12's
-companion in :mod:`gonio.export.targets`) measures the target's BRDF, not the conversion
+(``L*, a*, b*`` depend on ``XYZ / W`` only), so an export's ΔE00 against the source
+(:mod:`gonio.export.targets`) measures the target's BRDF, not the conversion
 (``tests/export/test_export_channels.py``). ``model_rgb`` is linear sRGB by convention and is
 not converted.
 """
@@ -61,6 +61,9 @@ def with_characterisation(material: Material, characterisation: Any) -> Material
     :func:`gonio.color.colorimetry.color_space` reads it."""
     prov = {**(material.provenance or {}), "characterisation": characterisation.to_dict()}
     return Material(
-        material.model, material.params, name=material.name, channels=material.channels,
+        material.model,
+        material.params,
+        name=material.name,
+        channels=material.channels,
         provenance=prov,
-    )  # fmt: skip
+    )
