@@ -16,7 +16,8 @@ Prints one row per (material, target): M2 of the read-back file against the data
 the source model's M2, and ΔE00 (max over ASTM E2194, with the geometry); writes
 ``benchmarks/results/bench_export.json``.
 
-Usage: ``python benchmarks/bench_export.py [--quick]`` (``--quick``: two materials + the fit).
+Usage: ``python benchmarks/bench_export.py [--quick] [--film fitted]`` (``--quick``: two
+materials + the fit; ``--film``: how the films reach glTF / OpenPBR, ``gonio export --film``).
 """
 
 from __future__ import annotations
@@ -139,6 +140,7 @@ def check_file(target: str, path: Path) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--film", default="one-to-one", help="gonio export --film: one-to-one, fitted")
     args = ap.parse_args()
     print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     names = NBRDF[:2] if args.quick else NBRDF
@@ -153,7 +155,7 @@ def main() -> int:
             out = folder / m.name
             out.mkdir()
             t0 = time.perf_counter()
-            results = export_all(m, out, scene={"size": 32, "spp": 8})
+            results = export_all(m, out, scene={"size": 32, "spp": 8}, film=args.film)
             seconds = time.perf_counter() - t0
             for r in results:
                 row = r.row()

@@ -171,3 +171,37 @@ def test_a_film_the_extension_draws_worse_is_left_out_and_said_so(tmp_path: Path
     assert res.material.model.name == "gltf_pbr"
     assert "was left out: with it ΔE00 max" in res.limitation()
     assert "KHR_materials_iridescence" not in res.path.read_text()
+
+
+def test_a_fitted_film_is_written_when_it_is_closer_and_the_note_says_so(tmp_path: Path) -> None:
+    """``film="fitted"`` refines the one-to-one fit with the film's thickness and index free
+    near gonio's: glTF draws a film with Schlick interfaces, two orders and no base extinction,
+    so on a metal other values are closer in colour. The closest of the three fits is written
+    (never farther than one to one), and the note gives gonio's film and the others' figures.
+    An unknown mode is refused before any file."""
+    src = _source(eta=0.3, kappa=3.0, kd=[0.0, 0.0, 0.0])  # the film on a metal
+    table = sample_material(src, theta_i=(0.0, 20.0, 40.0, 60.0), step=2.0)
+    one = export_to(src, "gltf", tmp_path / "one.gltf", table=table)
+    res = export_to(src, "gltf", tmp_path / "fit.gltf", table=table, film="fitted")
+    note = res.limitation()
+    ext = json.loads(res.path.read_text())["materials"][0]["extensions"]
+    d = ext["KHR_materials_iridescence"]["iridescenceThicknessMaximum"]
+    assert "fitted: " in note and "gonio's film: thickness 400 nm, index 1.6" in note, note
+    assert 320.0 <= d <= 500.0 and d != 400.0  # within the search range, moved from gonio's
+    assert max(res.de00.values()) < max(one.de00.values()) - 0.5, note  # measured 5.2 -> 4.0
+    with pytest.raises(GonioError, match="film 'loose'"):
+        export_to(src, "gltf", tmp_path / "x.gltf", table=table, film="loose")
+    assert not (tmp_path / "x.gltf").exists()
+
+
+def test_cli_film_option_is_checked(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from gonio.cli.main import app
+
+    src, out = tmp_path / "film.json", tmp_path / "film.gltf"
+    _source(eta=1.5, kappa=0.0, kd=[0.05, 0.05, 0.05]).save(src)
+    res = CliRunner().invoke(
+        app, ["export", str(src), "--to", "gltf", "-o", str(out), "--film", "x"]
+    )
+    assert res.exit_code == 2 and "one-to-one, fitted" in res.output and not out.exists()

@@ -89,6 +89,12 @@ def export_command(
     size: int = typer.Option(512, "--size", help="Image size written into the scene."),
     seed: int = typer.Option(1, "--seed", help="Seed of the target fits."),
     json_out: bool = typer.Option(False, "--json", help="Print the fidelity rows as JSON."),
+    film: str = typer.Option(
+        "one-to-one",
+        "--film",
+        help="A thin film in glTF / OpenPBR: one-to-one (gonio's thickness and index) or "
+        "fitted (searched near them; the closer in ΔE00 is written, the note says which).",
+    ),
     characterisation: str | None = typer.Option(
         None,
         "--characterisation",
@@ -110,13 +116,13 @@ def export_command(
         mat = with_characterisation(mat, char)
     if all_targets:
         with removing_new_files(output):  # the exports are in place already (read back)
-            _export_all(mat, output, seed, {"spp": spp, "size": size}, json_out)
+            _export_all(mat, output, seed, {"spp": spp, "size": size}, json_out, film)
         return
     target = _target_of(output, to)
     options = {"scene": scene, "spp": spp, "size": size}
     if target == "brdf":
         options = {}
-    result = export_to(mat, target, output, seed=seed, scene=options)
+    result = export_to(mat, target, output, seed=seed, scene=options, film=film)
     if json_out:
         print_json(result.row())
     else:
@@ -124,14 +130,16 @@ def export_command(
     err_console.print(f"wrote {result.path}", highlight=False)
 
 
-def _export_all(mat: Any, output: Path, seed: int, scene: dict[str, int], json_out: bool) -> None:
+def _export_all(
+    mat: Any, output: Path, seed: int, scene: dict[str, int], json_out: bool, film: str
+) -> None:
     """``--all``: every target, export-summary.json and the index.html fidelity page."""
     from ..atomic import atomic_write, json_default
     from ..export import TARGETS, export_all, unsupported_targets
     from ..report.export_page import write_export_report
 
     skipped = unsupported_targets(mat)
-    results = export_all(mat, output, seed=seed, scene=scene)
+    results = export_all(mat, output, seed=seed, scene=scene, film=film)
     rows = [r.row() for r in results]
     rows += [  # the targets that cannot hold the model: named, with why, not written
         {"target": name, "title": TARGETS[name].title, "file": None, "skipped": why}

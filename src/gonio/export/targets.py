@@ -125,11 +125,23 @@ def _fit(
     name: str,
     cache: dict | None = None,
     fixed: dict[str, float] | None = None,
+    bounds: dict[str, tuple[float, float]] | None = None,
+    x0: dict[str, Any] | None = None,
 ) -> Material:
     """The target's BRDF fitted to the data (hybrid, M2); ``fixed``: parameters held at a
-    value (a source's film, written one to one)."""
+    value (a source's film, written one to one); ``bounds`` and ``x0``: Nelder-Mead from
+    ``x0`` within ``bounds`` (a local refinement; not cached: the cache is by model)."""
     from ..fit import fit
 
+    if x0 is not None:
+        result = fit(
+            table, model=model, metric="m2", optimizer="nelder-mead", seed=seed, bounds=bounds,
+            x0=x0,
+        )  # fmt: skip
+        m = result.material
+        return Material(
+            m.model, m.params, name=name, channels=table.channels, provenance=m.provenance
+        )
     if cache is not None and model.name in cache:
         return cache[model.name]
     bounds = {k: (v, v) for k, v in (fixed or {}).items()} or None
@@ -291,14 +303,18 @@ def export_to(
     seed: int = 1,
     scene: dict[str, Any] | None = None,
     fits: dict[str, Material] | None = None,
+    film: str = "one-to-one",
 ) -> TargetResult:
     """Fit, write, read back and score one target (see the module docstring).
 
     ``scene``: ``scene``, ``spp``, ``size`` of the Mitsuba exports (:func:`build_scene`).
     ``fits``: a cache of target fits by model name (targets sharing a BRDF share the fit).
+    ``film``: how a thin film reaches glTF / OpenPBR (:data:`FILM_MODES`, :func:`_best_fit`).
     """
     scene = scene or {}
     t = get_target(target)
+    if film not in FILM_MODES:
+        raise GonioError(f"film {film!r}: use one of {', '.join(FILM_MODES)}")
     if why := unsupported_targets(material).get(target):
         raise GonioError(f"{t.title} cannot hold {material.model.name}: {why}")
     path = Path(path)
@@ -314,7 +330,7 @@ def export_to(
             )
     else:
         data = srgb_table(material, table)  # Eq. EX.1: the file's colours are linear sRGB
-        fitted, extra = _best_fit(t, material, data, seed, fits)
+        fitted, extra = _best_fit(t, material, data, seed, fits, film)
         with outside_transaction():  # the file must be in place to be read back
             written = t.write(fitted, path, source=material, **scene)
         try:
@@ -366,14 +382,29 @@ def _film_model(t: Target) -> Model:
     return {"gltf": GltfIridescence, "openpbr": OpenPBRFilm}[t.name]()
 
 
+FILM_MODES = ("one-to-one", "fitted")  #: how a source's thin film reaches a film target
+#: ``film="fitted"``: the film's thickness and index searched within these factors / offsets
+#: of gonio's (the targets draw a film differently; a wider range jumps interference orders)
+FITTED_THICKNESS, FITTED_IOR = (0.8, 1.25), 0.3
+
+
 def _best_fit(
-    t: Target, source: Material, table: SampleTable, seed: int, fits: dict | None
+    t: Target,
+    source: Material,
+    table: SampleTable,
+    seed: int,
+    fits: dict | None,
+    film_mode: str = "one-to-one",
 ) -> tuple[Material, dict[str, Any]]:
     """The target's fit, and notes. A source with a thin film
     (:func:`gonio.export.thin_film.thin_film_of`) is fitted for a target that can hold one
     (:data:`FILM_TARGETS`) twice: with the film one to one (held fixed, the rest fitted) and
-    without; the one closer to the source in ΔE00 (worst E2194 geometry) is written, and the
-    note says which and gives the other figure."""
+    without; ``film_mode="fitted"`` adds a third fit, the one-to-one fit refined by
+    Nelder-Mead with the film's thickness and index free near gonio's (:data:`FITTED_THICKNESS`,
+    :data:`FITTED_IOR`; a global search there found other interference orders with a lower
+    M2 but a worse ΔE00). The one closest to
+    the source in ΔE00 (worst E2194 geometry) is written, and the note says which and gives
+    the others' figures."""
     from .thin_film import thin_film_of
 
     assert t.model is not None
@@ -382,20 +413,53 @@ def _best_fit(
     if film is None:
         return plain, {}
     to_params, lobe, how = FILM_TARGETS[t.name]
-    filmed = _fit(_film_model(t), table, seed, name=source.name, cache=fits, fixed=to_params(film))
-    worst = {k: max(_de00(source, m).values()) for k, m in (("film", filmed), ("plain", plain))}
+    model = _film_model(t)
+    one = to_params(film)
+    found = {"one to one": _fit(model, table, seed, name=source.name, cache=fits, fixed=one)}
+    if film_mode == "fitted":
+        ranges = _film_ranges(model, one)
+        start = found["one to one"].params
+        found["fitted"] = _fit(model, table, seed, name=source.name, bounds=ranges, x0=start)
+    worst = {k: max(_de00(source, m).values()) for k, m in found.items()}
+    plain_worst = max(_de00(source, plain).values())
     what = (
         f"the film as {how}, thickness {film.thickness_nm:.4g} nm and index {film.ior:.4g} "
         "one to one"
     )
-    if worst["film"] <= worst["plain"]:
-        note = f"{lobe}, with {what}; without it ΔE00 max {worst['plain']:.1f}"
-        return filmed, {"cannot_hold": note}
+    fitted = ""
+    if "fitted" in found:
+        held = ", ".join(f"{k} {float(found['fitted'].params[k]):.4g}" for k in one)
+        if worst["fitted"] < min(worst["one to one"], plain_worst):
+            note = (
+                f"{lobe}, with the film as {how}, fitted: {held} (gonio's film: thickness "
+                f"{film.thickness_nm:.4g} nm, index {film.ior:.4g}); one to one ΔE00 max "
+                f"{worst['one to one']:.1f}, without the film {plain_worst:.1f}"
+            )
+            return found["fitted"], {"cannot_hold": note}
+        fitted = f"; the film fitted ({held}): ΔE00 max {worst['fitted']:.1f}"
+    if worst["one to one"] <= plain_worst:
+        note = f"{lobe}, with {what}; without it ΔE00 max {plain_worst:.1f}{fitted}"
+        return found["one to one"], {"cannot_hold": note}
     note = (
-        f"{t.cannot_hold}; {what} was left out: with it ΔE00 max {worst['film']:.1f}, "
-        f"without it {worst['plain']:.1f}"
+        f"{t.cannot_hold}; {what} was left out: with it ΔE00 max {worst['one to one']:.1f}, "
+        f"without it {plain_worst:.1f}{fitted}"
     )
     return plain, {"cannot_hold": note}
+
+
+def _film_ranges(model: Model, one: dict[str, float]) -> dict[str, tuple[float, float]]:
+    """Search ranges of ``film="fitted"`` around the one-to-one values, within the bounds."""
+    out = {}
+    for k, v in one.items():
+        p = model.parameter(k)
+        if "weight" in k:
+            lo, hi = v, v
+        elif "thickness" in k:
+            lo, hi = FITTED_THICKNESS[0] * v, FITTED_THICKNESS[1] * v
+        else:
+            lo, hi = v - FITTED_IOR, v + FITTED_IOR
+        out[k] = (max(lo, p.lower), min(hi, p.upper))
+    return out
 
 
 def unsupported_targets(material: Material) -> dict[str, str]:
@@ -420,6 +484,7 @@ def export_all(
     seed: int = 1,
     stem: str | None = None,
     scene: dict[str, Any] | None = None,
+    film: str = "one-to-one",
 ) -> list[TargetResult]:
     """Every target that can hold the material (:func:`unsupported_targets` names the
     others) into ``folder`` (``<stem>-<target><suffix>``), on one data table.
@@ -441,6 +506,8 @@ def export_all(
                 continue
             path = folder / f"{stem}-{name}{t.suffix}"
             out.append(
-                export_to(material, name, path, table=table, seed=seed, scene=scene, fits=fits)
+                export_to(
+                    material, name, path, table=table, seed=seed, scene=scene, fits=fits, film=film
+                )
             )
     return out
