@@ -428,7 +428,9 @@ def _best_fit(
     )
     fitted = ""
     if "fitted" in found:
-        held = ", ".join(f"{k} {float(found['fitted'].params[k]):.4g}" for k in one)
+        held = ", ".join(
+            f"{k} {float(found['fitted'].params[k]):.4g}" for k in one if "weight" not in k
+        )
         if worst["fitted"] < min(worst["one to one"], plain_worst):
             note = (
                 f"{lobe}, with the film as {how}, fitted: {held} (gonio's film: thickness "
