@@ -134,11 +134,8 @@ def _fit(
     from ..fit import fit
 
     if x0 is not None:
-        result = fit(
-            table, model=model, metric="m2", optimizer="nelder-mead", seed=seed, bounds=bounds,
-            x0=x0,
-        )  # fmt: skip
-        m = result.material
+        opts = {"metric": "m2", "optimizer": "nelder-mead", "seed": seed, "bounds": bounds}
+        m = fit(table, model=model, x0=x0, **opts).material
         return Material(
             m.model, m.params, name=name, channels=table.channels, provenance=m.provenance
         )
@@ -402,9 +399,8 @@ def _best_fit(
     without; ``film_mode="fitted"`` adds a third fit, the one-to-one fit refined by
     Nelder-Mead with the film's thickness and index free near gonio's (:data:`FITTED_THICKNESS`,
     :data:`FITTED_IOR`; a global search there found other interference orders with a lower
-    M2 but a worse ΔE00). The one closest to
-    the source in ΔE00 (worst E2194 geometry) is written, and the note says which and gives
-    the others' figures."""
+    M2 but a worse ΔE00). The one closest to the source in ΔE00 (worst E2194 geometry) is
+    written, and the note says which and gives the others' figures."""
     from .thin_film import thin_film_of
 
     assert t.model is not None
