@@ -84,9 +84,17 @@ def test_camera_rgb_without_a_characterisation_is_refused_before_any_file(tmp_pa
     assert not list(tmp_path.iterdir())
 
 
-def test_the_plugin_scene_says_its_colours_are_the_cameras(tmp_path: Path) -> None:
+def test_the_plugin_scene_carries_the_conversion_and_says_so(tmp_path: Path) -> None:
+    """The gonio plugin scene writes the camera-RGB model itself with Eq. EX.1's 3×3, which
+    the plugin applies (``tests/render/test_plugins.py``); camera RGB it cannot convert is
+    refused before any file."""
     r = export_to(_camera_ggx(), "mitsuba", tmp_path / "scene.xml")
-    assert "camera_rgb, as fitted" in r.limitation()
+    assert "the plugin converts them to linear sRGB" in r.limitation()
+    assert "to_srgb_00" in r.path.read_text()
+    bare = Material(get_model("ggx"), GGX, channels="camera_rgb")
+    with pytest.raises(GonioError, match="characterisation"):
+        export_to(bare, "mitsuba", tmp_path / "bare.xml")
+    assert not (tmp_path / "bare.xml").exists()
 
 
 def test_cli_export_takes_a_characterisation(tmp_path: Path) -> None:

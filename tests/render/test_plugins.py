@@ -179,3 +179,40 @@ def test_neural_brdf_sampling_passes_chi2(tmp_path: Path, monkeypatch: pytest.Mo
     sample_func, pdf_func = BSDFAdapter(d["type"], d, wi=[0.5, 0.0, float(np.sqrt(0.75))])
     chi2 = _chi2_test(sample_func, pdf_func)
     assert chi2.run(), chi2.messages
+
+
+def test_a_camera_material_renders_as_its_linear_srgb_twin() -> None:
+    """Eq. EX.1 in the plugin: a camera-RGB GGX material (with its characterisation) whose
+    colours are the inverse image of a linear-sRGB GGX material evaluates to the sRGB one's
+    values, so renders of measured materials are in the scene's linear sRGB."""
+    from gonio.color.characterisation import Characterisation
+    from gonio.color.colorimetry import color_space, srgb_matrix
+    from gonio.render.plugins import SRGB_KEYS
+
+    char = Characterisation(
+        matrix=np.array([[0.52, 0.32, 0.14], [0.25, 0.68, 0.07], [0.02, 0.12, 0.21]]),
+        white_xyz=np.array([0.98, 1.0, 0.35]),
+    )
+    srgb = {"kd": [0.15, 0.25, 0.4], "ks": [0.9, 0.7, 0.5], "alpha": 0.2, "eta": 1.5}
+    c = srgb_matrix(color_space("camera_rgb", None, char))
+    cam = dict(
+        srgb, kd=list(np.linalg.solve(c, srgb["kd"])), ks=list(np.linalg.solve(c, srgb["ks"]))
+    )
+    assert min(cam["kd"] + cam["ks"]) > 0
+    prov = {"characterisation": char.to_dict()}
+    twin = Material(get_model("ggx"), cam, channels="camera_rgb", provenance=prov)
+    d = mitsuba_bsdf_dict(twin)
+    assert all(k in d for k in SRGB_KEYS)
+    plain = Material(get_model("ggx"), srgb)
+    assert not set(SRGB_KEYS) & set(mitsuba_bsdf_dict(plain))
+    rng = np.random.default_rng(5)
+    camera, light = _directions(rng, 2000), _directions(rng, 2000)
+    got, want = (
+        np.array(mi.load_dict(x).eval(mi.BSDFContext(), _si(camera), _vec(light)))
+        for x in (d, mitsuba_bsdf_dict(plain))
+    )
+    assert want.max() > 0.1
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6 * want.max())
+    raw = np.array(mi.load_dict({**d, **dict.fromkeys(SRGB_KEYS, 0.0)}).eval(
+        mi.BSDFContext(), _si(camera), _vec(light)))  # fmt: skip
+    assert np.all(raw == 0)  # the matrix is applied (a zero matrix gives zero)

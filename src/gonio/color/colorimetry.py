@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -36,6 +36,8 @@ __all__ = [
     "is_uncharacterised",
     "lab_differences",
     "lab_to_lch",
+    "srgb_matrix",
+    "to_srgb",
     "uncharacterised_warning",
     "xyz_to_lab",
 ]
@@ -67,6 +69,21 @@ class ColorSpace:
 
     def to_lab(self, beta: ArrayLike) -> Array:
         return xyz_to_lab(self.to_xyz(beta), self.white_xyz)
+
+
+def to_srgb(space: ColorSpace, beta: ArrayLike) -> Array:
+    """Eq. EX.1: radiance factors ``(..., 3)`` in ``space`` -> linear sRGB (D65), each colour's
+    CIELAB kept: ``M_sRGB^-1 diag(W_D65 / W_src) XYZ_src(beta)`` (the source white scaled onto
+    D65 in XYZ; ``L*, a*, b*`` depend on ``XYZ / W`` only). What export files and renders hold."""
+    m = _srgb_matrix()
+    xyz = space.to_xyz(beta) * (m.sum(axis=1) / space.white_xyz)
+    return xyz @ np.linalg.inv(m).T
+
+
+def srgb_matrix(space: ColorSpace) -> Array:
+    """Eq. EX.1 as the 3×3 ``C`` with ``beta_sRGB = C beta``: :func:`to_srgb` of the space's
+    linear part (a root-polynomial characterisation: its best 3×3, ``matrix``)."""
+    return to_srgb(replace(space, transform=None), np.eye(3)).T
 
 
 def _srgb_matrix() -> Array:

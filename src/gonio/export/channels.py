@@ -14,7 +14,8 @@ scaling"): it maps the source white onto D65 and leaves every colour's CIELAB un
 (``L*, a*, b*`` depend on ``XYZ / W`` only), so an export's ΔE00 against the source
 (:mod:`gonio.export.targets`) measures the target's BRDF, not the conversion
 (``tests/export/test_export_channels.py``). ``model_rgb`` is linear sRGB by convention and is
-not converted.
+not converted. The equation is :func:`gonio.color.colorimetry.to_srgb`; the Mitsuba plugin
+applies its 3×3 (:func:`gonio.render.plugins.render_conversion`) to the fr of renders.
 """
 
 from __future__ import annotations
@@ -38,12 +39,9 @@ def srgb_table(material: Material, table: SampleTable) -> SampleTable:
     characterisation) when the channels cannot be turned into colour."""
     if material.channels in _AS_SRGB:
         return table
-    from ..color.colorimetry import color_space
+    from ..color.colorimetry import color_space, to_srgb
 
-    space = color_space(material.channels, material.provenance)
-    srgb = color_space(EXPORT_CHANNELS)
-    xyz = space.to_xyz(np.pi * table.rgb) * (srgb.white_xyz / space.white_xyz)
-    rgb = np.linalg.solve(srgb.matrix, xyz.T).T / np.pi
+    rgb = to_srgb(color_space(material.channels, material.provenance), np.pi * table.rgb) / np.pi
     return table.with_rgb(rgb, channels=EXPORT_CHANNELS, converted_from=material.channels)
 
 

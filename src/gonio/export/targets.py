@@ -317,16 +317,19 @@ def export_to(
     path = Path(path)
     table = source_table(material) if table is None else table
     source_scores = score(material, table)
+    srgb = srgb_table(material, table)  # Eq. EX.1 (raises here, before any file, if it cannot)
     if t.model is None:  # the model's own parameters, in the material's channels
         written = t.write(material, path, **scene)
         back, extra, data = material, {}, table
         if converted_note(material):
-            extra["cannot_hold"] = (
-                f"{t.cannot_hold}; its colours are {material.channels}, as fitted (not "
-                "converted: the parameters are written as they are)"
+            how = (
+                "the plugin converts them to linear sRGB (Eq. EX.1 as a 3×3)"
+                if t.name == "mitsuba"
+                else "not converted: the parameters are written as they are"
             )
+            extra["cannot_hold"] = f"{t.cannot_hold}; its colours are {material.channels}, {how}"
     else:
-        data = srgb_table(material, table)  # Eq. EX.1: the file's colours are linear sRGB
+        data = srgb  # the file's colours are linear sRGB
         fitted, extra = _best_fit(t, material, data, seed, fits, film)
         with outside_transaction():  # the file must be in place to be read back
             written = t.write(fitted, path, source=material, **scene)

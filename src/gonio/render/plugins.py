@@ -49,6 +49,8 @@ __all__ = [
 
 PREFIX = "gonio_"
 NEURAL_PLUGIN = "gonio_nbrdf"
+#: the plugin properties of the 3×3 (row-major) that takes a material's fr to linear sRGB
+SRGB_KEYS = tuple(f"to_srgb_{i}{j}" for i in range(3) for j in range(3))
 _REGISTERED: set[tuple[str, str]] = set()
 _DIFFUSE_PARAMS = ("kd", "rho_d")
 
@@ -186,6 +188,10 @@ def _make_class(mi: Any, model: Model | None) -> type:
             if cells is not None:  # a table model: its cells in one opaque array
                 self.q[CELLS] = ops.cells(cells, Float=mi.Float)
             self.p_spec_jit = _opaque(mi, self.p_spec)
+            keys = [k for k in SRGB_KEYS if k in props]
+            if keys and len(keys) != len(SRGB_KEYS):
+                raise GonioError(f"Mitsuba plugin: to_srgb needs all of {', '.join(SRGB_KEYS)}")
+            self.to_srgb = [_opaque(mi, float(props[k])) for k in keys] or None
             alpha_jit = _opaque(mi, self.alpha)
             self.distr = mi.MicrofacetDistribution(mi.MicrofacetType.GGX, alpha_jit, True)
             self.m_components = [diffuse_flags, glossy_flags]
@@ -195,6 +201,9 @@ def _make_class(mi: Any, model: Model | None) -> type:
         def _value(self, si: Any, wo: Any) -> Any:
             g = Geometry.from_components(ops, (wo.x, wo.y, wo.z), (si.wi.x, si.wi.y, si.wi.z))
             r, gg, b = self.model.fr(ops, g, self.q)
+            if self.to_srgb is not None:  # Eq. EX.1: the material's channels -> linear sRGB
+                c = self.to_srgb
+                r, gg, b = (c[3 * i] * r + c[3 * i + 1] * gg + c[3 * i + 2] * b for i in range(3))
             return mi.Color3f(r, gg, b) * dr.maximum(wo.z, 0.0)
 
         def _pdf(self, si: Any, wo: Any) -> Any:
@@ -296,5 +305,23 @@ def mitsuba_bsdf_dict(material: Material, **extra: Any) -> dict[str, Any]:
     if unknown:
         raise GonioError(f"mitsuba_bsdf_dict: unknown option(s) {', '.join(unknown)}")
     d.update({k: float(v) for k, v in extra.items()})
+    if (c := render_conversion(material)) is not None:
+        d.update(zip(SRGB_KEYS, (float(v) for v in c.ravel()), strict=True))
     ensure_plugins([model])
     return d
+
+
+def render_conversion(material: Material) -> np.ndarray | None:
+    """The 3×3 of Eq. EX.1 (:func:`gonio.color.colorimetry.srgb_matrix`) that the plugin
+    applies to a material's fr, so that renders are linear sRGB like every Mitsuba scene;
+    ``None`` for linear-sRGB channels, and for channels with no colour space (camera RGB with
+    no characterisation: rendered as they are, and the CLI warns)."""
+    from ..color.colorimetry import color_space, srgb_matrix
+
+    if material.channels in ("srgb_linear", "model_rgb"):
+        return None
+    try:
+        space = color_space(material.channels, material.provenance)
+    except GonioError:
+        return None
+    return srgb_matrix(space)
