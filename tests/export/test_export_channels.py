@@ -121,3 +121,27 @@ def test_a_colour_table_fit_keeps_the_cameras_characterisation() -> None:
     table.meta.update(channels="camera_rgb", characterisation=CAMERA.to_dict())
     res = fit_color_table(table, "ggx_table", seed=1)
     assert res.material.provenance["characterisation"] == CAMERA.to_dict()
+
+
+def test_the_brdf_explorer_shader_returns_the_srgb_twins_values(tmp_path: Path) -> None:
+    """The .brdf file of a camera-RGB material wraps its GLSL in Eq. EX.1's 3×3: evaluated
+    (gonio's GLSL-subset evaluator) it gives the linear-sRGB twin's shader values."""
+    from gonio.render.glsl import evaluate_glsl
+
+    def shader(m: Material, name: str) -> tuple[str, dict[str, float], object]:
+        r = export_to(m, "brdf", tmp_path / name)
+        text = r.path.read_text()
+        src = text.split("::begin shader\n", 1)[1].split("::end shader", 1)[0]
+        vals = dict(zip(m.model.flat_names(), m.model.pack(m.params), strict=True))
+        return src, {k: float(v) for k, v in vals.items()}, r
+
+    cam_src, cam_vals, r = shader(_camera_ggx(), "cam.brdf")
+    srgb_src, srgb_vals, _ = shader(Material(get_model("ggx"), GGX, name="p"), "srgb.brdf")
+    assert "gonio_fr" in cam_src and "gonio_fr" not in srgb_src
+    assert "the shader converts them to linear sRGB" in r.limitation()
+    rng = np.random.default_rng(8)
+    wi, wo = (np.abs(rng.normal(size=(500, 3))) for _ in range(2))
+    wi, wo = (w / np.linalg.norm(w, axis=1, keepdims=True) for w in (wi, wo))
+    got = evaluate_glsl(cam_src, cam_vals, wi, wo)
+    want = evaluate_glsl(srgb_src, srgb_vals, wi, wo)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)

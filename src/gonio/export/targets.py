@@ -322,12 +322,11 @@ def export_to(
         written = t.write(material, path, **scene)
         back, extra, data = material, {}, table
         if converted_note(material):
-            how = (
-                "the plugin converts them to linear sRGB (Eq. EX.1 as a 3×3)"
-                if t.name == "mitsuba"
-                else "not converted: the parameters are written as they are"
+            how = "the plugin" if t.name == "mitsuba" else "the shader"
+            extra["cannot_hold"] = (
+                f"{t.cannot_hold}; its colours are {material.channels}: {how} converts them to "
+                "linear sRGB (Eq. EX.1 as a 3×3)"
             )
-            extra["cannot_hold"] = f"{t.cannot_hold}; its colours are {material.channels}, {how}"
     else:
         data = srgb  # the file's colours are linear sRGB
         fitted, extra = _best_fit(t, material, data, seed, fits, film)

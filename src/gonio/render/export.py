@@ -22,7 +22,7 @@ import numpy as np
 from ..atomic import atomic_write
 from ..errors import GonioError
 from .glsl import brdf_explorer_file
-from .plugins import _is_neural, mitsuba_bsdf_dict
+from .plugins import _is_neural, mitsuba_bsdf_dict, render_conversion
 from .scenes import build_scene
 from .variant import use_mitsuba
 
@@ -220,7 +220,8 @@ def export_material(
         values = dict(
             zip(material.model.flat_names(), material.model.pack(material.params), strict=True)
         )
-        text = brdf_explorer_file(material.model, values, comment=header)
+        to_srgb = render_conversion(material)  # Eq. EX.1: the shader returns linear sRGB
+        text = brdf_explorer_file(material.model, values, comment=header, to_srgb=to_srgb)
     else:
         use_mitsuba()
         d = _relocate_assets(scene_for_export(material, scene, spp, size), path.parent)

@@ -165,8 +165,26 @@ def brdf_function(body: str) -> str:
     )
 
 
-def brdf_explorer_file(model: Any, values: Mapping[str, float], comment: str = "") -> str:
-    """A BRDF Explorer ``.brdf`` file: flat parameters as sliders, defaults = ``values``."""
+def converted_shader(source: str, matrix: Any) -> str:
+    """``source``'s ``BRDF`` renamed ``gonio_fr`` and a ``BRDF`` that returns ``matrix @ fr``
+    (Eq. EX.1's 3×3: a camera-RGB or XYZ material's fr in linear sRGB)."""
+    if source.count("vec3 BRDF(") != 1:
+        raise GonioError("GLSL: the shader must define BRDF once")
+    c = [[repr(float(v)) for v in row] for row in np.asarray(matrix, dtype=np.float64)]
+    rows = ", ".join(f"{r[0]} * f.x + {r[1]} * f.y + {r[2]} * f.z" for r in c)
+    return (
+        source.replace("vec3 BRDF(", "vec3 gonio_fr(")
+        + "\nvec3 BRDF(vec3 L, vec3 V, vec3 N, vec3 X, vec3 Y)\n{\n"
+        + "    vec3 f = gonio_fr(L, V, N, X, Y);\n"
+        + f"    return vec3({rows});\n}}\n"
+    )
+
+
+def brdf_explorer_file(
+    model: Any, values: Mapping[str, float], comment: str = "", to_srgb: Any = None
+) -> str:
+    """A BRDF Explorer ``.brdf`` file: flat parameters as sliders, defaults = ``values``;
+    ``to_srgb``: Eq. EX.1's 3×3 applied to fr (:func:`converted_shader`)."""
     lines = ["analytic", ""]
     lines += [f"# {c}" for c in comment.splitlines() if c.strip()]
     lines.append("::begin parameters")
@@ -177,7 +195,10 @@ def brdf_explorer_file(model: Any, values: Mapping[str, float], comment: str = "
     lines.append("::end parameters")
     lines.append("")
     lines.append("::begin shader")
-    lines.append(shader_source(model.name).rstrip("\n"))
+    source = shader_source(model.name)
+    if to_srgb is not None:
+        source = converted_shader(source, to_srgb)
+    lines.append(source.rstrip("\n"))
     lines.append("::end shader")
     return "\n".join(lines) + "\n"
 
