@@ -52,14 +52,18 @@ inline vec3 normalize(vec3 a) { return a / sqrt(dot(a, a)); }
 """
 
 
-def _program(dirs: np.ndarray, materials: dict[str, Material]) -> str:
+def _program(
+    dirs: np.ndarray, materials: dict[str, Material], sources: dict[str, str] | None = None
+) -> str:
+    """The C++ program printing every material's fr (``sources``: GLSL in place of the
+    model's own shader, by material name)."""
     parts = [PRELUDE]
     for name, mat in sorted(materials.items()):
         uniforms = "\n".join(
             f"const float {k} = {float(v)!r};"
             for k, v in zip(mat.model.flat_names(), mat.vector, strict=True)
         )
-        source = shader_source(mat.model.name)
+        source = (sources or {}).get(name) or shader_source(mat.model.name)
         parts.append(f"namespace m_{name} {{\n{uniforms}\n{source}\n}}")
     parts.append("}  // namespace glsl\nusing namespace glsl;\n")
     rows = ",\n".join("{" + ", ".join(f"{c!r}f" for c in r) + "}" for r in dirs.tolist())
@@ -80,10 +84,15 @@ def _program(dirs: np.ndarray, materials: dict[str, Material]) -> str:
     return "\n".join(parts)
 
 
-def _run(tmp_path: Path, d: np.ndarray, materials: dict[str, Material]) -> np.ndarray:
+def _run(
+    tmp_path: Path,
+    d: np.ndarray,
+    materials: dict[str, Material],
+    sources: dict[str, str] | None = None,
+) -> np.ndarray:
     """fr of every material at the direction pairs ``d`` ``(K, 2, 3)``, C++ float32: (K, M, 3)."""
     src = tmp_path / "brdf.cpp"
-    src.write_text(_program(d.reshape(-1, 6), materials))
+    src.write_text(_program(d.reshape(-1, 6), materials, sources))
     exe = tmp_path / "brdf"
     flags = ["-std=c++17", "-O1", "-Wall", "-Werror", "-Wno-unused-variable"]
     subprocess.run(["g++", *flags, str(src), "-o", str(exe)], check=True, capture_output=True)
@@ -129,3 +138,21 @@ def test_sharp_lobes_are_smooth_in_float32(tmp_path: Path) -> None:
         ref = mats[name].evaluate(d[:, 0], d[:, 1])
         assert ref[:, 0].max() / ref[:, 0].min() > 5, name  # the offsets span the lobe
         np.testing.assert_allclose(got[:, k], ref, rtol=1e-2, err_msg=name)
+
+
+@pytest.mark.skipif(shutil.which("g++") is None, reason="needs g++")
+def test_the_srgb_wrapper_compiles_and_applies_its_matrix(tmp_path: Path) -> None:
+    """Eq. EX.1's wrapper (:func:`gonio.render.glsl.converted_shader`, what a camera-RGB
+    material's .brdf file holds) compiles with static types and returns ``C @ fr``."""
+    from gonio.render.glsl import converted_shader
+
+    c = np.array([[1.6, -0.5, -0.1], [-0.2, 1.3, -0.1], [0.0, -0.3, 1.3]])
+    rng = np.random.default_rng(6)
+    d = rng.normal(size=(100, 2, 3))
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    d[:, :, 2] = np.abs(d[:, :, 2])
+    d = d.astype(np.float32).astype(np.float64)
+    mat = material("ggx")
+    got = _run(tmp_path, d, {"ggx": mat}, {"ggx": converted_shader(shader_source("ggx"), c)})
+    ref = mat.evaluate(d[:, 0], d[:, 1]) @ c.T
+    np.testing.assert_allclose(got[:, 0], ref, rtol=2e-3, atol=1e-6 * np.abs(ref).max())
