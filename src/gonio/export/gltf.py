@@ -20,6 +20,7 @@ from ..atomic import atomic_write
 from ..errors import GonioError
 from ..material import Material
 from .brdfs import TARGET_MODELS
+from .thin_film import ThinFilm, from_gltf, to_gltf
 
 __all__ = ["read_gltf", "sphere_mesh", "write_gltf"]
 
@@ -87,13 +88,9 @@ def write_gltf(
     if material.model.name == "gltf_pbr_iridescence":  # the film is the material's own
         if iridescence is not None:
             raise GonioError(f"material {material.name!r}: its film is in its parameters")
-        d = float(material.params["iridescence_thickness"])
-        iridescence = {
-            "iridescenceFactor": 1.0,
-            "iridescenceIor": float(material.params["iridescence_ior"]),
-            "iridescenceThicknessMinimum": d,
-            "iridescenceThicknessMaximum": d,
-        }
+        q = material.params
+        film = ThinFilm(1.0, float(q["iridescence_ior"]), float(q["iridescence_thickness"]))
+        iridescence = to_gltf(film)
     if not path.parent.is_dir():
         raise GonioError(f"{path}: folder {path.parent} does not exist")
     pos, nrm, faces = sphere_mesh()
@@ -187,9 +184,6 @@ def _iridescent(path: Path, params: dict[str, Any], film: dict[str, Any], name: 
             f"{path}: KHR_materials_iridescence with factor {factor:g} or a texture; gonio "
             "reads a film at factor 1 without textures"
         )
-    params = {
-        **params,
-        "iridescence_ior": float(film.get("iridescenceIor", 1.3)),
-        "iridescence_thickness": float(film.get("iridescenceThicknessMaximum", 400.0)),
-    }
+    f = from_gltf(film)
+    params = {**params, "iridescence_ior": f.ior, "iridescence_thickness": f.thickness_nm}
     return Material(GltfIridescence(), params, name=name)

@@ -28,6 +28,7 @@ from ..atomic import atomic_write
 from ..errors import GonioError
 from ..material import Material
 from .brdfs import TARGET_MODELS
+from .thin_film import OPENPBR_FILM_DEFAULTS
 
 __all__ = [
     "OPENPBR_NODE",
@@ -218,16 +219,12 @@ def read_openpbr(path: str | Path) -> Material:
     if float(inputs.get("thin_film_weight", 0.0)) > 0.0:
         from .openpbr_film import OpenPBRFilm
 
-        for key, default in _FILM_DEFAULTS.items():
+        for key, default in OPENPBR_FILM_DEFAULTS.items():
             params[key] = float(inputs.get(key, default))
         return Material(OpenPBRFilm(), params, name=name)
     return Material(TARGET_MODELS["openpbr_surface"], params, name=name)
 
 
-#: OpenPBR 1.1's thin-film inputs and their defaults (thickness in micrometres)
-_FILM_DEFAULTS = {"thin_film_weight": 0.0, "thin_film_thickness": 0.5, "thin_film_ior": 1.4}
-
-
 def _from_openpbr_film(params: dict[str, Any]) -> dict[str, Any]:
     """OpenPBR inputs of an ``openpbr_surface_film`` parameter set, its film included."""
-    return {**from_openpbr(params), **{k: float(params[k]) for k in _FILM_DEFAULTS}}
+    return {**from_openpbr(params), **{k: float(params[k]) for k in OPENPBR_FILM_DEFAULTS}}

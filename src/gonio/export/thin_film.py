@@ -31,6 +31,7 @@ from typing import Any
 from ..errors import GonioError
 
 __all__ = [
+    "OPENPBR_FILM_DEFAULTS",
     "THIN_FILM_MODELS",
     "ThinFilm",
     "ThinFilmKeys",
@@ -120,13 +121,14 @@ def to_openpbr(film: ThinFilm) -> dict[str, float]:
     }
 
 
+#: OpenPBR 1.1's thin-film inputs and their defaults (thickness in micrometres)
+OPENPBR_FILM_DEFAULTS = {"thin_film_weight": 0.0, "thin_film_thickness": 0.5, "thin_film_ior": 1.4}
+
+
 def from_openpbr(inputs: Mapping[str, Any]) -> ThinFilm:
-    """A film from OpenPBR inputs (OpenPBR defaults for missing keys)."""
-    return ThinFilm(
-        float(inputs.get("thin_film_weight", 0.0)),
-        float(inputs.get("thin_film_ior", 1.4)),
-        float(inputs.get("thin_film_thickness", 0.5)) * 1000.0,
-    )
+    """A film from OpenPBR inputs (:data:`OPENPBR_FILM_DEFAULTS` for missing keys)."""
+    d = {k: float(inputs.get(k, v)) for k, v in OPENPBR_FILM_DEFAULTS.items()}
+    return ThinFilm(d["thin_film_weight"], d["thin_film_ior"], d["thin_film_thickness"] * 1000.0)
 
 
 #: gonio's thin-film model (Eq. TF.1): its film goes to the glTF file one to one
