@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import GonioError
 
 __all__ = [
+    "SRGB_CHANNELS",
     "UNCHARACTERISED_NOTE",
     "ColorSpace",
     "color_space",
@@ -43,6 +44,8 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+#: the channel spaces that are linear sRGB (``model_rgb`` by convention): nothing to convert
+SRGB_CHANNELS = ("srgb_linear", "model_rgb")
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GonioError
-from .colorimetry import color_space_or_fallback
+from .colorimetry import SRGB_CHANNELS, color_space_or_fallback
 from .geometry import AngleGeometry, parse_geometries
 from .multiangle import MultiAngleColors, material_colors
 from .tables import DEFAULT_TOLERANCE_DEG, rig_coverage, table_colors
@@ -140,7 +140,7 @@ def _space_notes(
     note: str, channels: str, illuminant: str | None, observer: str | None
 ) -> list[str]:
     notes = [note] if note else []
-    if channels in ("srgb_linear", "model_rgb") and (
+    if channels in SRGB_CHANNELS and (
         (illuminant and illuminant.upper() != "D65") or (observer and observer not in ("2",))
     ):
         notes.append(

@@ -24,30 +24,28 @@ from typing import Any
 
 import numpy as np
 
+from ..color.colorimetry import SRGB_CHANNELS, color_space, to_srgb
 from ..material import Material
 from ..samples import SampleTable
 
 __all__ = ["EXPORT_CHANNELS", "converted_note", "srgb_table", "with_characterisation"]
 
 EXPORT_CHANNELS = "srgb_linear"  #: the channel space written into every export file
-_AS_SRGB = ("srgb_linear", "model_rgb")  # read as linear sRGB without conversion
 
 
 def srgb_table(material: Material, table: SampleTable) -> SampleTable:
     """``table`` (in ``material``'s channels) in linear sRGB by Eq. EX.1; itself when its
     channels are linear sRGB already. Raises the colour space's error (e.g. camera RGB with no
     characterisation) when the channels cannot be turned into colour."""
-    if material.channels in _AS_SRGB:
+    if material.channels in SRGB_CHANNELS:
         return table
-    from ..color.colorimetry import color_space, to_srgb
-
     rgb = to_srgb(color_space(material.channels, material.provenance), np.pi * table.rgb) / np.pi
     return table.with_rgb(rgb, channels=EXPORT_CHANNELS, converted_from=material.channels)
 
 
 def converted_note(material: Material) -> str | None:
     """One sentence for a result whose file holds converted colours (None: no conversion)."""
-    if material.channels in _AS_SRGB:
+    if material.channels in SRGB_CHANNELS:
         return None
     return (
         f"colours converted from {material.channels} to linear sRGB (D65) by Eq. EX.1, CIELAB kept"

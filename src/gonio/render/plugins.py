@@ -316,9 +316,9 @@ def render_conversion(material: Material) -> np.ndarray | None:
     applies to a material's fr, so that renders are linear sRGB like every Mitsuba scene;
     ``None`` for linear-sRGB channels, and for channels with no colour space (camera RGB with
     no characterisation: rendered as they are, and the CLI warns)."""
-    from ..color.colorimetry import color_space, srgb_matrix
+    from ..color.colorimetry import SRGB_CHANNELS, color_space, srgb_matrix
 
-    if material.channels in ("srgb_linear", "model_rgb"):
+    if material.channels in SRGB_CHANNELS:
         return None
     try:
         space = color_space(material.channels, material.provenance)
