@@ -118,6 +118,20 @@ def source_table(material: Material) -> SampleTable:
     return sample_material(material, theta_i=FIT_THETA_I, step=0.5)
 
 
+def _refine(
+    start: Material, table: SampleTable, seed: int, bounds: dict[str, tuple[float, float]]
+) -> Material:
+    """``start`` refined by Nelder-Mead (M2) with ``bounds`` in place of the model's (a local
+    search; ``film="fitted"``)."""
+    from ..fit import fit
+
+    opts = {"metric": "m2", "optimizer": "nelder-mead", "seed": seed, "bounds": bounds}
+    m = fit(table, model=start.model, x0=start.params, **opts).material
+    return Material(
+        m.model, m.params, name=start.name, channels=table.channels, provenance=m.provenance
+    )
+
+
 def _fit(
     model: Model,
     table: SampleTable,
@@ -125,20 +139,11 @@ def _fit(
     name: str,
     cache: dict | None = None,
     fixed: dict[str, float] | None = None,
-    bounds: dict[str, tuple[float, float]] | None = None,
-    x0: dict[str, Any] | None = None,
 ) -> Material:
     """The target's BRDF fitted to the data (hybrid, M2); ``fixed``: parameters held at a
-    value (a source's film, written one to one); ``bounds`` and ``x0``: Nelder-Mead from
-    ``x0`` within ``bounds`` (a local refinement; not cached: the cache is by model)."""
+    value (a source's film, written one to one)."""
     from ..fit import fit
 
-    if x0 is not None:
-        opts = {"metric": "m2", "optimizer": "nelder-mead", "seed": seed, "bounds": bounds}
-        m = fit(table, model=model, x0=x0, **opts).material
-        return Material(
-            m.model, m.params, name=name, channels=table.channels, provenance=m.provenance
-        )
     if cache is not None and model.name in cache:
         return cache[model.name]
     bounds = {k: (v, v) for k, v in (fixed or {}).items()} or None
@@ -415,9 +420,7 @@ def _best_fit(
     one = to_params(film)
     found = {"one to one": _fit(model, table, seed, name=source.name, cache=fits, fixed=one)}
     if film_mode == "fitted":
-        ranges = _film_ranges(model, one)
-        start = found["one to one"].params
-        found["fitted"] = _fit(model, table, seed, name=source.name, bounds=ranges, x0=start)
+        found["fitted"] = _refine(found["one to one"], table, seed, _film_ranges(model, one))
     worst = {k: max(_de00(source, m).values()) for k, m in found.items()}
     plain_worst = max(_de00(source, plain).values())
     what = (
