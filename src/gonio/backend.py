@@ -17,11 +17,14 @@ from __future__ import annotations
 import functools
 import glob
 import logging
+import math
 import os
 import sys
 from typing import Any
 
 import numpy as np
+
+from . import fastmath
 
 __all__ = [
     "NUMPY",
@@ -38,6 +41,7 @@ __all__ = [
 ]
 
 log = logging.getLogger("gonio")
+_LN_2 = math.log(2.0)
 _WARNED: set[str] = set()
 
 
@@ -65,6 +69,14 @@ class Ops:
 
     def power(self, x: Any, y: Any) -> Any:
         raise NotImplementedError
+
+    def log_one_plus(self, u: Any) -> Any:
+        """``ln(1 + u)`` for finite ``u >= 0``, computed as ``log(1 + u)`` (not ``log1p``)."""
+        return self.log(1.0 + u)
+
+    def power_one_plus(self, u: Any, y: Any) -> Any:
+        """``(1 + u)^y`` for finite ``u >= 0``."""
+        return self.power(1.0 + u, y)
 
     def maximum(self, x: Any, y: Any) -> Any:
         raise NotImplementedError
@@ -295,6 +307,22 @@ class DrJitOps(Ops):
 
     def power(self, x: Any, y: Any) -> Any:
         return self.dr.power(x, y)
+
+    def log_one_plus(self, u: Any) -> Any:
+        """``ln(1 + u)``, ``u >= 0``: on float32 lanes Eq. FM.1 without Dr.Jit's special cases
+        (:mod:`gonio.fastmath`); ``+inf`` and NaN pass through unchanged."""
+        x = 1.0 + u
+        if not fastmath.is_float32_jit(self.dr, x):
+            return self.dr.log(x)
+        return self.dr.select(x < math.inf, fastmath.log2_positive(self.dr, x) * _LN_2, x)
+
+    def power_one_plus(self, u: Any, y: Any) -> Any:
+        """``(1 + u)^y``, ``u >= 0``: on float32 lanes ``2^(y log2(1 + u))`` by Eqs. FM.1-FM.2
+        without Dr.Jit's special cases (:mod:`gonio.fastmath`)."""
+        x = 1.0 + u
+        if not fastmath.is_float32_jit(self.dr, x):
+            return self.dr.power(x, y)
+        return fastmath.exp2_clamped(self.dr, fastmath.log2_positive(self.dr, x) * y)
 
     def maximum(self, x: Any, y: Any) -> Any:
         return self.dr.maximum(x, y)

@@ -76,7 +76,7 @@ class Metric:
         if self.kind == "cos":
             return fr * cos_i
         if self.kind == "log_cos":
-            return ops.log(1.0 + fr * cos_i)
+            return ops.log_one_plus(fr * cos_i)  # float32 lanes: Eq. FM.1
         if self.kind == "identity":
             return fr
         if self.kind == "cbrt_cos":

@@ -73,8 +73,9 @@ def attenuation_over_cosines(ops: Ops, cos_h: Any, cos_o: Any, cos_i: Any, cos_d
 
 
 def abc_distribution(ops: Ops, one_minus_cos_h: Any, A: Any, B: Any, C: Any) -> Any:
-    """Eq. 4 at ``f^2 = 1 - n.h``: ``A / (1 + B (1 - n.h))^C`` (not normalised)."""
-    return A * ops.power(1.0 + B * ops.maximum(one_minus_cos_h, 0.0), -C)
+    """Eq. 4 at ``f^2 = 1 - n.h``: ``A / (1 + B (1 - n.h))^C`` (not normalised; float32 lanes
+    compute the power by Eqs. FM.1-FM.2)."""
+    return A * ops.power_one_plus(B * ops.maximum(one_minus_cos_h, 0.0), -C)
 
 
 def beckmann_distribution(ops: Ops, cos_h: Any, sin2_h: Any, m: Any) -> Any:
