@@ -23,7 +23,9 @@ into the same SIMD packet (``DrJitCost``: samples by ``Model.sample_order_key`` 
 individuals by ``Model.population_order_key`` on tables of 10,000 samples or more); they are
 also timed unpacked (``order_lanes=False``), in the same run. Each sample's row holds only
 the geometry fields the model reads (``gonio.fit.engine.fields_read``) and its sample terms;
-the row of all 8 fields (``all_fields=True``) is timed too, the two in turns.
+the row of all 8 fields (``all_fields=True``) is timed too, the two in turns. The float32
+``log`` / ``power`` of Eqs. FM.1-FM.2 (:mod:`gonio.fastmath`) are timed against Dr.Jit's own
+(``fastmath.disabled()``), fr and fused, in turns.
 
 Each is run once to warm up (tracing, compilation or kernel-cache hit), then ``--repeat`` times;
 the best time is reported (the machine is shared). Targets: ABC >= 1e9 ch-eval/s on the fast
@@ -48,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gonio import fastmath
 from gonio.backend import NUMPY, has_llvm
 from gonio.fit.bounds import make_bounds
 from gonio.fit.engine import DrJitCost
@@ -167,10 +170,35 @@ def bench_model(
         2 * repeat,
     )
     out.update(row_rate=ch / row_s, all_fields_rate=ch / full_s)
+    out.update(_special_cases(cost, X, ch, repeat))
     out["fields_read"] = len(cost._fields)
     out["speedup_vs_numpy"] = out["drjit_rate"] / out["numpy_rate"]
     out["fused_speedup_vs_numpy"] = out["fused_rate"] / out["numpy_rate"]
     return out
+
+
+def _special_cases(cost: DrJitCost, X: np.ndarray, ch: int, repeat: int) -> dict:
+    """Eqs. FM.1-FM.2 (gonio.fastmath) against Dr.Jit's own ``power`` / ``log`` (traced inside
+    ``fastmath.disabled()``), fr and fused, timed in turns: what the saved selects buy."""
+    import drjit as dr
+
+    def fr() -> None:
+        dr.eval(*cost.population_fr(X))
+        dr.sync_thread()
+
+    def baseline(fn: Callable) -> Callable:
+        def run() -> None:
+            with fastmath.disabled():
+                fn()
+
+        return run
+
+    fused = lambda: cost(X)  # noqa: E731
+    fr_s, fr0_s, fused_s, fused0_s = _alternating_best(
+        [fr, baseline(fr), fused, baseline(fused)], 2 * repeat
+    )
+    return {"fastmath_fr_gain": fr0_s / fr_s, "fastmath_fused_gain": fused0_s / fused_s,
+            "drjit_math_rate": ch / fr0_s}  # fmt: skip
 
 
 def _section(rows: list[dict], key: str, title: Callable, line: Callable) -> None:
@@ -242,6 +270,15 @@ def main() -> None:
             f"{r['unordered_rate']:10.3e} = {r['drjit_rate'] / r['unordered_rate']:.2f}   "
             f"fused {r['fused_rate']:10.3e} / unpacked {r['unordered_fused_rate']:10.3e} = "
             f"{r['fused_rate'] / r['unordered_fused_rate']:.2f}"
+        ),
+    )
+    _section(
+        rows,
+        "fastmath_fr_gain",
+        lambda r: "Eqs. FM.1-FM.2 (gonio.fastmath) / Dr.Jit's power and log, in turns:",
+        lambda r: (
+            f"{r['model']:18s} fr {r['fastmath_fr_gain']:5.2f}x   fused "
+            f"{r['fastmath_fused_gain']:5.2f}x   (fr with Dr.Jit's: {r['drjit_math_rate']:10.3e})"
         ),
     )
     _section(

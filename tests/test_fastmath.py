@@ -123,7 +123,7 @@ def test_other_types_take_drjits_own_functions() -> None:
     np.testing.assert_array_equal(np.asarray(ops.log_one_plus(u)), np.asarray(dr.log(1.0 + u)))
     assert ops.power_one_plus(3.0, 0.5) == pytest.approx(2.0, rel=1e-15)
     assert ops.log_one_plus(math.e - 1.0) == pytest.approx(1.0, rel=1e-15)
-    assert not fastmath.is_float32_jit(dr, 1.0) and not fastmath.is_float32_jit(dr, u)
+    assert not fastmath.applies(dr, 1.0) and not fastmath.applies(dr, u)
 
 
 def test_numpy_reference_is_unchanged() -> None:
@@ -131,3 +131,23 @@ def test_numpy_reference_is_unchanged() -> None:
     u = np.array([0.0, 1e-9, 0.5, 1e8])
     np.testing.assert_array_equal(NUMPY.log_one_plus(u), np.log(1.0 + u))
     np.testing.assert_array_equal(NUMPY.power_one_plus(u, -1.7), np.power(1.0 + u, -1.7))
+
+
+@needs_llvm
+def test_disabled_traces_drjits_own_functions() -> None:
+    """Inside ``disabled()`` float32 lanes give exactly ``dr.power`` (the benchmark's baseline);
+    outside, the bit-split route, which differs from it in the last bits somewhere."""
+    import drjit as dr
+    from drjit.llvm import Float
+
+    u, y = _arguments(np.random.default_rng(5))
+    u, y = Float(u[:100_000]), Float(y[:100_000])
+    ops = drjit_ops()
+    with fastmath.disabled():
+        assert not fastmath.applies(dr, u)
+        base = np.asarray(ops.power_one_plus(u, y))
+    assert fastmath.applies(dr, u)
+    np.testing.assert_array_equal(base, np.asarray(dr.power(1.0 + u, y)))
+    fast = np.asarray(ops.power_one_plus(u, y))
+    assert (fast != base).any()
+    np.testing.assert_allclose(fast, base, rtol=1e-4, atol=1e-37)

@@ -312,7 +312,7 @@ class DrJitOps(Ops):
         """``ln(1 + u)``, ``u >= 0``: on float32 lanes Eq. FM.1 without Dr.Jit's special cases
         (:mod:`gonio.fastmath`); ``+inf`` and NaN pass through unchanged."""
         x = 1.0 + u
-        if not fastmath.is_float32_jit(self.dr, x):
+        if not fastmath.applies(self.dr, x):
             return self.dr.log(x)
         return self.dr.select(x < math.inf, fastmath.log2_positive(self.dr, x) * _LN_2, x)
 
@@ -320,7 +320,7 @@ class DrJitOps(Ops):
         """``(1 + u)^y``, ``u >= 0``: on float32 lanes ``2^(y log2(1 + u))`` by Eqs. FM.1-FM.2
         without Dr.Jit's special cases (:mod:`gonio.fastmath`)."""
         x = 1.0 + u
-        if not fastmath.is_float32_jit(self.dr, x):
+        if not fastmath.applies(self.dr, x):
             return self.dr.power(x, y)
         return fastmath.exp2_clamped(self.dr, fastmath.log2_positive(self.dr, x) * y)
 

@@ -21,13 +21,16 @@ below float32's half-ulp (6e-8), so the results are Dr.Jit's to float32 rounding
 at 3 million arguments). ``benchmarks/bench_models.py`` measures what the saved selects buy.
 
 Only float32 JIT arrays take this path; any other type (Python floats of Mitsuba's
-``scalar_rgb``, float64 arrays) goes to Dr.Jit's own functions (:class:`gonio.backend.DrJitOps`).
+``scalar_rgb``, float64 arrays) goes to Dr.Jit's own functions (:class:`gonio.backend.DrJitOps`),
+and so does everything traced inside :func:`disabled` (the benchmark's same-run baseline).
 Bits are reinterpreted, so no derivative flows through these functions (gonio renders and fits
 need none).
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Any
 
 #: P(t) of Eq. FM.1, lowest order first: ln(1 + t) = t - t^2/2 + t^3 P(t) on [-1/3, 1/3]
@@ -55,9 +58,23 @@ _LOG2_E = 1.4426950408889634
 _TWO_THIRDS_BITS = 0x3F2AAAAB  # float32 bits of 2/3
 
 
-def is_float32_jit(dr: Any, x: Any) -> bool:
-    """Whether ``x`` is a Dr.Jit JIT array of float32 (the lanes these functions are for)."""
-    return bool(dr.is_jit_v(x)) and dr.type_v(x) == dr.VarType.Float32
+_DISABLED = [0]
+
+
+@contextlib.contextmanager
+def disabled() -> Iterator[None]:
+    """Trace with Dr.Jit's own ``log`` / ``power`` instead (kernels traced inside differ)."""
+    _DISABLED[0] += 1
+    try:
+        yield
+    finally:
+        _DISABLED[0] -= 1
+
+
+def applies(dr: Any, x: Any) -> bool:
+    """Whether ``x`` takes these functions: a Dr.Jit JIT array of float32, outside
+    :func:`disabled`."""
+    return not _DISABLED[0] and bool(dr.is_jit_v(x)) and dr.type_v(x) == dr.VarType.Float32
 
 
 def _horner(dr: Any, coefficients: tuple[float, ...], t: Any) -> Any:
