@@ -145,3 +145,34 @@ def test_characterisation_validates():
         characterise_sensitivities("nikon-d200", method="magic")
     with pytest.raises(GonioError, match="illuminant"):
         characterise_sensitivities("nikon-d200", illuminant="D42")
+
+
+def test_spectral_to_rgb_records_the_characterisation_of_camera_rgb(tmp_path) -> None:
+    """The API, `gonio gcms` and a study's GCMS data share one route: camera RGB carries the
+    characterisation of its camera under the conversion's own illuminant; other spaces carry
+    none, and the numbers are `to_rgb`'s."""
+    from pathlib import Path
+
+    from gonio.color.characterisation import characterise_sensitivities, spectral_to_rgb
+    from gonio.sources.spectral import read_gcms_csv
+    from gonio.study.data import _gcms_table
+    from gonio.study.schema import SampleSpec
+
+    src = Path(__file__).parents[2] / "examples" / "gcms_example.csv"
+    spectral = read_gcms_csv(src)
+    recorded = {}
+    for illuminant in ("A", "D65"):
+        table = spectral_to_rgb(spectral, camera="nikon-d200", illuminant=illuminant)
+        expected = characterise_sensitivities("nikon-d200", rig_illuminant=illuminant)
+        assert table.meta["characterisation"] == expected.to_dict()
+        np.testing.assert_array_equal(table.rgb, spectral.to_rgb(illuminant=illuminant).rgb)
+        recorded[illuminant] = table.meta["characterisation"]["matrix"]
+    assert recorded["A"] != recorded["D65"]
+    srgb = spectral_to_rgb(spectral, space="srgb")
+    assert srgb.channels == "srgb_linear" and "characterisation" not in srgb.meta
+    np.testing.assert_array_equal(srgb.rgb, spectral.to_rgb(space="srgb").rgb)
+    # a study whose GCMS data are camera RGB (before: no characterisation, colours fell back
+    # to "indicative only" linear sRGB in its E2194 table)
+    spectral.write(tmp_path / "g.npz")
+    spec = SampleSpec("s", "file", str(src), gcms=str(tmp_path / "g.npz"))
+    assert _gcms_table(spec).meta["characterisation"] == characterise_sensitivities().to_dict()

@@ -41,6 +41,7 @@ def gcms_command(
 ) -> None:
     """Convert spectral radiance factor beta to fr = beta/pi in RGB (perfect diffuser = 1/pi)."""
     from ..atomic import check_outputs, table_files
+    from ..color.characterisation import spectral_to_rgb
     from ..errors import GonioError
     from ..sources.spectral import read_gcms_csv
 
@@ -51,12 +52,9 @@ def gcms_command(
             raise GonioError(f"{out}: unknown table format (use {' '.join(kinds)})")
     check_outputs(table_files(file), [*table_files(output), *table_files(spectral_out)])
     spectral = read_gcms_csv(file)
-    table = spectral.to_rgb(camera=camera, illuminant=illuminant, space=space, observer=observer)
-    if table.channels == "camera_rgb":  # what gonio color, fit and export turn into CIELAB
-        from ..color.characterisation import characterise_sensitivities
-
-        char = characterise_sensitivities(camera, rig_illuminant=illuminant)
-        table.meta["characterisation"] = char.to_dict()
+    table = spectral_to_rgb(
+        spectral, camera=camera, illuminant=illuminant, space=space, observer=observer
+    )  # camera RGB with its characterisation: what gonio color, fit and export turn into CIELAB
     table.write(output)
     if spectral_out is not None:
         spectral.write(spectral_out)

@@ -353,6 +353,25 @@ def characterise_sensitivities(
     )
 
 
+
+def spectral_to_rgb(spectral: Any, **options: Any) -> Any:
+    """``spectral.to_rgb(**options)`` (:class:`gonio.sources.spectral.SpectralSampleTable`), with
+    the characterisation of camera RGB recorded in the table's meta.
+
+    Camera RGB computed from a camera's sensitivities has a characterisation fixed by those
+    sensitivities (:func:`characterise_sensitivities` under the same illuminant), so the colours
+    that ``gonio color``, the fit's colour uncertainty, the study's E2194 ΔE00 and ``gonio
+    export`` compute from the table are CIELAB, not "indicative only". Other channel spaces are
+    returned as ``to_rgb`` gives them. ``gonio gcms``, the study and the API use this one route.
+    """
+    table = spectral.to_rgb(**options)
+    if table.channels == "camera_rgb":
+        char = characterise_sensitivities(
+            options.get("camera", "nikon-d200"), rig_illuminant=options.get("illuminant", "A")
+        )
+        table.meta["characterisation"] = char.to_dict()
+    return table
+
 # ====================================================================== the chart photo
 def _homography(src: Array, dst: Array) -> Array:
     """3×3 projective map sending the 4 ``src`` points to ``dst`` (DLT, exact for 4 points)."""

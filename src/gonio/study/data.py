@@ -161,10 +161,11 @@ def _measured_table(spec: SampleSpec, work: Path, progress: Callable[[str], None
 
 
 def _gcms_table(spec: SampleSpec) -> Any:
+    from ..color.characterisation import spectral_to_rgb
     from ..sources.spectral import read_spectral_table
 
     options = dict(spec.options.get("gcms", {}))
-    return read_spectral_table(str(spec.gcms)).to_rgb(**options)
+    return spectral_to_rgb(read_spectral_table(str(spec.gcms)), **options)
 
 
 def sample_table(spec: SampleSpec, kind: str, work: Path, progress: Callable[[str], None]) -> Any:
