@@ -229,6 +229,24 @@ def test_seeded_noise_is_bit_identical(radiance, tmp_path: Path) -> None:
     assert (a.parent / names[0]).read_bytes() != (c.parent / names[0]).read_bytes()
 
 
+def test_simulated_rig_declares_the_rendered_linear_srgb(radiance, tmp_path: Path) -> None:
+    """Mitsuba renders linear sRGB. A template for a real camera (camera_rgb, the default,
+    characterised as a Nikon D200) must not label those pixels camera RGB: its
+    characterisation would turn sRGB numbers into wrong CIELAB. The written rig says
+    srgb_linear and keeps the template's camera only as provenance."""
+    import tomllib
+
+    rig = paper_rig().with_changes(characterisation="nikon-d200")
+    assert rig.channels == "camera_rgb"
+    path = write_capture_set(rig, BANDS, radiance, tmp_path / "cam", OPTS)
+    written = load_rig(path)
+    assert written.channels == "srgb_linear" and written.characterisation is None
+    info = json.loads(tomllib.loads(path.read_text())["simulate"]["info"])
+    assert info["template_camera"] == {"channels": "camera_rgb", "characterisation": "nikon-d200"}
+    table = measure_rig(written).table
+    assert table.channels == "srgb_linear" and "characterisation" not in table.meta
+
+
 def test_principal_point_and_camera_offset(tmp_path: Path) -> None:
     """Render with a shifted principal point and an off-axis pinhole: the rig that says so
     measures correctly and finds the cylinder where it should; the default rig does not."""

@@ -36,6 +36,9 @@ from ..material import read_material_json
 from .images import write_dng16, write_tiff16
 from .rig import Capture, Rig, rig_to_toml
 
+#: what the simulated photographs hold: Mitsuba's linear sRGB (the rig file written says so)
+RENDERED_CHANNELS = "srgb_linear"
+
 __all__ = [
     "Band",
     "SimulateOptions",
@@ -514,9 +517,14 @@ def write_capture_set(
             write_dng16(path, img, round(opts.dark_offset), 65535, exposure_time=t)
         else:
             write_tiff16(path, img, exposure_time=t)
-    new_rig = replace(base, captures=tuple(captures), saturation=None)
+    # Mitsuba renders linear sRGB: that is what the photographs hold, whatever camera the
+    # template describes (its characterisation is of the real camera, not of these pixels)
+    new_rig = replace(
+        base, captures=tuple(captures), saturation=None, channels=RENDERED_CHANNELS,
+        characterisation=None,
+    )  # fmt: skip
     rig_path = out / "rig.toml"
-    text = rig_to_toml(new_rig, out, extra=_provenance(bands, opts, gains, rig))
+    text = rig_to_toml(new_rig, out, extra=_provenance(bands, opts, gains, rig, base))
     with atomic_write(rig_path, "w") as fh:
         fh.write(text)
     return rig_path
@@ -567,10 +575,19 @@ def _bands(
 
 
 def _provenance(
-    bands: Sequence[Band], opts: SimulateOptions, gains: Sequence[float], true_rig: Rig
+    bands: Sequence[Band],
+    opts: SimulateOptions,
+    gains: Sequence[float],
+    true_rig: Rig,
+    template: Rig,
 ) -> dict[str, Any]:
     """The ``[simulate]`` section: how these photographs were made (ignored by measure)."""
     info = {
+        "channels": RENDERED_CHANNELS,
+        "template_camera": {
+            "channels": template.channels,
+            "characterisation": template.characterisation,
+        },
         "true_rig": _true_rig_summary(true_rig),
         "brackets": list(opts.brackets),
         "bands": [{"name": b.name, "bsdf": dict(b.bsdf), "y_mm": [b.y0, b.y1]} for b in bands],
