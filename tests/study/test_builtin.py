@@ -50,9 +50,9 @@ def test_demo_fits_the_goniochromatic_models(tmp_path: Path) -> None:
     for s in ("gold", "blue-green"):
         for m in ("abc", "lafortune"):
             assert {(s, m, "m1"), (s, m, "m2")} <= combos
-        for m in ("abc_rgb", "thin_film", "ggx_table2"):  # per-channel, thin film, table
+        for m in ("abc_rgb", "thin_film", "ggx_table2", "ggx_table2f"):  # per-channel, film, tables
             assert (s, m, "m2") in combos
-    assert len(study.fits) == 14
+    assert len(study.fits) == 16
 
 
 def test_generated_merl_file_is_the_neural_brdf(built) -> None:

@@ -173,7 +173,8 @@ def test_demo_quick_end_to_end(tmp_path: Path) -> None:
     assert f"report: {(out / 'index.html').resolve()}" in res.output.replace("\n", "")
     with (out / "err_table.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    gonio = ("abc_rgb", "thin_film", "ggx_table2")  # per-channel lobes, thin film, table
+    # per-channel lobes, thin film, the colour table and its fine-knot variant (Eq. CT.2)
+    gonio = ("abc_rgb", "thin_film", "ggx_table2", "ggx_table2f")
     assert {(r["sample"], r["model"], r["metric"]) for r in rows} == {
         (s, m, k) for s in ("gold", "blue-green") for m in ("abc", "lafortune")
         for k in ("m1", "m2")
@@ -181,6 +182,13 @@ def test_demo_quick_end_to_end(tmp_path: Path) -> None:
     de = {(r["sample"], r["model"], r["metric"]): float(r["dE00_mean"]) for r in rows}
     for s in ("gold", "blue-green"):  # measured materials: the colour table follows the hue
         assert de[(s, "ggx_table2", "m2")] < 0.5 * de[(s, "abc", "m2")], de
+    e2194 = {(r["sample"], r["model"], r["metric"]): r for r in rows}
+    for g in ("45as75", "45as110"):  # where the captures reach, the fine knots follow the paint
+        fine = {
+            s: float(e2194[(s, "ggx_table2f", "m2")][f"dE00_{g}"]) for s in ("gold", "blue-green")
+        }
+        coarse = float(e2194[("blue-green", "ggx_table2", "m2")][f"dE00_{g}"])
+        assert fine["blue-green"] < coarse and fine["gold"] <= 1.0, (g, fine, coarse)
     # ΔE00 per ASTM E2194 geometry against the truth material, for every fit; the paper's
     # captures reach theta_d <= 20 deg: the four geometries beyond are marked extrapolated
     for r in rows:
@@ -209,7 +217,7 @@ def test_demo_quick_end_to_end(tmp_path: Path) -> None:
         ratio = table.rgb[ok] / ref[ok]
         assert np.median(np.abs(ratio - 1.0)) < 0.02
         assert (out / "renders" / f"{s}--reference.png").is_file()
-    assert len(list((out / "renders").glob("*.png"))) == 14 + 2  # every fit, two references
+    assert len(list((out / "renders").glob("*.png"))) == 16 + 2  # every fit, two references
     for m in gonio:  # the new models rendered by the Mitsuba plugins too
         assert (out / "renders" / f"blue-green--{m}--m2--all--hybrid--s1.png").is_file()
     html = (out / "index.html").read_text()

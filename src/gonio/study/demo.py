@@ -11,8 +11,8 @@
   (per-channel lobes ``abc_rgb`` / ``ggx_rgb``, ``thin_film``, colour tables ``ggx_table`` /
   ``ggx_table2``; M2, hybrid). ``src/gonio/study/builtin/study.toml``.
 * :func:`demo_study` -- ``gonio demo``: capture -> measure -> fit (ABC with the GA, Lafortune
-  with Nelder–Mead, M1 and M2; ``abc_rgb``, ``thin_film`` and ``ggx_table2`` with M2) ->
-  render -> report for the two print samples. ``src/gonio/study/builtin/demo.toml``.
+  with Nelder–Mead, M1 and M2; ``abc_rgb``, ``thin_film``, ``ggx_table2`` and ``ggx_table2f``
+  with M2) -> render -> report for the two print samples. ``src/gonio/study/builtin/demo.toml``.
 
 Every fit of a sample made from a material is also judged by ΔE00 at the ASTM E2194
 geometries against that material (:mod:`gonio.study.colors`), extrapolated ones marked.
