@@ -37,11 +37,11 @@ def test_builtin_study_has_the_papers_structure(built) -> None:
     assert study.samples["bmp"].evaluate == "full"
     assert study.subsets["theta0-40"].theta_l == (0.0, -40.0)
     # the goniochromatic part: every new model, M2 + hybrid, on the same captures
-    gonio = {"abc_rgb", "ggx_rgb", "thin_film", "ggx_table", "ggx_table2"}
+    gonio = {"abc_rgb", "ggx_rgb", "thin_film", "ggx_table", "ggx_table2", "ggx_table2f"}
     assert {
         (f.sample, f.model, f.metric, f.subset, f.optimizer) for f in study.fits if f.model in gonio
     } == {(s, m, "m2", "all", "hybrid") for s in ("gold", "blue-green") for m in gonio}
-    assert len(study.fits) == 22 + 10  # the paper's part unchanged, plus the new part
+    assert len(study.fits) == 22 + 12  # the paper's part unchanged, plus the new part
 
 
 def test_demo_fits_the_goniochromatic_models(tmp_path: Path) -> None:

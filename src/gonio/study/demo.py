@@ -9,7 +9,7 @@
   GCMS × M1 / M2, ABC with the GA), Lafortune (Nelder–Mead) against ABC, and in-plane against
   full BRDF for blue metallic paint; and a goniochromatic part on the same captures
   (per-channel lobes ``abc_rgb`` / ``ggx_rgb``, ``thin_film``, colour tables ``ggx_table`` /
-  ``ggx_table2``; M2, hybrid). ``src/gonio/study/builtin/study.toml``.
+  ``ggx_table2`` / ``ggx_table2f``; M2, hybrid). ``src/gonio/study/builtin/study.toml``.
 * :func:`demo_study` -- ``gonio demo``: capture -> measure -> fit (ABC with the GA, Lafortune
   with Nelder–Mead, M1 and M2; ``abc_rgb``, ``thin_film``, ``ggx_table2`` and ``ggx_table2f``
   with M2) -> render -> report for the two print samples. ``src/gonio/study/builtin/demo.toml``.
