@@ -5,7 +5,7 @@ general argument: zero, negative, infinite and NaN inputs, overflow and underflo
 compare and a select per lane. Two of gonio's hot expressions never meet those cases: ABC's
 ``(1 + B (1 - n.h))^-C`` (Eq. 4; ``B`` and ``1 - n.h`` are finite and non-negative) and M2's
 ``ln(1 + fr cos_i)`` (Eq. 9; ``fr >= 0``). Their argument is a finite float >= 1. For such an
-argument these functions are the same approximation without the cases:
+argument these functions are approximations of the same accuracy without the cases:
 
 * ``log2_positive`` (Eq. FM.1): ``x = m 2^e`` with ``m`` in ``[2/3, 4/3)`` by integer
   arithmetic on the bits (no compare, no select), then

@@ -353,7 +353,6 @@ def characterise_sensitivities(
     )
 
 
-
 def spectral_to_rgb(spectral: Any, **options: Any) -> Any:
     """``spectral.to_rgb(**options)`` (:class:`gonio.sources.spectral.SpectralSampleTable`), with
     the characterisation of camera RGB recorded in the table's meta.
@@ -371,6 +370,7 @@ def spectral_to_rgb(spectral: Any, **options: Any) -> Any:
         )
         table.meta["characterisation"] = char.to_dict()
     return table
+
 
 # ====================================================================== the chart photo
 def _homography(src: Array, dst: Array) -> Array:
