@@ -198,3 +198,40 @@ def test_export_all_of_a_goniochromatic_model_says_which_target_cannot_hold_it(
         )
         assert one.exit_code == 2 and "cannot hold thin_film" in one.output
         assert not (tmp_path / "x.brdf").exists()
+
+
+def test_usd_materialx_network_is_the_openpbr_fit_with_its_film(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """USD's OpenPBR MaterialX network was the UsdPreviewSurface fit mapped (clearcoat to coat),
+    so a thin film never reached it, though `thin_film_*` can hold one. It is now the OpenPBR
+    target's own fit, film included when that fit keeps it: the same inputs as the `.mtlx`
+    export (float32), and the note gives its ΔE00 beside the preview's."""
+    from gonio.export import targets
+    from gonio.export.openpbr import read_inputs
+    from gonio.export.usd import read_usd
+
+    film = {"kd": [0.05] * 3, "ks": [1.0] * 3, "alpha": 0.2, "d": 380.0, "eta_film": 1.5,
+            "eta": 1.5, "kappa": 0.0}  # fmt: skip
+    for src in (
+        Material(get_model("thin_film"), film, name="film", channels="srgb_linear"),
+        _ggx(),
+    ):
+        small = sample_material(src, theta_i=(10.0, 50.0), step=6.0)
+        monkeypatch.setattr(targets, "source_table", lambda m, t=small: t)
+        fits: dict = {}
+        usd = export_to(src, "usd", tmp_path / f"{src.name}.usda", fits=fits)
+        mtlx = export_to(src, "openpbr", tmp_path / f"{src.name}.mtlx", fits=fits)
+        network = read_usd(usd.path)[1]
+        inputs = read_inputs(mtlx.path)[0]
+        assert set(network) == set(inputs)
+        for k, v in inputs.items():
+            np.testing.assert_allclose(network[k], v, rtol=1e-6, err_msg=k)
+        has_film = "thin_film_thickness" in inputs
+        assert has_film == (src.name == "film")  # the film is closer than none here
+        if has_film:
+            assert network["thin_film_thickness"] == pytest.approx(0.38, rel=1e-6)
+        note = usd.limitation()
+        g, v = mtlx.worst_geometry
+        assert "MaterialX network: the OpenPBR target's own fit" in note
+        assert f"ΔE00 at {g} = {v:.1f}; UsdPreviewSurface: ΔE00 at" in note

@@ -35,6 +35,7 @@ __all__ = [
     "from_gltf",
     "from_openpbr",
     "from_usd_preview",
+    "openpbr_inputs",
     "read_openpbr",
     "to_gltf_params",
     "to_openpbr_params",
@@ -157,16 +158,9 @@ def validate_document(doc: Any) -> None:
         raise GonioError("MaterialX document has no open_pbr_surface with a node definition")
 
 
-def write_openpbr(
-    material: Material, path: str | Path, thin_film: dict[str, float] | None = None
-) -> Path:
-    """Write a validated ``.mtlx`` of an ``openpbr_surface`` or ``gltf_pbr`` material (plus a
-    thin film) atomically."""
-    import MaterialX as mx
-
-    path = Path(path)
-    if path.suffix.lower() != ".mtlx":
-        raise GonioError(f"{path}: the OpenPBR export writes .mtlx")
+def openpbr_inputs(material: Material) -> dict[str, Any]:
+    """The ``open_pbr_surface`` inputs of an ``openpbr_surface`` (with or without its film) or
+    ``gltf_pbr`` fit: what the ``.mtlx`` export and USD's MaterialX network hold."""
     makers = {
         "openpbr_surface": from_openpbr,
         "openpbr_surface_film": _from_openpbr_film,
@@ -177,9 +171,22 @@ def write_openpbr(
             f"material {material.name!r}: OpenPBR export writes an openpbr_surface or gltf_pbr "
             f"fit, not {material.model.name}"
         )
+    return makers[material.model.name](material.params)
+
+
+def write_openpbr(
+    material: Material, path: str | Path, thin_film: dict[str, float] | None = None
+) -> Path:
+    """Write a validated ``.mtlx`` of an ``openpbr_surface`` or ``gltf_pbr`` material (plus a
+    thin film) atomically."""
+    import MaterialX as mx
+
+    path = Path(path)
+    if path.suffix.lower() != ".mtlx":
+        raise GonioError(f"{path}: the OpenPBR export writes .mtlx")
+    inputs = openpbr_inputs(material)
     if not path.parent.is_dir():
         raise GonioError(f"{path}: folder {path.parent} does not exist")
-    inputs = makers[material.model.name](material.params)
     if thin_film:
         inputs.update(thin_film)
     doc = _document(material.name, inputs)

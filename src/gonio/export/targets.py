@@ -205,11 +205,20 @@ def _read_openpbr(p: Path) -> Material:
     return read_openpbr(p)
 
 
-def _write_usd(m: Material, p: Path, source: Material | None = None, **scene: Any) -> Path:
-    from .openpbr import from_usd_preview
+def _write_usd(
+    m: Material,
+    p: Path,
+    source: Material | None = None,
+    network: Material | None = None,
+    **scene: Any,
+) -> Path:
+    """The UsdPreviewSurface fit, and as its OpenPBR MaterialX network ``network`` (the OpenPBR
+    target's own fit, film included: :func:`export_to`) or else the preview fit mapped."""
+    from .openpbr import from_usd_preview, openpbr_inputs
     from .usd import write_usd
 
-    return write_usd(m, p, openpbr=from_usd_preview(m.params))
+    inputs = openpbr_inputs(network) if network is not None else from_usd_preview(m.params)
+    return write_usd(m, p, openpbr=inputs)
 
 
 def _read_usd(p: Path) -> Material:
@@ -335,8 +344,9 @@ def export_to(
     else:
         data = srgb  # the file's colours are linear sRGB
         fitted, extra = _best_fit(t, material, data, seed, fits, film)
+        more = _usd_network(material, data, seed, fits, film, extra) if t.name == "usd" else {}
         with outside_transaction():  # the file must be in place to be read back
-            written = t.write(fitted, path, source=material, **scene)
+            written = t.write(fitted, path, source=material, **more, **scene)
         try:
             read = t.read(written)
         except BaseException:
@@ -354,6 +364,21 @@ def export_to(
         de00=_de00(material, back),
         extra=extra,
     )
+
+
+def _usd_network(
+    source: Material, table: SampleTable, seed: int, fits: dict | None, film: str, extra: dict
+) -> dict[str, Material]:
+    """USD's OpenPBR MaterialX network: the OpenPBR target's own fit (its film too, chosen as
+    for the ``.mtlx``), not the preview fit mapped; its worst ΔE00 joins ``extra``'s note."""
+    network, notes = _best_fit(TARGETS["openpbr"], source, table, seed, fits, film)
+    g, v = max(_de00(source, network).items(), key=lambda kv: kv[1])
+    held = notes.get("cannot_hold", TARGETS["openpbr"].cannot_hold)
+    extra["cannot_hold"] = (  # limitation() appends the preview's own worst ΔE00
+        f"{extra.get('cannot_hold', TARGETS['usd'].cannot_hold)}; MaterialX network: the "
+        f"OpenPBR target's own fit ({held}), ΔE00 at {g} = {v:.1f}; UsdPreviewSurface"
+    )
+    return {"network": network}
 
 
 #: the targets whose files can hold a thin film: its parameters there (the target's names)

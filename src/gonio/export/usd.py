@@ -4,10 +4,11 @@ the same ``UsdShade.Material``, an OpenPBR MaterialX network (``outputs:mtlx:sur
 The UsdPreviewSurface inputs hold a :class:`~gonio.export.brdfs.UsdPreviewSurface` fit
 (metallic workflow, ``useSpecularWorkflow = 0``); USD stores them as 32-bit floats, so they
 survive a round trip to float32 precision. The MaterialX network is one
-``ND_open_pbr_surface_surfaceshader`` shader whose inputs are the same fit mapped by
-:func:`gonio.export.openpbr.from_usd_preview` (renderers that read MaterialX take it, the others
-the preview surface). The user's material name is prim metadata (``customData``), never a path:
-prim names are sanitised identifiers.
+``ND_open_pbr_surface_surfaceshader`` shader with the inputs it is given: ``gonio export`` gives
+the OpenPBR target's own fit, thin film included (:func:`gonio.export.targets.export_to`);
+:func:`gonio.export.openpbr.from_usd_preview` maps the preview fit instead (renderers that read
+MaterialX take the network, the others the preview surface). The user's material name is prim
+metadata (``customData``), never a path: prim names are sanitised identifiers.
 """
 
 from __future__ import annotations
