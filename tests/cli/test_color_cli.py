@@ -522,3 +522,51 @@ def test_color_of_a_fit_says_which_colours_its_data_measure(tmp_path: Path) -> N
     assert "fitted data" in flat and "extrapolated" in flat and "to measure them" in flat
     plain = _json(runner.invoke(app, ["color", "nbrdf:pearl-paint", "--json"]))
     assert "fit_coverage" not in plain and all("fit_data" not in r for r in plain["geometries"])
+
+
+def test_colours_written_as_cxf3_read_back_as_the_same_cielab(tmp_path: Path) -> None:
+    """`gonio color -o F.cxf` writes the multi-angle CIELAB as CxF3 (the reference as the
+    Standard, the source as the Target) with the illuminant and observer of the colours'
+    white; read back (gonio's CxF3 reader, a second parser of the same elements), every value
+    and the ΔE00 summary are the ones printed."""
+    import xml.etree.ElementTree as ET
+
+    from gonio.color.cxf import read_cxf
+
+    out = tmp_path / "pearl.cxf"
+    args = ["color", "nbrdf:pearl-paint", "--reference", "nbrdf:gold-metallic-paint"]
+    shown = _json(runner.invoke(app, [*args, "--json"]))
+    assert runner.invoke(app, [*args, "-o", str(out)]).exit_code == 0
+    back = read_cxf(out)
+    assert back.samples == ("nbrdf:gold-metallic-paint", "nbrdf:pearl-paint")
+    assert [g.name for g in back.geometries] == [g["name"] for g in shown["geometries"]]
+    assert (back.illuminant, back.observer) == ("D65", "2")  # linear sRGB's white
+    for k, rows in ((0, shown["reference"]["geometries"]), (1, shown["geometries"])):
+        want = [[g["L"], g["a"], g["b"]] for g in rows]
+        np.testing.assert_allclose(back.lab[k], want, rtol=1e-12)
+    kinds = [
+        o.get("ObjectType") for o in ET.parse(out).getroot().iter() if o.tag.endswith("}Object")
+    ]
+    assert kinds == ["Standard", "Target"]
+    again = _json(runner.invoke(app, ["color", f"{out}#nbrdf:pearl-paint", "--reference",
+                                      f"{out}#nbrdf:gold-metallic-paint", "--json"]))  # fmt: skip
+    assert again["summary"]["dE00_max"] == pytest.approx(shown["summary"]["dE00_max"], rel=1e-9)
+
+
+def test_cxf3_refuses_a_white_it_cannot_name_before_writing(tmp_path: Path) -> None:
+    from gonio.color.cxf import standard_white
+    from gonio.errors import GonioError
+
+    assert standard_white([0.96422, 1.0, 0.82521]) == ("D50", "2")
+    assert standard_white([0.94811, 1.0, 1.07304]) == ("D65", "10")
+    with pytest.raises(GonioError, match="not a CIE standard illuminant"):
+        standard_white([1.1, 1.0, 0.5])
+    table = tmp_path / "t.csv"  # an XYZ table under a white no standard illuminant has
+    meta = {"channels": "xyz", "white_xyz": [1.1, 1.0, 0.5]}
+    SampleTable.from_in_plane([30.0], [30.0], [[0.1, 0.1, 0.05]], theta_l=[30.0], meta=meta).write(
+        table
+    )
+    out = tmp_path / "t.cxf"
+    res = runner.invoke(app, ["color", str(table), "-o", str(out)])
+    assert res.exit_code == 2 and "not a CIE standard illuminant" in res.stderr
+    assert not out.exists()

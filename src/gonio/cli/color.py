@@ -107,7 +107,13 @@ def color_command(
         help="Materials: ΔE00 between f(wi, wo) and f(wo, wi) per geometry (0 if reciprocal).",
     ),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
-    output: Path | None = typer.Option(None, "-o", "--output", help="Write the rows as CSV."),
+    output: Path | None = typer.Option(
+        None,
+        "-o",
+        "--output",
+        help="Write the rows as CSV (.csv), or the CIELAB per geometry as multi-angle CxF3 "
+        "(.cxf: the source, and --reference as the standard).",
+    ),
     plot: Path | None = typer.Option(
         None, "--plot", help="Figure (.png/.svg/.pdf): L*, a*, b*, C* vs angle, a*b*, swatches."
     ),
@@ -128,7 +134,7 @@ def color_command(
     limits = _tolerance(tolerance) if reference or tolerance else {}
     if not (math.isfinite(table_tolerance) and table_tolerance > 0):
         raise GonioError(f"--table-tolerance {table_tolerance}: must be a finite number > 0")
-    _check_output(output, (".csv",), "colours")
+    _check_output(output, (".csv", ".cxf"), "colours")
     _check_output(plot, (".png", ".svg", ".pdf"), "figures")
     inputs = [s.partition("#")[0] for s in (source, reference, characterisation) if s]
     check_outputs(inputs, [output, plot])
@@ -183,7 +189,9 @@ def color_command(
             **cmp.summary(),
             "pass": all(r["pass"] for r in rows if r.get("pass") is not None),
         }
-    if output is not None:
+    if output is not None and output.suffix.lower() == ".cxf":
+        _write_cxf(output, (source, test), (reference, ref) if ref else None)
+    elif output is not None:
         _write_csv(output, rows)
     if plot is not None:
         _write_plot(plot, test, ref, source, reference)
@@ -296,6 +304,21 @@ def _add_differences(rows: list[dict[str, Any]], diff: dict[str, Any], limits: d
         else:
             lims = limits.get("by_geometry", {}).get(row["name"], limits)
             row["pass"] = all(abs(row[q]) <= v for q, v in lims.items() if q != "by_geometry")
+
+
+def _write_cxf(path: Path, test: tuple[str, Any], ref: tuple[str, Any] | None) -> None:
+    """CxF3 of the colours: the reference as the ``Standard``, the source as the ``Target``
+    (alone: the ``Standard``), each named by its file (or ``#SAMPLE``)."""
+    from .. import __version__
+    from ..color.cxf import write_cxf
+
+    def name(spec: str) -> str:
+        file, _, sample = spec.partition("#")
+        return sample or Path(file).stem or file
+
+    objects = [(name(ref[0]), "Standard", ref[1].colors)] if ref else []
+    objects.append((name(test[0]), "Target" if ref else "Standard", test[1].colors))
+    write_cxf(path, objects, creator=f"gonio {__version__}")
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:

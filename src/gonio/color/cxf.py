@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import GonioError
 from .geometry import AngleGeometry
 
-__all__ = ["is_cxf", "read_cxf"]
+__all__ = ["is_cxf", "read_cxf", "standard_white", "write_cxf"]
 
 
 def _local(tag: str) -> str:
@@ -165,3 +165,93 @@ def read_cxf(path: str | os.PathLike[str]) -> Any:
     if spectra:
         return InstrumentFile(wavelengths=wl, spectra=np.array(spectra, dtype=np.float64), **common)
     return InstrumentFile(lab=np.array(lab, dtype=np.float64), **common)
+
+
+# ----------------------------------------------------------------------------- writing
+_NS = "http://colorexchangeformat.com/CxF3-core"
+
+
+def standard_white(white_xyz: Any) -> tuple[str, str]:
+    """``(illuminant, observer)`` of a CIELAB reference white (``Y = 1``): the CIE standard
+    illuminant and observer whose white it is (chromaticity within 2e-4), as CxF3 names them;
+    :class:`GonioError` for any other white (CxF3 would need it as a custom spectrum)."""
+    import colour
+
+    w = np.asarray(white_xyz, dtype=np.float64)
+    xy = w[:2] / w.sum()
+    for obs, key in (("2", "CIE 1931 2 Degree Standard Observer"),
+                     ("10", "CIE 1964 10 Degree Standard Observer")):  # fmt: skip
+        for name in ("D65", "D50", "A", "C", "D55", "D75", "E", "F2", "F7", "F11"):
+            ref = colour.CCS_ILLUMINANTS[key].get(name)
+            if ref is not None and np.all(np.abs(np.asarray(ref) - xy) < 2e-4):
+                return name, obs
+    raise GonioError(
+        f"CIELAB white xy ({xy[0]:.4f}, {xy[1]:.4f}) is not a CIE standard illuminant that "
+        "CxF3 can name: write CSV instead"
+    )
+
+
+def write_cxf(
+    path: str | os.PathLike[str],
+    objects: list[tuple[str, str, Any]],
+    creator: str = "gonio",
+) -> Path:
+    """Multi-angle CxF3 of CIELAB colours, atomically: ``objects`` are ``(name, object_type,
+    colors)`` with ``object_type`` ``"Standard"`` or ``"Target"`` and ``colors`` a
+    :class:`gonio.color.multiangle.MultiAngleColors`; one ``ColorCIELab`` per geometry, one
+    ``ColorSpecification`` per geometry (``Colorimetric_Reflectance``, the illuminant and
+    observer of the colours' white, ``MultiAngle/BRDFAngle``), the elements :func:`read_cxf`
+    reads. Geometries where any object has no colour (a table that does not reach them) are
+    left out; none left, or objects with other whites or geometries, is an error."""
+    import datetime
+
+    from ..atomic import atomic_write
+
+    path = Path(path)
+    first = objects[0][2]
+    white = standard_white(first.space.white_xyz)
+    for name, _, c in objects:
+        if [g.name for g in c.geometries] != [g.name for g in first.geometries]:
+            raise GonioError(f"{path}: {name}: other geometries than {objects[0][0]}")
+        if standard_white(c.space.white_xyz) != white:
+            raise GonioError(f"{path}: {name}: another CIELAB white than {objects[0][0]}")
+    keep = [k for k in range(len(first.geometries)) if all(c.measured[k] for *_, c in objects)]
+    if not keep:
+        raise GonioError(f"{path}: no geometry has a colour for every object")
+    ET.register_namespace("cc", _NS)
+
+    def sub(parent: ET.Element, tag: str, text: str | None = None, **attrs: str) -> ET.Element:
+        el = ET.SubElement(parent, f"{{{_NS}}}{tag}", attrs)
+        el.text = text
+        return el
+
+    root = ET.Element(f"{{{_NS}}}CxF")
+    info = sub(root, "FileInformation")
+    sub(info, "Creator", creator)
+    sub(info, "CreationDate", datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%S"))
+    sub(info, "Description", "multi-angle CIELAB (gonio color)")
+    res = sub(root, "Resources")
+    coll = sub(res, "ObjectCollection")
+    for k, (name, kind, c) in enumerate(objects):
+        values = sub(sub(coll, "Object", ObjectType=kind, Name=name, Id=f"o{k + 1}"), "ColorValues")
+        for j in keep:
+            lab = sub(values, "ColorCIELab", ColorSpecification=f"CS{c.geometries[j].name}")
+            for q, v in zip("LAB", c.lab[j], strict=True):
+                sub(lab, q, repr(float(v)))
+    specs = sub(res, "ColorSpecificationCollection")
+    for j in keep:
+        g = first.geometries[j]
+        cs = sub(specs, "ColorSpecification", Id=f"CS{g.name}")
+        tri = sub(cs, "TristimulusSpec")
+        sub(tri, "Illuminant", white[0])
+        sub(tri, "Observer", f"{white[1]}_Degree")
+        sub(tri, "Method", "E308")
+        ms = sub(cs, "MeasurementSpec")
+        sub(ms, "MeasurementType", "Colorimetric_Reflectance")
+        angle = sub(sub(sub(ms, "GeometryChoice"), "MultiAngle"), "BRDFAngle", Notation=g.name)
+        sub(angle, "IlluminationAngle", repr(float(g.illumination_deg)))
+        sub(angle, "Aspecular", repr(float(g.aspecular_deg)))
+    ET.indent(root)
+    with atomic_write(path, "wb") as fh:
+        fh.write(ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+    return path
