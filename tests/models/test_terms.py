@@ -100,3 +100,26 @@ def test_attenuation_over_cosines_is_g_divided_by_the_cosines(rng: np.random.Gen
         geometric_attenuation(NUMPY, nh, nv, nl, vh) / (nl * nv),
         rtol=1e-12,
     )
+
+
+def test_smith_ggx_without_tangents_equals_the_lambda_form() -> None:
+    """``G2 = 2 (n.l)(n.v) / ((n.v) S_l + (n.l) S_v)`` (one division) equals
+    ``1 / (1 + Lambda(l) + Lambda(v))`` with ``Lambda = (sqrt(1 + a^2 tan^2) - 1) / 2`` written
+    out here, and ``G2 / (4 (n.l)(n.v))`` is that over the cosines, from grazing to normal."""
+    from gonio.models.terms import smith_ggx_g2_over_cosines
+
+    rng = np.random.default_rng(7)
+    ci, co = rng.uniform(1e-4, 1.0, (2, 100_000))
+    a = 10 ** rng.uniform(-3, 0, 100_000)
+
+    def lam(c: np.ndarray) -> np.ndarray:
+        return 0.5 * (np.sqrt(1.0 + a * a * (1.0 - c * c) / (c * c)) - 1.0)
+
+    ref = 1.0 / (1.0 + lam(ci) + lam(co))
+    np.testing.assert_allclose(smith_ggx_g2(NUMPY, ci, co, a), ref, rtol=1e-12)
+    np.testing.assert_allclose(
+        smith_ggx_g2_over_cosines(NUMPY, ci, co, a), ref / (4.0 * ci * co), rtol=1e-12
+    )
+    # grazing: G2 -> 0 as n.l -> 0, while G2 / (4 (n.l)(n.v)) tends to 1 / (2 a n.v)
+    assert smith_ggx_g2(NUMPY, 0.0, 0.7, 0.3) == 0.0
+    assert smith_ggx_g2_over_cosines(NUMPY, 0.0, 0.7, 0.3) == pytest.approx(1 / (2 * 0.3 * 0.7))

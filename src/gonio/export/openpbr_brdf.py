@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 
 from ..backend import Ops
 from ..models.base import Geometry, Model, Parameter
-from ..models.terms import fresnel_dielectric, ggx_distribution, smith_ggx_g2
+from ..models.terms import fresnel_dielectric, ggx_distribution, smith_ggx_g2_over_cosines
 
 __all__ = [
     "OpenPBRSurface",
@@ -180,10 +180,8 @@ class OpenPBRSurface(Model):
         r = q["specular_roughness"]
         alpha = ops.clip(r * r, 1e-8, 1.0)
         mu_o = ops.maximum(g.cos_o, 1e-8)
-        s = (
-            ggx_distribution(ops, g.cos_h, g.sin2_h, alpha)
-            * smith_ggx_g2(ops, g.cos_i, g.cos_o, alpha)
-            / (4.0 * ops.maximum(g.cos_i * mu_o, _TINY))
+        s = ggx_distribution(ops, g.cos_h, g.sin2_h, alpha) * smith_ggx_g2_over_cosines(
+            ops, g.cos_i, mu_o, alpha
         )
         a_alb, b_alb = albedo_ab(ops, mu_o, alpha)
         loss = (1.0 - (a_alb + b_alb)) / ops.maximum(a_alb + b_alb, _TINY)  # (1 - E) / E

@@ -19,7 +19,7 @@ from typing import Any
 
 from ..backend import Ops
 from .base import Geometry, Model, Parameter
-from .terms import fresnel_dielectric, ggx_distribution, smith_ggx_g2
+from .terms import fresnel_dielectric, ggx_distribution, smith_ggx_g2_over_cosines
 
 
 class GGX(Model):
@@ -42,8 +42,7 @@ class GGX(Model):
         """``D_GGX F G2 / (4 (n.l)(n.v))``; fr = kd/pi + ks * lobe."""
         d = ggx_distribution(ops, g.cos_h, g.sin2_h, q["alpha"])
         f = fresnel_dielectric(ops, g.cos_d, q["eta"])
-        g2 = smith_ggx_g2(ops, g.cos_i, g.cos_o, q["alpha"])
-        return d * f * g2 / (4.0 * ops.maximum(g.cos_i * g.cos_o, 1e-12))
+        return d * f * smith_ggx_g2_over_cosines(ops, g.cos_i, g.cos_o, q["alpha"])
 
     def sampling_roughness(self, params: Mapping[str, Any]) -> float:
         return float(min(max(float(params["alpha"]), 0.01), 1.0))

@@ -40,6 +40,7 @@ __all__ = [
     "geometric_attenuation",
     "ggx_distribution",
     "smith_ggx_g2",
+    "smith_ggx_g2_over_cosines",
 ]
 
 _TINY = 1e-12
@@ -93,12 +94,25 @@ def ggx_distribution(ops: Ops, cos_h: Any, sin2_h: Any, alpha: Any) -> Any:
     return a2 / (ops.pi * ops.maximum(t * t, _TINY))
 
 
-def _smith_lambda_ggx(ops: Ops, cos_w: Any, alpha: Any) -> Any:
-    c2 = ops.maximum(cos_w * cos_w, _TINY)
-    tan2 = ops.maximum(1.0 - c2, 0.0) / c2
-    return 0.5 * (ops.sqrt(1.0 + alpha * alpha * tan2) - 1.0)
+def _smith_ggx_denominator(ops: Ops, cos_i: Any, cos_o: Any, alpha: Any) -> Any:
+    """``(n.v) S_l + (n.l) S_v`` with ``S_w = sqrt((n.w)^2 + a^2 (1 - (n.w)^2))``.
+
+    GGX's Smith ``Lambda(w) = (sqrt(1 + a^2 tan^2) - 1) / 2`` has ``sqrt(1 + a^2 tan^2) =
+    S_w / (n.w)``, so ``1 + Lambda(l) + Lambda(v) = ((n.v) S_l + (n.l) S_v) / (2 (n.l)(n.v))``
+    (Heitz 2014, Eq. 99): no tangent, one division left for the whole masking term."""
+    a2 = alpha * alpha
+    ci2, co2 = cos_i * cos_i, cos_o * cos_o
+    s_i = ops.sqrt(ops.maximum(ci2 + a2 * (1.0 - ci2), 0.0))
+    s_o = ops.sqrt(ops.maximum(co2 + a2 * (1.0 - co2), 0.0))
+    return ops.maximum(cos_o * s_i + cos_i * s_o, _TINY)
 
 
 def smith_ggx_g2(ops: Ops, cos_i: Any, cos_o: Any, alpha: Any) -> Any:
-    """Height-correlated Smith masking-shadowing for GGX."""
-    return 1.0 / (1.0 + _smith_lambda_ggx(ops, cos_i, alpha) + _smith_lambda_ggx(ops, cos_o, alpha))
+    """Height-correlated Smith masking-shadowing for GGX, ``1 / (1 + Lambda(l) + Lambda(v))``."""
+    return 2.0 * cos_i * cos_o / _smith_ggx_denominator(ops, cos_i, cos_o, alpha)
+
+
+def smith_ggx_g2_over_cosines(ops: Ops, cos_i: Any, cos_o: Any, alpha: Any) -> Any:
+    """``G2 / (4 (n.l)(n.v))`` of the micro-facet BRDF with GGX's height-correlated Smith term,
+    with one division: ``1 / (2 ((n.v) S_l + (n.l) S_v))`` (:func:`_smith_ggx_denominator`)."""
+    return 0.5 / _smith_ggx_denominator(ops, cos_i, cos_o, alpha)

@@ -86,7 +86,7 @@ from numpy.typing import NDArray
 
 from ..backend import NUMPY, Ops
 from .base import Geometry, Model, Parameter
-from .terms import ggx_distribution, smith_ggx_g2
+from .terms import ggx_distribution, smith_ggx_g2_over_cosines
 
 __all__ = [
     "ORDERS",
@@ -301,8 +301,7 @@ class ThinFilmGGX(Model):
     def lobe(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> Any:
         """Per channel ``D_GGX G2 F_c / (4 (n.l)(n.v))``; fr = kd/pi + ks_c * lobe_c."""
         d = ggx_distribution(ops, g.cos_h, g.sin2_h, q["alpha"])
-        g2 = smith_ggx_g2(ops, g.cos_i, g.cos_o, q["alpha"])
-        shape = d * g2 / (4.0 * ops.maximum(g.cos_i * g.cos_o, 1e-12))
+        shape = d * smith_ggx_g2_over_cosines(ops, g.cos_i, g.cos_o, q["alpha"])
         film = film_reflectance(ops, g.cos_d, q["d"], q["eta_film"], q["eta"], q["kappa"])
         return tuple(shape * f for f in film)
 
