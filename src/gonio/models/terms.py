@@ -99,7 +99,8 @@ def _smith_ggx_denominator(ops: Ops, cos_i: Any, cos_o: Any, alpha: Any) -> Any:
 
     GGX's Smith ``Lambda(w) = (sqrt(1 + a^2 tan^2) - 1) / 2`` has ``sqrt(1 + a^2 tan^2) =
     S_w / (n.w)``, so ``1 + Lambda(l) + Lambda(v) = ((n.v) S_l + (n.l) S_v) / (2 (n.l)(n.v))``
-    (Heitz 2014, Eq. 99): no tangent, one division left for the whole masking term."""
+    (the height-correlated G2 of Heitz 2014, rearranged as in Lagarde & de Rousiers 2014): no
+    tangent, one division left for the whole masking term."""
     a2 = alpha * alpha
     ci2, co2 = cos_i * cos_i, cos_o * cos_o
     s_i = ops.sqrt(ops.maximum(ci2 + a2 * (1.0 - ci2), 0.0))
@@ -114,5 +115,5 @@ def smith_ggx_g2(ops: Ops, cos_i: Any, cos_o: Any, alpha: Any) -> Any:
 
 def smith_ggx_g2_over_cosines(ops: Ops, cos_i: Any, cos_o: Any, alpha: Any) -> Any:
     """``G2 / (4 (n.l)(n.v))`` of the micro-facet BRDF with GGX's height-correlated Smith term,
-    with one division: ``1 / (2 ((n.v) S_l + (n.l) S_v))`` (:func:`_smith_ggx_denominator`)."""
+    with one division (Eq. GX.1): ``1 / (2 ((n.v) S_l + (n.l) S_v))``."""
     return 0.5 / _smith_ggx_denominator(ops, cos_i, cos_o, alpha)
