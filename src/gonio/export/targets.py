@@ -344,7 +344,10 @@ def export_to(
     else:
         data = srgb  # the file's colours are linear sRGB
         fitted, extra = _best_fit(t, material, data, seed, fits, film)
-        more = _usd_network(material, data, seed, fits, film, extra) if t.name == "usd" else {}
+        more = {}
+        if t.name == "usd":  # its MaterialX network: the OpenPBR target's own fit
+            more["network"], held = _usd_network(material, data, seed, fits, film)
+            extra["cannot_hold"] = f"{extra.get('cannot_hold', t.cannot_hold)}; {held}"
         with outside_transaction():  # the file must be in place to be read back
             written = t.write(fitted, path, source=material, **more, **scene)
         try:
@@ -367,18 +370,18 @@ def export_to(
 
 
 def _usd_network(
-    source: Material, table: SampleTable, seed: int, fits: dict | None, film: str, extra: dict
-) -> dict[str, Material]:
+    source: Material, table: SampleTable, seed: int, fits: dict | None, film: str
+) -> tuple[Material, str]:
     """USD's OpenPBR MaterialX network: the OpenPBR target's own fit (its film too, chosen as
-    for the ``.mtlx``), not the preview fit mapped; its worst ΔE00 joins ``extra``'s note."""
+    for the ``.mtlx``), not the preview fit mapped; and the note's clause on it (its worst
+    ΔE00; :meth:`TargetResult.limitation` appends the preview's own after "UsdPreviewSurface")."""
     network, notes = _best_fit(TARGETS["openpbr"], source, table, seed, fits, film)
     g, v = max(_de00(source, network).items(), key=lambda kv: kv[1])
     held = notes.get("cannot_hold", TARGETS["openpbr"].cannot_hold)
-    extra["cannot_hold"] = (  # limitation() appends the preview's own worst ΔE00
-        f"{extra.get('cannot_hold', TARGETS['usd'].cannot_hold)}; MaterialX network: the "
-        f"OpenPBR target's own fit ({held}), ΔE00 at {g} = {v:.1f}; UsdPreviewSurface"
+    return network, (
+        f"MaterialX network: the OpenPBR target's own fit ({held}), ΔE00 at {g} = {v:.1f}; "
+        "UsdPreviewSurface"
     )
-    return {"network": network}
 
 
 #: the targets whose files can hold a thin film: its parameters there (the target's names)
