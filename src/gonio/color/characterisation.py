@@ -32,6 +32,7 @@ Matrix file (JSON, :meth:`Characterisation.save`, :func:`read_characterisation`)
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 from collections.abc import Mapping
@@ -364,9 +365,11 @@ def spectral_to_rgb(spectral: Any, **options: Any) -> Any:
     returned as ``to_rgb`` gives them. ``gonio gcms``, the study and the API use this one route.
     """
     table = spectral.to_rgb(**options)
-    if table.channels == "camera_rgb":
+    if table.channels == "camera_rgb":  # to_rgb's own defaults for what the caller left out
+        used = inspect.signature(spectral.to_rgb).bind(**options)
+        used.apply_defaults()
         char = characterise_sensitivities(
-            options.get("camera", "nikon-d200"), rig_illuminant=options.get("illuminant", "A")
+            used.arguments["camera"], rig_illuminant=used.arguments["illuminant"]
         )
         table.meta["characterisation"] = char.to_dict()
     return table
