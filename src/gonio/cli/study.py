@@ -197,8 +197,8 @@ def demo_command(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output."),
 ) -> None:
     """Capture (simulated) -> measure -> fit ABC and Lafortune with M1 and M2, and the
-    goniochromatic abc_rgb, thin_film and ggx_table2 with M2 -> render -> report, on built-in
-    data; no rig, no download."""
+    goniochromatic abc_rgb, thin_film, ggx_table2 and ggx_table2f with M2 -> render -> report,
+    on built-in data; no rig, no download."""
     from ..study.demo import demo_study
 
     t0 = time.perf_counter()

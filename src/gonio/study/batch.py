@@ -44,6 +44,7 @@ from typing import Any
 
 from ..atomic import atomic_write, json_default
 from ..backend import warn_once
+from ..build import build_digest
 from ..errors import GonioError
 
 __all__ = [
@@ -54,6 +55,7 @@ __all__ = [
     "die_with_parent",
     "done_result",
     "execute_job",
+    "made_by_other_build",
     "result_path",
     "run_batch",
     "scheduler_address",
@@ -143,6 +145,21 @@ def done_result(
     return dict(d["result"])
 
 
+def made_by_other_build(out_dir: str | os.PathLike[str], names: Iterable[str]) -> list[str]:
+    """The finished jobs among ``names`` whose result another gonio build wrote (or one that
+    recorded none): :func:`gonio.build.build_digest` differs from this one's."""
+    here, out = build_digest(), []
+    for name in names:
+        path = result_path(out_dir, name)
+        try:
+            d = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+            continue
+        if isinstance(d, dict) and d.get("job") == name and d.get("gonio_build") != here:
+            out.append(name)
+    return out
+
+
 def _resolve(func: str | Callable[..., Mapping[str, Any]]) -> Callable[..., Mapping[str, Any]]:
     if callable(func):
         return func
@@ -227,6 +244,7 @@ def _write_result(out_dir: Path, job: Job, result: Mapping[str, Any]) -> None:
         "gonio_batch": RESULT_FORMAT,
         "job": job.name,
         "fingerprint": job.fingerprint,
+        "gonio_build": build_digest(),
         "result": dict(result),
     }
     with atomic_write(result_path(out_dir, job.name), "w") as fh:

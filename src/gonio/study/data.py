@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 
 from ..atomic import atomic_write, json_default
+from ..backend import warn_once
+from ..build import build_digest
 from ..errors import GonioError
 from .schema import CAPTURE_POINTS, FULL_POINTS, SampleSpec, Subset
 
@@ -188,6 +190,12 @@ def sample_table(spec: SampleSpec, kind: str, work: Path, progress: Callable[[st
                 f"{cache}: {why}; use a new output folder "
                 "(finished data and results are never overwritten)"
             )
+        if table.meta.get("gonio_build") != build_digest():
+            warn_once(
+                f"study-data-build:{cache.parent}",
+                f"{cache.parent}: sample data made by another gonio build (e.g. {cache.name}) "
+                "are reused; a new output folder makes them again with this one",
+            )
         return table
     if kind == "gcms":
         table = _gcms_table(spec)
@@ -205,6 +213,7 @@ def sample_table(spec: SampleSpec, kind: str, work: Path, progress: Callable[[st
         "sample": spec.name,
         "gonio_study_data": fp,
         "gonio_study_inputs": inputs,
+        "gonio_build": build_digest(),
     }
     cache.parent.mkdir(parents=True, exist_ok=True)
     table.write(cache)

@@ -14,6 +14,7 @@ import csv
 import hashlib
 import io
 import json
+import logging
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -29,6 +30,8 @@ from .data import json_digest, sample_table, subset_table, table_digest, write_i
 from .figures import fitted_materials, write_outputs
 from .lock import study_lock
 from .schema import Study
+
+log = logging.getLogger("gonio")
 
 __all__ = [
     "ERR_COLUMNS",
@@ -248,14 +251,21 @@ def prepare_jobs(
     study: Study, out_dir: str | os.PathLike[str], progress: Callable[[str], None] | None = None
 ) -> list[Job]:
     """Create ``out_dir``, prepare the sample data and the jobs, and check that no finished
-    result in ``out_dir`` was made with other settings (:class:`GonioError` if one was)."""
-    from .batch import done_result
+    result in ``out_dir`` was made with other settings (:class:`GonioError` if one was).
+    Finished results that another gonio build made are reused, and said so (one warning)."""
+    from .batch import done_result, made_by_other_build
 
     out = Path(out_dir)
     with study_lock(out):
         jobs = build_jobs(study, out, progress)
-        for job in jobs:
-            done_result(out / "jobs", job.name, job.fingerprint)
+        done = [j.name for j in jobs if done_result(out / "jobs", j.name, j.fingerprint)]
+    stale = made_by_other_build(out / "jobs", done)
+    if stale:
+        log.warning(
+            f"{out / 'jobs'}: {len(stale)} of the {len(jobs)} fits were made by another gonio "
+            f"build (e.g. {stale[0]}) and are reused; a new output folder fits them again "
+            "with this one"
+        )
     return jobs
 
 

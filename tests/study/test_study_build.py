@@ -1,0 +1,69 @@
+"""A study resumed by another gonio build says that it reuses that build's data and fits."""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+import gonio
+from gonio.build import build_digest, source_digest
+from gonio.cli.main import app
+from gonio.samples import read_table
+from study.study_helpers import study_text, write_inputs
+
+runner = CliRunner()
+PACKAGE = Path(gonio.__file__).resolve().parent
+
+
+def test_build_digest_follows_the_code_not_its_location(tmp_path: Path) -> None:
+    copy = tmp_path / "elsewhere" / "gonio"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert source_digest(copy) == build_digest()
+    (copy / "metrics.py").write_text((copy / "metrics.py").read_text() + "\n# edited\n")
+    assert source_digest(copy) != build_digest()
+    (copy / "metrics.py").unlink()
+    (copy / "renamed.py").write_text((PACKAGE / "metrics.py").read_text())
+    assert source_digest(copy) != build_digest()  # same bytes under another name
+
+
+def _as_if_made_by_another_build(out: Path) -> None:
+    for path in (out / "jobs").glob("*.json"):
+        d = json.loads(path.read_text())
+        assert d["gonio_build"] == build_digest()  # this build recorded itself
+        d["gonio_build"] = "0123456789ab"
+        path.write_text(json.dumps(d))
+    for path in (out / "data").glob("*.npz"):
+        table = read_table(path)
+        assert table.meta["gonio_build"] == build_digest()
+        table.meta = {**table.meta, "gonio_build": "0123456789ab"}
+        table.write(path)
+
+
+def test_resumed_study_says_it_reuses_another_builds_results(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    write_inputs(tmp_path)
+    study = tmp_path / "study.toml"
+    study.write_text(study_text())
+    out = tmp_path / "out"
+    assert runner.invoke(app, ["study", str(study), "-o", str(out), "--quiet"]).exit_code == 0
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        again = runner.invoke(app, ["study", str(study), "-o", str(out), "--quiet"])
+    assert again.exit_code == 0, again.output
+    assert "another gonio build" not in caplog.text  # the same build: nothing to say
+    _as_if_made_by_another_build(out)
+    materials = {p.name: p.read_bytes() for p in (out / "materials").glob("*.json")}
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        old = runner.invoke(app, ["study", str(study), "-o", str(out), "--quiet"])
+    assert old.exit_code == 0, old.output
+    assert "4 of the 4 fits were made by another gonio build" in caplog.text
+    assert "sample data made by another gonio build" in caplog.text
+    assert caplog.text.count("sample data made by another gonio build") == 1  # once per folder
+    # reused, not refitted: the materials are those of the first run
+    assert {p.name: p.read_bytes() for p in (out / "materials").glob("*.json")} == materials
