@@ -179,3 +179,33 @@ def test_cli_scheduler_address_runs_the_study_on_dask(tmp_path: Path, cluster) -
     assert len(out["rows"]) == 4 and not out["failed"]
     state = json.loads((tmp_path / "out" / "study.json").read_text())
     assert state["finished"] == 4 and state["backend"].startswith("dask")
+
+
+def test_script_without_main_guard_stops_naming_the_guard(tmp_path: Path) -> None:
+    """Spawned workers run an unguarded script again: each refuses to start a batch itself,
+    and the parent gives up after ``retries + 1`` pools in a row died before any job."""
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "import json\n"
+        "from gonio.study.batch import Job, run_batch\n"
+        f"report = run_batch([Job('job-1', 'study.batch_jobs:seeded_sum', {{'seed': 1}})], "
+        f"{str(tmp_path / 'out')!r}, workers=2, retries=1)\n"
+        "print(json.dumps(report.failed))\n"
+    )
+    tests = str(Path(__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": tests + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env,
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    failed = json.loads(done.stdout.strip().splitlines()[-1])
+    assert list(failed) == ["job-1"]
+    assert "died 2 times in a row before any job started" in failed["job-1"]
+    assert 'if __name__ == "__main__":' in failed["job-1"]
+    assert "put the call under" in done.stderr  # what each worker said before it died
+    assert not (tmp_path / "out" / "job-1.json").exists()

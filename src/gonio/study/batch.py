@@ -292,6 +292,7 @@ def run_batch(
     progress
         ``progress(name, status, result)`` with status ``skipped``, ``done`` or ``failed``.
     """
+    refuse_in_worker_start()
     t0 = time.perf_counter()
     jobs = _check_jobs(jobs)
     out = Path(out_dir)
@@ -370,6 +371,25 @@ def _run_serial(todo: list[Job], state: _RunState) -> None:
             state.done(job, result)
 
 
+STILLBORN = (
+    "the worker processes died {n} times in a row before any job started; a script that calls "
+    'run_study or run_batch must call it under `if __name__ == "__main__":` (the pool starts '
+    "its workers with spawn, which runs the main module again), or use workers=0"
+)
+
+
+def refuse_in_worker_start() -> None:
+    """:class:`GonioError` when called while a spawned worker imports the parent's main module
+    (a script without the ``__main__`` guard would start a study in every worker)."""
+    import multiprocessing
+
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        raise GonioError(
+            "gonio: a study or batch started while a worker process was starting; put the "
+            'call under `if __name__ == "__main__":` in your script (or use workers=0)'
+        )
+
+
 def _run_pool(todo: list[Job], state: _RunState, workers: int, retries: int) -> None:
     """Rounds on fresh pools until every job finished or failed.
 
@@ -382,15 +402,23 @@ def _run_pool(todo: list[Job], state: _RunState, workers: int, retries: int) -> 
     deaths: dict[str, int] = {}
     suspects: set[str] = set()
     pending = list(todo)
+    stillborn = 0  # pools in a row that broke before any of their jobs started or finished
     marker_dir = tempfile.mkdtemp(prefix="gonio-batch-")
     try:
         while pending:
             normal = [j for j in pending if j.name not in suspects]
             batch, n = (normal, workers) if normal else (pending, 1)
             rest = [j for j in pending if j.name not in {b.name for b in batch}]
+            before = len(state.ran) + len(state.failed)
             running, queued = _pool_round(batch, state, n, marker_dir)
             if running or queued:
                 state.restarts += 1
+            progressed = running or len(state.ran) + len(state.failed) > before
+            stillborn = 0 if progressed or not queued else stillborn + 1
+            if stillborn > retries:
+                for job in rest + queued:
+                    state.fail(job, STILLBORN.format(n=stillborn))
+                return
             for job in running:
                 if n == 1:  # the only job running: it killed its worker
                     deaths[job.name] = deaths.get(job.name, 0) + 1

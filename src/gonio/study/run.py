@@ -300,8 +300,9 @@ def run_study(
     :func:`prepare_jobs` returned (default: prepared here). The output folder is locked for
     the run (:func:`gonio.study.lock.study_lock`): a second run into it fails naming this one.
     """
-    from .batch import check_timeout
+    from .batch import check_timeout, refuse_in_worker_start
 
+    refuse_in_worker_start()
     check_timeout(timeout)
     out = Path(out_dir)
     say = progress or (lambda _msg: None)
