@@ -258,3 +258,29 @@ def test_population_key_is_the_mean_number_of_orders() -> None:
         m = thin_film.film_orders(NUMPY, np.cos(deg), q["d"], q["eta_film"], q["eta"], q["kappa"])
         assert k == pytest.approx(np.mean(m))
     assert key[0] < key[1]
+
+
+def test_out_of_gamut_film_channels_are_clipped_to_zero() -> None:
+    """Eq. TF.1 clips F_c at 0: the transfer-matrix reference (tmm, colour-science) puts this
+    film's red outside linear sRGB's gamut, and fr stays >= 0 there and over random films."""
+    film = (500.0, 1.8, 1.2, 0.0)
+    ref = tmm_rgb(0.0, *film)
+    assert ref[0] < -0.01 < 0.05 < min(ref[1], ref[2])  # red out of gamut, the others not
+    model = get_model("thin_film")
+    p = {"kd": [0.0] * 3, "ks": [1.0] * 3, "alpha": 0.2, "d": film[0], "eta_film": film[1],
+         "eta": film[2], "kappa": film[3]}  # fmt: skip
+    n = np.array([[0.0, 0.0, 1.0]])
+    fr = model.evaluate(n, n, p)[0]
+    alpha2 = 0.2**2
+    shape = 1.0 / (np.pi * alpha2) / 4.0  # D(normal) G2 / (4 cos cos) at normal, G2 = 1
+    assert fr[0] == 0.0
+    np.testing.assert_allclose(fr[1:], shape * ref[1:], rtol=2e-3)
+    rng = np.random.default_rng(5)
+    X = rng.uniform(*np.array([(p_.lower, p_.upper) for p_ in model.parameters]).T, (300, 7))
+    negative = 0
+    for x in X:
+        q = dict(model.unpack(np.r_[np.zeros(3), np.ones(3), x[2:]]))
+        F = np.array(film_reflectance(NUMPY, 1.0, q["d"], q["eta_film"], q["eta"], q["kappa"]))
+        negative += bool((F < 0).any())
+        assert (model.evaluate(n, n, q) >= 0).all()
+    assert negative >= 5  # the clip is exercised, not vacuous

@@ -4,7 +4,12 @@ A dielectric film (thickness ``d`` nm, index ``eta_film``) lies on a base of com
 ``eta + i kappa`` (``kappa = 0``: dielectric base; ``kappa > 0``: conductor), in air. The
 micro-facet specular term uses the film's reflectance in place of Fresnel::
 
-    fr_c = kd_c / pi + ks_c D_GGX(alpha) G2 F_c(v.h) / (4 (n.l)(n.v))            (TF.1)
+    fr_c = kd_c / pi + ks_c D_GGX(alpha) G2 max(F_c(v.h), 0) / (4 (n.l)(n.v))    (TF.1)
+
+``F_c`` (Eq. TF.4) is the film's reflectance integrated to linear sRGB: a channel is negative
+where the film's colour lies outside sRGB's gamut (e.g. red -0.025 at normal incidence for
+``d`` = 500 nm, ``eta_film`` = 1.8 on ``eta`` = 1.2), and fr must not be; it is clipped to 0,
+as the glTF reference renderer clips its iridescence Fresnel (``max(I, 0)``).
 
 **Airy reflectance** (per polarisation s, p; Belcour & Barla Eq. 3). With ``r12`` (real) the
 air-film amplitude reflection coefficient at ``cos t1 = v.h``, ``r23 = rho e^(i phi)`` the
@@ -272,7 +277,7 @@ class ThinFilmGGX(Model):
 
     name = "thin_film"
     title = "Thin-film interference on GGX (Belcour & Barla 2017)"
-    equation = "Eq. TF.1: kd/pi + ks D_GGX G2 F_film(v.h) / (4 (n.l)(n.v)); F_film Eq. TF.4"
+    equation = "Eq. TF.1: kd/pi + ks D_GGX G2 max(F_film(v.h), 0) / (4 (n.l)(n.v)); F_film Eq. TF.4"
     convention = (
         "linear sRGB (D65) channels; film in air on a base eta + i kappa; "
         "unpolarised, exact Fresnel (no Schlick)"
@@ -303,7 +308,7 @@ class ThinFilmGGX(Model):
         d = ggx_distribution(ops, g.cos_h, g.sin2_h, q["alpha"])
         shape = d * smith_ggx_g2_over_cosines(ops, g.cos_i, g.cos_o, q["alpha"])
         film = film_reflectance(ops, g.cos_d, q["d"], q["eta_film"], q["eta"], q["kappa"])
-        return tuple(shape * f for f in film)
+        return tuple(shape * ops.maximum(f, 0.0) for f in film)  # Eq. TF.1: out of gamut -> 0
 
     def sample_order_key(self, g: Geometry) -> NDArray[np.float64]:
         """``cos theta_d``: with the parameters fixed, it sets ``q`` and the OPD, and so the
