@@ -24,13 +24,19 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import GonioError
+
 Array = NDArray[np.float64]
+
+#: how far from 1 a direction's length may be (float32 vectors pass; unnormalised ones do not)
+UNIT_TOLERANCE = 1e-3
 
 #: axis label of :func:`capture_theta_r` in every plot (``gonio plot``, ``measure --plot``)
 CAPTURE_THETA_R_LABEL = "\u03b8r (deg), + away from the lamp"
 
 __all__ = [
     "CAPTURE_THETA_R_LABEL",
+    "UNIT_TOLERANCE",
     "capture_theta_r",
     "half_diff_from_vectors",
     "in_plane_angles",
@@ -38,8 +44,44 @@ __all__ = [
     "normalize",
     "out_of_plane_deg",
     "spherical_to_vector",
+    "unit_directions",
     "vectors_from_half_diff",
 ]
+
+
+def unit_directions(wi: ArrayLike, wo: ArrayLike) -> tuple[Array, Array]:
+    """``wi``, ``wo`` as float64 arrays of unit vectors (shapes ``(..., 3)`` that broadcast),
+    or :class:`GonioError` naming the first bad one: wrong shape, NaN/inf, length not 1."""
+    wi, wo = _unit_vectors("wi", wi), _unit_vectors("wo", wo)
+    try:
+        np.broadcast_shapes(wi.shape, wo.shape)
+    except ValueError:
+        raise GonioError(
+            f"wi and wo have shapes {wi.shape} and {wo.shape}: one direction pair per row "
+            "(equal shapes, or one of them (1, 3))"
+        ) from None
+    return wi, wo
+
+
+def _unit_vectors(name: str, w: ArrayLike) -> Array:
+    try:
+        a = np.asarray(w, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise GonioError(f"{name}: not an array of directions ({exc})") from None
+    if a.ndim == 0 or a.shape[-1] != 3:
+        raise GonioError(f"{name} has shape {a.shape}: expected (N, 3) unit vectors")
+    flat = a.reshape(-1, 3)
+    finite = np.isfinite(flat).all(axis=1)
+    length = np.linalg.norm(np.where(finite[:, None], flat, 1.0), axis=1)
+    bad = ~finite | (np.abs(length - 1.0) > UNIT_TOLERANCE)
+    if bad.any():
+        i = int(np.argmax(bad))
+        what = "is NaN/inf" if not finite[i] else f"has length {length[i]:.6g}, not 1"
+        raise GonioError(
+            f"{name}, direction {i + 1} of {flat.shape[0]}: {flat[i].tolist()} {what} "
+            "(directions are unit vectors; gonio.directions.normalize)"
+        )
+    return a
 
 
 def normalize(v: ArrayLike) -> Array:

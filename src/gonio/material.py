@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import __version__
 from .atomic import atomic_write, json_default
-from .errors import GonioError, MaterialError
+from .errors import GonioError, MaterialError, check_integer
 from .models import Model, get_model
 from .samples import CHANNEL_SPACES, SampleTable, capture_geometry, in_plane_sweeps
 
@@ -58,7 +58,7 @@ RECIPROCAL_OPTION = "#reciprocal"
 class Material:
     """A model plus parameter values (validated against the model) plus provenance."""
 
-    model: Model
+    model: Model  # a model name is looked up (get_model)
     params: dict[str, Any]
     name: str = ""
     channels: str = "model_rgb"
@@ -66,6 +66,17 @@ class Material:
     source: str | None = None  # neural BRDFs: which network
 
     def __post_init__(self) -> None:
+        if isinstance(self.model, str):
+            self.model = get_model(self.model)
+        if not isinstance(self.model, Model):
+            raise MaterialError(
+                f"Material: model must be a model name or a gonio Model, got "
+                f"{type(self.model).__name__}"
+            )
+        if self.channels not in CHANNEL_SPACES:
+            raise MaterialError(
+                f"Material: channels {self.channels!r} is not one of {', '.join(CHANNEL_SPACES)}"
+            )
         self.params = self.model.validate(self.params)
         if not self.name:
             self.name = self.source or self.model.name
@@ -166,8 +177,7 @@ def sample_material(
     """
     if not np.isfinite(noise) or noise < 0:
         raise GonioError(f"noise must be a finite number >= 0, got {noise}")
-    if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
-        raise GonioError(f"seed must be an integer >= 0, got {seed}")
+    seed = None if seed is None else check_integer("seed", seed)
     extra: dict[str, Any] = {}
     if geometry == "in-plane":
         wi, wo, tl, retro_flag = in_plane_sweeps(theta_i, retro=retro, step=step)

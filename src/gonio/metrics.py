@@ -281,6 +281,13 @@ def score(
         {"M1": .., "M2": .., "Err": .., "RMSE": .., "cbrt": ..,
          "per_channel": {"M1": [r, g, b], ...}, "n_samples": N}
     """
+    if not (isinstance(material, Mapping) or hasattr(material, "evaluate")) or not hasattr(
+        table, "wi"
+    ):
+        raise GonioError(
+            f"score(material, table): got {type(material).__name__} and {type(table).__name__} "
+            "(a Material or parameter set, then a SampleTable)"
+        )
     if isinstance(material, Mapping):
         from .models import get_model
 

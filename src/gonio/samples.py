@@ -112,6 +112,11 @@ class SampleTable:
         wi = np.atleast_2d(np.asarray(wi, dtype=np.float64))
         wo = np.atleast_2d(np.asarray(wo, dtype=np.float64))
         rgb = np.atleast_2d(np.asarray(rgb, dtype=np.float64))
+        if not (wi.shape == wo.shape == rgb.shape and wi.ndim == 2 and wi.shape[1] == 3):
+            raise SampleTableError(
+                f"wi, wo and rgb must each be (N, 3) with the same N, got {wi.shape}, "
+                f"{wo.shape} and {rgb.shape}"
+            )
         n = wi.shape[0]
         theta_i, theta_r = in_plane_angles(wi, wo)
         return cls(
@@ -136,7 +141,10 @@ class SampleTable:
         **kwargs: Any,
     ) -> SampleTable:
         """Table from in-plane angles in degrees (see :mod:`gonio.directions`)."""
-        wi, wo = in_plane_vectors(np.ravel(theta_i_deg), np.ravel(theta_r_deg))
+        ti, tr = np.ravel(theta_i_deg), np.ravel(theta_r_deg)
+        if ti.size != tr.size:
+            raise SampleTableError(f"{ti.size} theta_i but {tr.size} theta_r: one pair per row")
+        wi, wo = in_plane_vectors(ti, tr)
         return cls.from_vectors(wi, wo, rgb, **kwargs)
 
     @classmethod
@@ -197,6 +205,15 @@ class SampleTable:
     # ------------------------------------------------------------------ selection
     def select(self, rows: NDArray[np.bool_] | NDArray[np.intp]) -> SampleTable:
         """A new table with only the given rows (boolean mask or integer indices)."""
+        rows = np.asarray(rows)
+        if rows.dtype == bool and rows.shape != (len(self),):
+            raise SampleTableError(f"select: a mask of {rows.shape} for {len(self)} rows")
+        if (
+            rows.dtype != bool
+            and rows.size
+            and not -len(self) <= rows.min() <= rows.max() < len(self)
+        ):
+            raise SampleTableError(f"select: row indices outside 0..{len(self) - 1}")
         return SampleTable(
             wi=self.wi[rows],
             wo=self.wo[rows],
@@ -223,6 +240,8 @@ class SampleTable:
         :class:`SampleTableError` names the values the table has, rather than fitting part of
         the subset silently.
         """
+        if isinstance(theta_l, str):
+            raise SampleTableError(f"subset theta_l {theta_l!r}: give numbers, e.g. [0, -20]")
         wanted = [float(t) for t in theta_l]
         keep = np.zeros(len(self), dtype=bool)
         unmatched = []
@@ -243,9 +262,17 @@ class SampleTable:
 
     @staticmethod
     def concat(tables: Sequence[SampleTable]) -> SampleTable:
-        """Stack tables row-wise (metadata from the first; extra columns kept where shared)."""
+        """Stack tables row-wise (metadata from the first; extra columns kept where shared).
+        Their channels must mean the same: same space, characterisation and white."""
         if not tables:
             raise SampleTableError("cannot concatenate an empty list of tables")
+        first = _colour_key(tables[0])
+        for k, t in enumerate(tables[1:], 2):
+            if _colour_key(t) != first:
+                raise SampleTableError(
+                    f"concat: table {k}'s channels ({t.channels}, with its characterisation / "
+                    f"white) do not mean table 1's ({tables[0].channels}); convert them first"
+                )
         keys = set.intersection(*(set(t.extra) for t in tables)) if tables else set()
 
         def cat(get: Callable[[SampleTable], Any]) -> Any:
@@ -278,8 +305,10 @@ class SampleTable:
 
     def with_rgb(self, rgb: ArrayLike, **meta: Any) -> SampleTable:
         """Same geometry and columns, new fr values (e.g. a model's prediction)."""
-        out = self.select(np.arange(len(self)))
-        out.rgb = np.asarray(rgb, dtype=np.float64).reshape(len(self), 3)
+        out, rgb = self.select(np.arange(len(self))), np.asarray(rgb, dtype=np.float64)
+        if rgb.size != 3 * len(self):
+            raise SampleTableError(f"with_rgb: {rgb.shape} values for {len(self)} rows x 3")
+        out.rgb = rgb.reshape(len(self), 3)
         out.meta.update(meta)
         return out
 
@@ -461,6 +490,12 @@ def warn_negative(origin: str, values: NDArray[np.float64], what: str) -> int:
             float(values[negative].min()),
         )
     return count
+
+
+def _colour_key(t: SampleTable) -> str:
+    """What a table's channels mean (space, characterisation, white), comparable as text."""
+    meta = [t.channels, t.color_meta()]
+    return json.dumps(meta, sort_keys=True, default=lambda a: np.asarray(a).tolist())
 
 
 def _first_bad(

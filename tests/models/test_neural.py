@@ -108,7 +108,7 @@ def test_material_interface_and_json_round_trip(tmp_path):
     wi, wo = in_plane_vectors([10.0, 30.0, 60.0], [-5.0, 30.0, 80.0])
     np.testing.assert_array_equal(again.evaluate(wi, wo), mat.evaluate(wi, wo))
     # below the horizon: 0; elsewhere non-negative
-    assert np.all(mat.evaluate([[0.0, 0.0, 1.0]], [[1.0, 0.0, -0.1]]) == 0.0)
+    assert np.all(mat.evaluate([[0.0, 0.0, 1.0]], [[0.995037, 0.0, -0.0995037]]) == 0.0)
 
 
 # ------------------------------------------------------------------ inputs and forward pass

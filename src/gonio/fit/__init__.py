@@ -48,6 +48,8 @@ What the tests and ``benchmarks/bench_fit.py`` found
 
 from __future__ import annotations
 
+import numbers
+import os
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from contextlib import contextmanager
@@ -58,12 +60,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import __version__
-from ..errors import GonioError
+from ..errors import GonioError, check_integer
 from ..limits import check_memory
 from ..material import Material
 from ..metrics import Metric
 from ..models import Model, get_model
-from ..samples import SampleTable
+from ..samples import SampleTable, read_table
 from .bounds import Bounds, make_bounds, parse_bounds_spec
 from .diagnostics import attach_uncertainty, data_coverage
 from .footprint import FOOTPRINT_COLUMNS, correct_table, footprint_bias, has_footprint
@@ -120,7 +122,7 @@ def _x0_vector(problem: FitProblem, x0: Mapping[str, Any] | ArrayLike | None) ->
 
 
 def fit(
-    table: SampleTable,
+    table: SampleTable | str | os.PathLike[str],
     model: str | Model = "abc",
     metric: str | Metric = "m2",
     optimizer: str = "ga",
@@ -141,7 +143,8 @@ def fit(
     footprint: bool | None = None,
     retry_at_bound: int = 1,
 ) -> FitResult:
-    """Fit ``model`` to ``table`` by minimising ``metric``; see the module docstring.
+    """Fit ``model`` to ``table`` (a :class:`SampleTable` or the path of its file) by
+    minimising ``metric``; see the module docstring.
 
     ``footprint``: correct the samples of ``gonio measure`` for the pixels' footprint (Eq.
     FP.1, :mod:`gonio.fit.footprint`): the fitted model's own average over each column's rows
@@ -195,6 +198,7 @@ def fit(
     """
     from .color_table import is_color_table, table_fit_result
 
+    table = _as_table(table)
     if is_color_table(model):  # Eq. CT.2: its own variable projection (gonio.fit.color_table)
         _check_table_options(model, optimizer, bounds, x0, footprint, starts, separable)
         base = {
@@ -245,6 +249,18 @@ def fit(
             footprint=footprint,
             retry_at_bound=retry_at_bound,
         )
+
+
+def _as_table(table: Any) -> SampleTable:
+    """A sample table, read from its file when given a path; anything else: GonioError."""
+    if isinstance(table, str | os.PathLike):
+        return read_table(table)
+    if not isinstance(table, SampleTable):
+        raise GonioError(
+            f"fit: table must be a SampleTable (gonio.samples.read_table) or the path of one, "
+            f"got {type(table).__name__}"
+        )
+    return table
 
 
 def _check_table_options(
@@ -307,20 +323,14 @@ def _fit(
 ) -> FitResult:
     opt = _optimizer_name(optimizer)
     use_footprint = _footprint_wanted(footprint, table, opt)
-    if population < 4:
-        raise GonioError(f"population must be >= 4, got {population}")
-    if max_generations < 1 or stall_generations < 1:
-        raise GonioError("max_generations and stall_generations must be >= 1")
-    if not (tol >= 0 and np.isfinite(tol)):
-        raise GonioError(f"tol must be a finite number >= 0, got {tol}")
-    for name, value in (("starts", starts), ("restarts", restarts)):
-        if isinstance(value, bool) or int(value) != value or value < 1:
-            raise GonioError(f"{name} must be an integer >= 1, got {value}")
-    retry = retry_at_bound
-    if isinstance(retry, bool) or int(retry) != retry or retry < 0:
-        raise GonioError(f"retry_at_bound must be an integer >= 0, got {retry_at_bound}")
-    if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
-        raise GonioError(f"seed must be an integer >= 0, got {seed}")
+    population = check_integer("population", population, 4)
+    max_generations = check_integer("max_generations", max_generations, 1)
+    stall_generations = check_integer("stall_generations", stall_generations, 1)
+    if not (isinstance(tol, numbers.Real) and tol >= 0 and np.isfinite(tol)):
+        raise GonioError(f"tol must be a finite number >= 0, got {tol!r}")
+    starts, restarts = check_integer("starts", starts, 1), check_integer("restarts", restarts, 1)
+    retry_at_bound = check_integer("retry_at_bound", retry_at_bound)
+    seed = None if seed is None else check_integer("seed", seed)
     t0 = time.perf_counter()
     problem = FitProblem(table, model, metric, bounds=bounds, theta_l=theta_l, engine=engine)
     if opt != "nelder-mead":

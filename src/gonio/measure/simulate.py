@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..atomic import atomic_write, check_outputs
-from ..errors import GonioError
+from ..errors import GonioError, check_integer
 from ..limits import check_memory
 from .bsdf_spec import _mitsuba, bsdf_fr, load_bsdf_spec
 from .images import write_dng16, write_tiff16
@@ -294,8 +294,7 @@ def make_bands(
         raise GonioError(f"layout {opts.layout!r} is not 'strips' or 'separate'")
     if opts.width < 16 or opts.height < 16 or opts.spp < 1:
         raise GonioError("simulate needs width, height >= 16 and spp >= 1")
-    if isinstance(opts.seed, bool) or int(opts.seed) != opts.seed or opts.seed < 0:
-        raise GonioError(f"simulate: seed must be an integer >= 0, got {opts.seed}")
+    check_integer("simulate: seed", opts.seed)
     if opts.exposure != "auto" and not (
         isinstance(opts.exposure, int | float)
         and math.isfinite(opts.exposure)

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..backend import NUMPY, Ops
+from ..directions import unit_directions
 from ..errors import ModelError
 from .terms import attenuation_over_cosines
 
@@ -412,7 +413,7 @@ class Model:
     ) -> NDArray[np.float64]:
         """fr (1/sr) of one parameter set at ``(N, 3)`` directions -> ``(N, 3)`` (numpy f64)."""
         q = self.validate(params)
-        g = Geometry.from_vectors(wi, wo)
+        g = Geometry.from_vectors(*unit_directions(wi, wo))
         return np.stack(np.broadcast_arrays(*self.fr(NUMPY, g, q)), axis=-1)
 
     def evaluate_population(
@@ -420,8 +421,7 @@ class Model:
     ) -> NDArray[np.float64]:
         """fr of a population ``(P, n)`` at ``(N, 3)`` directions -> ``(P, N, 3)`` (numpy f64)."""
         q = self.population_params(X)
-        wi = np.asarray(wi, dtype=np.float64)[None]
-        wo = np.asarray(wo, dtype=np.float64)[None]
+        wi, wo = (w[None] for w in unit_directions(wi, wo))
         g = Geometry.from_vectors(wi, wo)
         P = np.atleast_2d(np.asarray(X)).shape[0]
         chans = [np.broadcast_to(c, (P, wi.shape[1])) for c in self.fr(NUMPY, g, q)]
