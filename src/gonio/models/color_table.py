@@ -35,10 +35,10 @@ the 6 knots of :data:`H_KNOTS_DEG` cannot follow; their recommended CT.2 smoothn
 :attr:`default_smoothness` (``lambda``; the coarse tables use 1e-6).
 ``abc_table2c`` / ``ggx_table2c``: the fine tables indexed by the angles refracted into a clear
 coat of index :data:`COAT_INDEX` (Eq. CT.6, :func:`coat_angles`; knots: Snell's images of the
-fine tables' knots, rounded to 0.01 deg), as AxF CarPaint2 indexes its colour table: the pigment's colour follows
-the angle inside the coat, and refraction shortens the extrapolation beyond the sweeps (45as-15
-is 2.46 deg of ``theta_d'`` past the 40 deg sweep's sample at its aspecular angle, 5 deg in
-air). The lobe ``L`` stays in air.
+fine tables' knots, rounded to 0.01 deg), as AxF CarPaint2 indexes its colour table: the
+pigment's colour follows the angle inside the coat, and refraction shortens the extrapolation
+beyond the sweeps (45as-15 is 2.46 deg of ``theta_d'`` past the 40 deg sweep's sample at its
+aspecular angle, 5 deg in air). The lobe ``L`` stays in air.
 No glTF / OpenPBR target holds a colour table against angle.
 """
 
