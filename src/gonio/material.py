@@ -64,6 +64,9 @@ class Material:
     channels: str = "model_rgb"
     provenance: dict[str, Any] = field(default_factory=dict)
     source: str | None = None  # neural BRDFs: which network
+    #: the file it was read from (:func:`load_material`; not saved): where its provenance's
+    #: relative paths start
+    origin: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if isinstance(self.model, str):
@@ -233,7 +236,9 @@ def load_material(spec: str | os.PathLike[str]) -> Material:
         mat = _neural_material(source, text)
         return reciprocal_material(mat) if hash_ else mat
     path = Path(spec)
-    return Material.from_dict(read_material_json(path), str(path))
+    material = Material.from_dict(read_material_json(path), str(path))
+    material.origin = str(path)
+    return material
 
 
 def read_material_json(path: Path) -> Any:

@@ -31,6 +31,7 @@ The standard geometries (:func:`in_plane_sweeps`, :func:`capture_geometry`) live
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import logging
 import math
@@ -54,11 +55,13 @@ __all__ = [
     "CHANNEL_SPACES",
     "PAPER_THETA_L",
     "REQUIRED_COLUMNS",
+    "TABLE_SUFFIXES",
     "SampleTable",
     "capture_geometry",
     "in_plane_sweeps",
     "read_table",
     "sweep_rows",
+    "table_digest",
 ]
 
 VECTOR_COLUMNS = ("wi_x", "wi_y", "wi_z", "wo_x", "wo_y", "wo_z")
@@ -67,6 +70,7 @@ RGB_COLUMNS = ("R", "G", "B")
 REQUIRED_COLUMNS = VECTOR_COLUMNS + ANGLE_COLUMNS + RGB_COLUMNS
 OPTIONAL_COLUMNS = ("weight", "valid")
 CHANNEL_SPACES = ("camera_rgb", "srgb_linear", "xyz", "model_rgb")
+TABLE_SUFFIXES = (".csv", ".parquet", ".npz")  #: the file formats of :func:`read_table`
 UNIT_TOLERANCE = 1e-3
 HORIZON_TOLERANCE = 1e-6
 SWEEP_TOLERANCE = 0.5  # deg: theta_l this close to theta_i on every row keys a sweep
@@ -490,6 +494,16 @@ def warn_negative(origin: str, values: NDArray[np.float64], what: str) -> int:
             float(values[negative].min()),
         )
     return count
+
+
+def table_digest(table: SampleTable) -> str:
+    """A digest of a sample table's numbers (geometry, values, mask, weights), not its file."""
+    h = hashlib.sha256()
+    for a in (table.wi, table.wo, table.rgb, table.theta_l, table.mask):
+        h.update(np.ascontiguousarray(a).tobytes())
+    if table.weight is not None:
+        h.update(np.ascontiguousarray(table.weight).tobytes())
+    return h.hexdigest()[:16]
 
 
 def _colour_key(t: SampleTable) -> str:

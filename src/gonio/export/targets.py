@@ -16,6 +16,7 @@ model itself (:func:`gonio.render.export.export_material`); they need no fit.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,9 +29,11 @@ from ..errors import GonioError
 from ..material import Material, sample_material
 from ..metrics import score
 from ..models import Model
-from ..samples import SampleTable, read_table
+from ..samples import TABLE_SUFFIXES, SampleTable, read_table, table_digest
 from .brdfs import TARGET_MODELS
 from .channels import converted_note, srgb_table
+
+log = logging.getLogger("gonio")
 
 __all__ = [
     "TARGETS",
@@ -112,10 +115,39 @@ def source_table(material: Material) -> SampleTable:
     The samples are in-plane sweeps at incidences :data:`FIT_THETA_I` with the retro slice,
     every 0.5 degree, of the material itself (:func:`gonio.material.sample_material`).
     """
-    data = material.provenance.get("data") if material.provenance else None
-    if isinstance(data, str) and Path(data).is_file():
-        return read_table(data)
+    prov = material.provenance or {}
+    data = prov.get("data")
+    if isinstance(data, str) and Path(data).suffix.lower() in TABLE_SUFFIXES:
+        table = _fitted_table(material, Path(data), prov.get("data_digest"))
+        if table is not None:
+            return table
     return sample_material(material, theta_i=FIT_THETA_I, step=0.5)
+
+
+def _fitted_table(material: Material, data: Path, digest: Any) -> SampleTable | None:
+    """The table the material was fitted to: ``data`` as recorded (a relative path from the
+    material file's folder, or from the working folder for a material made in memory), else a
+    file of its name beside the material; with a recorded ``data_digest``, only one holding
+    the same numbers. ``None`` (and a warning saying why) when there is none."""
+    here = Path(material.origin).parent if material.origin else None
+    candidates = [data] if data.is_absolute() or here is None else [here / data]
+    if here is not None:
+        candidates.append(here / data.name)
+    other = None
+    for path in dict.fromkeys(candidates):
+        if path.is_file():
+            table = read_table(path)
+            if digest is None or table_digest(table) == digest:
+                return table
+            other = path
+    why = (
+        f"{other} holds other numbers than the table it was fitted to"
+        if other
+        else f"its data table {data} is not found"
+        + (f" (looked in {here})" if here is not None and not data.is_absolute() else "")
+    )
+    log.warning(f"{material.name}: {why}; the export fits the material's own samples instead")
+    return None
 
 
 def _refine(

@@ -65,7 +65,7 @@ from ..limits import check_memory
 from ..material import Material
 from ..metrics import Metric
 from ..models import Model, get_model
-from ..samples import SampleTable, read_table
+from ..samples import SampleTable, read_table, table_digest
 from .bounds import Bounds, make_bounds, parse_bounds_spec
 from .diagnostics import attach_uncertainty, data_coverage
 from .footprint import FOOTPRINT_COLUMNS, correct_table, footprint_bias, has_footprint
@@ -254,7 +254,9 @@ def fit(
 def _as_table(table: Any) -> SampleTable:
     """A sample table, read from its file when given a path; anything else: GonioError."""
     if isinstance(table, str | os.PathLike):
-        return read_table(table)
+        out = read_table(table)
+        out.meta.setdefault("path", str(table))
+        return out
     if not isinstance(table, SampleTable):
         raise GonioError(
             f"fit: table must be a SampleTable (gonio.samples.read_table) or the path of one, "
@@ -476,6 +478,7 @@ def _fit(
         channels=table.channels,
         provenance={
             "data": problem.describe_data(),
+            "data_digest": table_digest(table),
             "metric": problem.metric.name,
             "optimizer": opt,
             "cost": fun,

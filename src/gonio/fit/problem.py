@@ -242,8 +242,13 @@ class FitProblem:
         )
 
     def describe_data(self) -> str:
+        """The table's file, absolute (a material finds its data from any folder), or, for a
+        table made in memory, its source."""
         meta = self.table.meta
-        return str(meta.get("path") or meta.get("source") or "table")
+        path = meta.get("path")
+        if path and Path(path).is_file():
+            return str(Path(path).resolve())
+        return str(path or meta.get("source") or "table")
 
 
 def _check_degenerate(rgb: Array, wi: Array, wo: Array, n_params: int) -> None:

@@ -21,6 +21,7 @@ from ..atomic import atomic_write, json_default
 from ..backend import warn_once
 from ..build import build_digest
 from ..errors import GonioError
+from ..samples import table_digest
 from .schema import CAPTURE_POINTS, FULL_POINTS, SampleSpec, Subset
 
 __all__ = [
@@ -314,16 +315,6 @@ def data_fingerprint(spec: SampleSpec, kind: str, inputs: dict[str, str] | None 
     inputs = input_digests(spec, kind) if inputs is None else inputs
     settings = {k: v for k, v in spec.__dict__.items() if k != "evaluate"}
     return json_digest({"kind": kind, **settings, "inputs": inputs})
-
-
-def table_digest(table: Any) -> str:
-    """A digest of a sample table's numbers (geometry, values, mask, weights)."""
-    h = hashlib.sha256()
-    for a in (table.wi, table.wo, table.rgb, table.theta_l, table.mask):
-        h.update(np.ascontiguousarray(a).tobytes())
-    if table.weight is not None:
-        h.update(np.ascontiguousarray(table.weight).tobytes())
-    return h.hexdigest()[:16]
 
 
 def subset_table(table: Any, subset: Subset, origin: str) -> Any:
