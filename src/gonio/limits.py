@@ -6,6 +6,9 @@ Two documented limits (see ``docs/limits.md``), each overridable by an environme
   (``gonio sample``, ``gonio merl --in-plane``).
 * ``GONIO_MEMORY_MB`` (default 4096): the estimated memory of one command's main arrays
   (``gonio simulate`` images, ``gonio fit`` population x samples, generated tables).
+* ``GONIO_MAX_RENDER_SAMPLES`` (default 2^32): pixels x samples per pixel of one rendered
+  tile (``gonio render``, report and study renders; 2048^2 px at 1024 spp, about half an hour
+  on 2 cores).
 
 The estimates are simple (bytes per element times elements, before any array is made); a
 refusal is one :class:`~gonio.errors.GonioError` naming the option, the value and the limit.
@@ -20,10 +23,12 @@ from collections.abc import Sequence
 from .errors import GonioError, SampleTableError
 
 __all__ = [
+    "DEFAULT_MAX_RENDER_SAMPLES",
     "DEFAULT_MAX_SAMPLES",
     "DEFAULT_MEMORY_MB",
     "check_capture",
     "check_memory",
+    "check_render",
     "check_samples",
     "max_samples",
     "memory_budget_mb",
@@ -32,6 +37,7 @@ __all__ = [
 
 DEFAULT_MAX_SAMPLES = 5_000_000
 DEFAULT_MEMORY_MB = 4096
+DEFAULT_MAX_RENDER_SAMPLES = 2**32
 TABLE_BYTES_PER_ROW = 400  # geometry + angles + RGB + evaluation temporaries (float64)
 CAPTURE_BYTES_PER_POINT = 800  # the same, plus the cylinder points before the horizon cut
 
@@ -76,6 +82,19 @@ def check_memory(what: str, n_bytes: float) -> None:
         raise GonioError(
             f"{what}: needs about {n_bytes / 2**30:.3g} GB, over the memory budget of "
             f"{budget:g} MB (set GONIO_MEMORY_MB to raise it; see docs/limits.md)"
+        )
+
+
+def check_render(size: int, spp: int) -> None:
+    """Refuse a ``size`` x ``size`` tile at ``spp`` samples per pixel beyond
+    ``GONIO_MAX_RENDER_SAMPLES`` (default :data:`DEFAULT_MAX_RENDER_SAMPLES`)."""
+    limit = _env_number("GONIO_MAX_RENDER_SAMPLES", DEFAULT_MAX_RENDER_SAMPLES)
+    n = float(size) * size * spp
+    if n > limit:
+        raise GonioError(
+            f"--size {size} --spp {spp}: {n:.3g} samples per tile exceed the limit of "
+            f"{limit:.3g} (lower --size or --spp, or set GONIO_MAX_RENDER_SAMPLES; "
+            "see docs/limits.md)"
         )
 
 

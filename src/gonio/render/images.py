@@ -55,11 +55,16 @@ class RenderResult:
     seconds: list[float] = field(default_factory=list)
 
 
-def _spp_chunks(spp: int) -> list[int]:
-    """``spp`` as powers of two <= 1024 (largest first)."""
-    chunks = [1024] * (spp // 1024)
-    rest = spp % 1024
-    chunks += [1 << b for b in range(10, -1, -1) if rest & (1 << b)]
+#: most samples (Dr.Jit lanes) of one render pass: bounds its memory (a few bytes per lane)
+PASS_LANES = 2**26
+
+
+def _spp_chunks(spp: int, pixels: int = 1) -> list[int]:
+    """``spp`` as powers of two, largest first, none above 1024 or ``PASS_LANES / pixels``."""
+    top = max(min(1024, PASS_LANES // max(pixels, 1)), 1).bit_length() - 1
+    chunks = [1 << top] * (spp >> top)
+    rest = spp & ((1 << top) - 1)
+    chunks += [1 << b for b in range(top - 1, -1, -1) if rest & (1 << b)]
     return chunks
 
 
@@ -77,7 +82,8 @@ def render_dict(scene_dict: dict[str, Any], spp: int | None = None, seed: int = 
     scene = mi.load_dict(scene_dict)
     if spp is None:
         spp = int(scene.sensors()[0].sampler().sample_count())
-    chunks = _spp_chunks(spp)
+    film = scene.sensors()[0].film().size()
+    chunks = _spp_chunks(spp, int(film[0]) * int(film[1]))
     acc = None
     for k, n in enumerate(chunks):
         img = mi.render(scene, spp=n, seed=(seed + 65536 * k) % 2**32)

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GonioError
+from ..limits import check_render
 from . import meshes
 from .variant import use_mitsuba
 
@@ -272,6 +273,7 @@ def check_size_spp(size: int, spp: int) -> None:
         raise GonioError(f"--size {size} is out of range {SIZE_RANGE[0]}..{SIZE_RANGE[1]}")
     if not SPP_RANGE[0] <= spp <= SPP_RANGE[1]:
         raise GonioError(f"--spp {spp} is out of range {SPP_RANGE[0]}..{SPP_RANGE[1]}")
+    check_render(size, spp)
 
 
 def build_scene(
