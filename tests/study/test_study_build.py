@@ -23,12 +23,13 @@ PACKAGE = Path(gonio.__file__).resolve().parent
 def test_build_digest_follows_the_code_not_its_location(tmp_path: Path) -> None:
     copy = tmp_path / "elsewhere" / "gonio"
     shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
-    assert source_digest(copy) == build_digest()
+    here = source_digest(PACKAGE)  # build_digest() is this, taken once per process
+    assert source_digest(copy) == here
     (copy / "metrics.py").write_text((copy / "metrics.py").read_text() + "\n# edited\n")
-    assert source_digest(copy) != build_digest()
+    assert source_digest(copy) != here
     (copy / "metrics.py").unlink()
     (copy / "renamed.py").write_text((PACKAGE / "metrics.py").read_text())
-    assert source_digest(copy) != build_digest()  # same bytes under another name
+    assert source_digest(copy) != here  # same bytes under another name
 
 
 def _as_if_made_by_another_build(out: Path) -> None:
