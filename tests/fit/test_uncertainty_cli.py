@@ -86,6 +86,19 @@ def test_eval_prints_the_intervals_and_warnings(fitted) -> None:
     assert js["uncertainty"]["parameters"] == prov["uncertainty"]["parameters"]
 
 
+def test_eval_says_the_warnings_are_the_fits_and_whether_on_this_table(fitted, tmp_path) -> None:
+    table, out, _ = fitted
+    own = runner.invoke(app, ["eval", str(out), str(table)])
+    warned = [line for line in own.stderr.splitlines() if line.startswith("gonio: warning:")]
+    assert warned and all("(the fit's, on its own data) " in line for line in warned)
+    other = tmp_path / "other.csv"
+    t = read_table(table)
+    t.with_rgb(t.rgb * 1.5).write(other)
+    res = runner.invoke(app, ["eval", str(out), str(other)])
+    warned = [line for line in res.stderr.splitlines() if line.startswith("gonio: warning:")]
+    assert warned and all("(the fit's, on its own data, not this table) " in w for w in warned)
+
+
 def test_report_shows_intervals_colour_and_warnings(fitted, tmp_path) -> None:
     from gonio.report import write_report
 

@@ -104,7 +104,7 @@ def eval_command(
     print_eval_colors(colors, said)
     print_intervals(mat.provenance)
     print_coverage(mat.provenance)
-    print_warnings(mat.provenance)
+    print_warnings(mat.provenance, tbl)
 
 
 @guarded

@@ -80,7 +80,17 @@ def _interval_text(p: Mapping[str, Any]) -> str:
     return text + (" at bound" if p.get("at_bound") else "")
 
 
-def print_warnings(provenance: Mapping[str, Any]) -> None:
-    """Each warning of the fit on one line on stderr."""
+def print_warnings(provenance: Mapping[str, Any], table: Any = None) -> None:
+    """Each warning of the fit on one line on stderr. With ``table`` (``gonio eval``): the
+    warnings were made on the fit's own data, so they say so, and say when ``table`` holds
+    other numbers (its digest differs from the fit's ``data_digest``)."""
+    where = ""
+    if table is not None:
+        from ..samples import table_digest
+
+        digest = provenance.get("data_digest")
+        same = digest is not None and table_digest(table) == digest
+        where = "(the fit's, on its own data" + ("" if same else ", not this table") + ") "
     for w in provenance.get("warnings", []):
-        err_console.print(f"gonio: warning: {w}", highlight=False, soft_wrap=True, markup=False)
+        text = f"gonio: warning: {where}{w}"
+        err_console.print(text, highlight=False, soft_wrap=True, markup=False)
