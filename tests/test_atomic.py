@@ -39,3 +39,26 @@ def test_failure_keeps_the_old_file_and_leaves_no_temp(tmp_path: Path) -> None:
 def test_missing_folder_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(GonioError, match="does not exist"), atomic_write(tmp_path / "a" / "b"):
         pass
+
+
+def test_sigterm_inside_a_finaliser_still_ends_the_run_with_143() -> None:
+    """A SIGTERM whose exception lands in a ``__del__`` is only printed by Python ("Exception
+    ignored"); the guarded block still ends with SystemExit(143), never a normal exit."""
+    import gc
+    import signal
+
+    from gonio.atomic import sigterm_raises
+
+    class Finalised:
+        def __del__(self) -> None:
+            signal.raise_signal(signal.SIGTERM)  # the handler runs, and raises, in here
+
+    ran_on = []
+    with pytest.raises(SystemExit) as exc, sigterm_raises():
+        x = Finalised()
+        del x
+        gc.collect()
+        ran_on.append(True)  # the block went on: the exception was swallowed
+    assert ran_on == [True] and exc.value.code == 143
+    with sigterm_raises():  # a fresh block: nothing left over
+        pass

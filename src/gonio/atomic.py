@@ -129,12 +129,17 @@ def sigterm_raises() -> Iterator[None]:
         yield
         return
 
+    received: list[int] = []
+
     def handler(signum: int, frame: Any) -> None:
+        received.append(128 + signum)
         raise _Terminated(128 + signum)
 
     old = signal.signal(signal.SIGTERM, handler)
     try:
         yield
+        if received:  # raised where Python only prints "Exception ignored" (a finaliser)
+            raise _Terminated(received[0])
     finally:
         signal.signal(signal.SIGTERM, old)
 
