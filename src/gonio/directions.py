@@ -32,7 +32,7 @@ Array = NDArray[np.float64]
 UNIT_TOLERANCE = 1e-3
 
 #: axis label of :func:`capture_theta_r` in every plot (``gonio plot``, ``measure --plot``)
-CAPTURE_THETA_R_LABEL = "\u03b8r (deg), + away from the lamp"
+CAPTURE_THETA_R_LABEL = "\u03b8r (deg)\n+ away from the lamp"
 
 __all__ = [
     "CAPTURE_THETA_R_LABEL",

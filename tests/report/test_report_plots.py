@@ -111,7 +111,23 @@ def test_slices_one_panel_per_capture_with_measured_and_fitted(
         np.testing.assert_allclose(line.get_ydata(), expected, rtol=1e-12)
         np.testing.assert_allclose(points.get_offsets()[:, 1], cylinder_table.rgb[cap.rows, 1])
     assert axes[0].get_xlabel() == "θi (deg)"
-    assert axes[1].get_xlabel() == "θr (deg), + away from the lamp"
+    assert axes[1].get_xlabel() == "θr (deg)\n+ away from the lamp"
+
+
+def test_slices_labels_and_legend_do_not_overlap(cylinder_table: SampleTable, bmp) -> None:
+    """The walk-through's figure: the long θr label ran into its neighbour and the legend."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    long = "abc-m2-ga G: no band: chi2red 3e+04 > 10"  # a legend as wide as the walk-through's
+    fig, axes = plot_slices(cylinder_table, bmp, labels=[long])
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()  # constrained layout places everything on the first draw
+    renderer = canvas.get_renderer()
+    boxes = [ax.xaxis.label.get_window_extent(renderer) for ax in axes]
+    boxes += [leg.get_window_extent(renderer) for leg in fig.legends]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1 :]:
+            assert not a.overlaps(b), (a, b)
 
 
 def test_slices_all_channels_fr_cos_log_and_two_fits(

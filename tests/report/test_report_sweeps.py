@@ -120,5 +120,6 @@ def test_legend_is_off_the_data(bmp, cylinder_table) -> None:
         assert not any(ax.get_legend() for ax in axes)
         for ax in axes:
             panel = ax.get_window_extent()
-            assert box.x0 >= panel.x1 or box.y0 >= panel.y1, (box, panel)  # beside, not on
+            off = box.x0 >= panel.x1 or box.y0 >= panel.y1 or box.y1 <= panel.y0
+            assert off, (box, panel)  # beside, above or below, not on
         assert box.x1 <= fig.bbox.x1 + 0.5

@@ -237,7 +237,7 @@ def plot_slices(
     (:func:`gonio.report.bands.fr_band`; none on scattered rows drawn as markers).
 
     At most ``max_points`` measured points are drawn per panel (an even stride through the
-    capture). The legend sits right of the panels, off the data. Returns the figure and one
+    capture). The legend sits below the panels, off the data. Returns the figure and one
     Axes per panel (in :func:`captures` order).
     """
     if quantity not in ("fr", "fr_cos"):
@@ -291,8 +291,10 @@ def plot_slices(
                     ax.dataLim.set(limits)
         _style_panel(ax, cap, quantity, yscale)
     if axes:
-        handles, texts = axes[0].get_legend_handles_labels()
-        fig.legend(handles, texts, loc="outside right center", fontsize=8, frameon=False)
+        handles, texts = axes[0].get_legend_handles_labels()  # below: clear of every label
+        ncols = min(3, len(texts)) or 1
+        fig.legend(handles, texts, loc="outside lower center", ncols=ncols, fontsize=8,
+                   frameon=False)  # fmt: skip
     space = str(table.meta.get("channels", "model_rgb"))
     what = ", ".join(CHANNEL_NAMES[c] for c in chans)
     fig.suptitle(
