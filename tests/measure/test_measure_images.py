@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -116,3 +117,25 @@ def test_unreadable_and_missing_images(tmp_path: Path) -> None:
     bad_png.write_bytes(b"\x89PNG\r\n\x1a\n broken")
     with pytest.raises(ImageError, match=r"bad\.png"):
         read_image(bad_png)
+
+
+@pytest.mark.parametrize(
+    ("content", "needle"),
+    [
+        (b"", "not a readable TIFF, PNG, EXR or camera RAW image (empty file)"),
+        (b"junk junk", "not a readable TIFF, PNG, EXR or camera RAW image (unrecognised"),
+        (b"II*\x00garbage", "cannot read image: corrupt or truncated TIFF"),
+    ],
+)
+def test_an_unreadable_image_is_one_line(
+    tmp_path: Path, content: bytes, needle: str, caplog
+) -> None:
+    """An empty file was 'Could not find a backend ... pip install imageio[pyav]' (3 lines);
+    a corrupt TIFF also had tifffile's own log record printed before the error."""
+    p = tmp_path / "capture_1.tiff"
+    p.write_bytes(content)
+    with caplog.at_level(logging.DEBUG), pytest.raises(ImageError) as err:
+        read_image(p)
+    assert str(err.value).startswith(f"{p}: ") and needle in str(err.value)
+    assert "\n" not in str(err.value) and "pip" not in str(err.value)
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING], caplog.text

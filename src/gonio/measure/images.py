@@ -2,7 +2,9 @@
 
 Every reader returns an :class:`Image`: ``data`` of shape ``(H, W, 3)`` in the file's own
 numeric type (``uint16`` for 16-bit files, ``float32`` for EXR; grey images are broadcast to
-three channels) and ``saturation``, the value at which the sensor or file clips.
+three channels, ``meta["file_channels"]`` keeps the file's count, which ``gonio measure``
+checks) and ``saturation``, the value at which the sensor or file clips. A file that cannot
+be decoded is one :class:`ImageError` line naming it (and never a decoder's own advice).
 
 * TIFF (``.tif``, ``.tiff``): :mod:`tifffile`; EXIF exposure tags are read for
   ``exposure_ratio = "exif"``.
@@ -23,7 +25,10 @@ gamma-encoded, so their values are not proportional to radiance.
 from __future__ import annotations
 
 import io
+import logging
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -94,6 +99,8 @@ def read_image(path: str | Path, saturation: float | None = None) -> Image:
     path = Path(path)
     if not path.is_file():
         raise ImageError(f"{path}: no such image file")
+    if path.stat().st_size == 0:
+        raise ImageError(f"{path}: {_READABLE} (empty file)")
     kind = image_format(path)
     if kind == "jpeg":
         raise ImageError(
@@ -101,25 +108,46 @@ def read_image(path: str | Path, saturation: float | None = None) -> Image:
             "use the camera's RAW file or a 16-bit TIFF/PNG"
         )
     try:
-        if kind == "tiff":
-            img = _read_tiff(path)
-        elif kind == "png":
-            img = _read_png(path)
-        elif kind == "raw":
-            img = _read_raw(path)
-        elif kind == "exr":
-            img = _read_exr(path)
-        else:
-            img = _read_other(path)
+        with _quiet("tifffile"):
+            img = _READERS.get(kind, _read_other)(path)
     except GonioError:
         raise
-    except Exception as exc:  # corrupt or unsupported file
-        raise ImageError(f"{path}: cannot read image: {type(exc).__name__}: {exc}") from None
+    except Exception as exc:  # corrupt or unsupported file: one line, no decoder's advice
+        raise ImageError(f"{path}: {_unreadable(path, kind, exc)}") from None
+    img.meta["file_channels"] = 1 if img.data.ndim == 2 else int(img.data.shape[2])
     img.data = _as_rgb(img.data, path)
     img.meta["depth"] = bit_depth(img)
     if saturation is not None:
         img.saturation = float(saturation)
     return img
+
+
+_READABLE = "not a readable TIFF, PNG, EXR or camera RAW image"
+
+
+@contextmanager
+def _quiet(logger: str) -> Iterator[None]:
+    """Silence a decoder's own log records (tifffile logs a corrupt file's details as
+    errors, which the CLI would print as extra lines before gonio's one-line error)."""
+    log = logging.getLogger(logger)
+    level = log.level
+    log.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
+
+
+def _unreadable(path: Path, kind: str, exc: Exception) -> str:
+    """Why a file could not be decoded, in one line."""
+    if kind == "other":
+        with open(path, "rb") as fh:
+            head = fh.read(4).hex(" ")
+        return f"{_READABLE} (unrecognised format, first bytes {head})"
+    reason = (str(exc).strip().splitlines() or [""])[0][:200]
+    return (
+        f"cannot read image: corrupt or truncated {kind.upper()} ({type(exc).__name__}: {reason})"
+    )
 
 
 _MAGIC = (
@@ -282,6 +310,9 @@ def clipped_mask(img: Image, margin: float) -> np.ndarray:
         return np.zeros(img.shape, dtype=bool)
     level = img.saturation * (1.0 - margin)
     return (img.data >= level).any(axis=2)
+
+
+_READERS = {"tiff": _read_tiff, "png": _read_png, "raw": _read_raw, "exr": _read_exr}
 
 
 # ---------------------------------------------------------------------- writing (simulate)
