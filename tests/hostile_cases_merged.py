@@ -7,9 +7,34 @@ each file stays short); ``test_hostile_corpus.py`` runs both tables.
 
 from __future__ import annotations
 
-from hostile_cases import CAPTURE, OVERWRITE, RIG_HEAD, Case, _folder, _rig, _symlink, _text
+from collections.abc import Callable
+from pathlib import Path
+
+from hostile_cases import (
+    CAPTURE,
+    OVERWRITE,
+    RIG_HEAD,
+    Case,
+    _folder,
+    _multi,
+    _rig,
+    _symlink,
+    _text,
+)
 
 UNWRITABLE = "not writable"
+
+
+def _mono(name: str) -> Callable[[Path], None]:
+    """``name``: the red channel of ``s.tiff`` alone, a 1-channel photograph."""
+
+    def setup(d: Path) -> None:
+        import tifffile
+
+        tifffile.imwrite(d / name, tifffile.imread(d / "s.tiff")[..., 0])
+
+    return setup
+
 
 MERGED_CASES: list[Case] = [
     # ---- gonio color
@@ -160,6 +185,19 @@ MERGED_CASES: list[Case] = [
         ("plan", "bad.toml"),
         ("bad.toml", "[camera] fov_deg = 'wide'"),
         _rig("bad.toml", RIG_HEAD.replace("fov_deg = 8.5", 'fov_deg = "wide"')),
+    ),
+    # ---- gonio measure: photographs that were measured quietly or with a 3-line error
+    Case(
+        "image-sample-monochrome",
+        ("measure", "bad.toml", "-o", "m.csv"),
+        ("capture 1 (theta_l -20)", "s1.tiff", "1-channel"),
+        _multi(_mono("s1.tiff"), _rig("bad.toml", capture=CAPTURE.replace("s.tiff", "s1.tiff"))),
+    ),
+    Case(
+        "image-white-empty",
+        ("measure", "bad.toml", "-o", "m.csv"),
+        ("capture 1 (theta_l -20)", "e.tiff", "empty file"),
+        _multi(_text("e.tiff", ""), _rig("bad.toml", capture=CAPTURE.replace("w.tiff", "e.tiff"))),
     ),
     # ---- gonio export --to / --all
     Case("export-to-unknown", ("export", "mat.json", "--to", "bogus", "-o", "s.xml"), ("'bogus'",)),

@@ -214,16 +214,20 @@ def test_same_input_gives_bit_identical_tables(rng: np.random.Generator) -> None
 
 
 def test_float_exr_photographs(tmp_path: Path, write_rig) -> None:
-    """Float EXR: no clipping level unless the rig gives [camera] saturation."""
+    """Float EXR: no clipping level unless the rig gives [camera] saturation; an infinite
+    patch in the sample strip is a broken file, refused (not counted as clipped)."""
     import OpenEXR
 
     sample = lambert_image(_rig(), -40.0, 0.0, W, H, [(0, H, 0.3)]).astype(np.float32) / 1e4
     white = lambert_image(_rig(), -40.0, 0.0, W, H, [(0, H, RHO_W)]).astype(np.float32) / 1e4
-    sample[190:200, 300:310] = np.inf  # a broken patch: masked, not propagated
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     for name, data in (("s.exr", sample), ("w.exr", white)):
         OpenEXR.File(header, {"RGB": data}).write(str(tmp_path / name))
     rig = load_rig(write_rig(capture_text(-40.0, 0.0, sample="s.exr", white="w.exr")))
     res = measure_rig(rig)
     np.testing.assert_allclose(res.table.rgb, 0.3 / math.pi, rtol=1e-4)
-    assert res.captures[0].report["clipped_sample_pixels"] == 100
+    assert res.captures[0].report["clipped_sample_pixels"] == 0
+    sample[190:200, 300:310] = np.inf  # a broken patch
+    OpenEXR.File(header, {"RGB": sample}).write(str(tmp_path / "s.exr"))
+    with pytest.raises(GonioError, match=r"s\.exr: 100 NaN/inf pixel\(s\), 100 in the sample"):
+        measure_rig(rig)

@@ -46,6 +46,13 @@ from ..errors import GonioError
 from ..samples import SampleTable
 from .cylinder import ColumnGeometry, CylinderFit, fit_cylinder
 from .images import Image, ImageError, bit_depth, exif_exposure, read_image
+from .photo_checks import (
+    WHITE_CLIP_LIMIT,
+    check_photo,
+    clip_level,
+    warn_clipped,
+    white_clip_text,
+)
 from .rig import Capture, Rig
 
 __all__ = [
@@ -102,8 +109,19 @@ def measure_capture(rig: Rig, capture: Capture, *, check: bool = True) -> Captur
     Brackets are merged (:mod:`gonio.measure.hdr`); with a real lens (roll, distortion,
     vignetting or a flat field, :mod:`gonio.measure.lens`) each strip is rectified into the
     rig's ideal pinhole camera first. Both give dark-subtracted float images with NaN where
-    clipped, so the rest is the same as for a single ideal photograph.
+    clipped, so the rest is the same as for a single ideal photograph. Errors start with
+    the capture's label (number and theta_l) and name the file.
     """
+    try:
+        return _measure_capture(rig, capture, check)
+    except GonioError as exc:
+        msg = str(exc)
+        if capture.label() in msg or type(exc) not in (GonioError, ImageError):
+            raise
+        raise type(exc)(f"{capture.label()}: {msg}") from None
+
+
+def _measure_capture(rig: Rig, capture: Capture, check: bool) -> CaptureResult:
     dark = read_image(capture.dark) if capture.dark else None
     white_dark_path = capture.white_dark or capture.dark
     white_dark = read_image(white_dark_path) if white_dark_path else None
@@ -144,26 +162,38 @@ def measure_capture(rig: Rig, capture: Capture, *, check: bool = True) -> Captur
     s_data, srows = rectify(s_lin, cam, lens, srows, flat)
     w_data, wrows = rectify(w_lin, cam, lens, wrows, flat)
     rect = replace(capture, sample_rows=srows, white_rows=wrows)
-    s_img = Image(sample.path, s_data, None, sample.exposure, {"format": "rectified"})
-    w_img = Image(white.path, w_data, None, white.exposure, {"format": "rectified"})
+    # the photographs' own clipping (the resampling's NaN border is not clipping)
+    s_img = Image(
+        sample.path, s_data, None, sample.exposure, _rectified_meta(sample, s_lin, srows0)
+    )
+    w_img = Image(white.path, w_data, None, white.exposure, _rectified_meta(white, w_lin, wrows0))
     res = measure_images(rig, rect, s_img, w_img, None, None, float(ratio), check=check)
     res.report["rectified"] = {"roll_deg": lens.roll_deg, "distortion": list(lens.distortion)}
-    # clipped = NaN in the photograph's own strip (the resampling's NaN border is not clipping)
-    for key, lin, rows in (("sample", s_lin, srows0), ("white", w_lin, wrows0)):
-        res.report[f"clipped_{key}_pixels"] = int(
-            np.isnan(lin[rows[0] : rows[1]]).any(axis=2).sum()
-        )
     return res
 
 
+def _rectified_meta(img: Image, lin: np.ndarray, rows: tuple[int, int]) -> dict[str, Any]:
+    """Meta of a rectified strip: the clip mask of the photograph's own strip rows."""
+    clip = np.isnan(lin[rows[0] : rows[1]]).any(axis=2)
+    return {**img.meta, "format": "rectified", "clip": clip, "saturation": img.saturation}
+
+
 def _read_frames(rig: Rig, capture: Capture, which: str, dark: Image | None) -> Image:
-    """One photograph, or the HDR merge of a bracket (dark-subtracted, NaN where clipped)."""
-    frames = capture.frames(which)
-    if len(frames) == 1:
-        return read_image(frames[0], rig.saturation)
+    """One photograph, or the HDR merge of a bracket (dark-subtracted, NaN where clipped);
+    colour and finite in the strips measured on it (:func:`.photo_checks.check_photo`)."""
+    imgs = [read_image(p, rig.saturation) for p in capture.frames(which)]
+    for im in imgs:
+        h = im.shape[0]
+        names = ("sample", "white") if capture.same_photo else (which,)
+        strips = [
+            (n, _rows(getattr(capture, f"{n}_rows"), h, capture, f"{n}_rows", im.path))
+            for n in names
+        ]
+        check_photo(im, rig, capture, strips)
+    if len(imgs) == 1:
+        return imgs[0]
     from .hdr import merge_bracket
 
-    imgs = [read_image(p, rig.saturation) for p in frames]
     exposures = getattr(capture, f"{which}_exposures")
     if exposures is None:
         exposures = [exif_exposure(im) for im in imgs]
@@ -222,9 +252,17 @@ def measure_images(
     r_ref = capture.light_distance_mm
     s_acc = _accumulate(sample, dark, srows, geom, r_ref, rig.clip_margin)
     w_acc = _accumulate(white, white_dark, wrows, geom, r_ref, rig.clip_margin)
+    s_clip = sample.meta.get("clip", s_acc.clip)  # the photographs' own clipped pixels
+    w_clip = white.meta.get("clip", w_acc.clip)
+    n_white = int(w_clip.shape[0] * np.count_nonzero(geom.hit))
+    clip_text = None
+    if w_clip.any():
+        clip_text = white_clip_text(white, int(w_clip.sum()), n_white, rig.clip_margin)
+        if w_clip.sum() > WHITE_CLIP_LIMIT * n_white:
+            raise GonioError(f"{white.path}: {clip_text}")
 
     fit = fit_cylinder(w_acc.raw_mean_g, geom, np.arange(*wrows))
-    _check_fit(fit, rig, white.path, check)
+    _check_fit(fit, rig, white.path, check, clip_text)
 
     n_s, n_w = s_acc.count, w_acc.count
     mu_s, se_s = s_acc.mean_se()
@@ -292,8 +330,8 @@ def measure_images(
         "white_rows": list(wrows),
         "columns": int(cols.size),
         "valid": int(valid.sum()),
-        "clipped_sample_pixels": int(s_acc.clipped),
-        "clipped_white_pixels": int(w_acc.clipped),
+        "clipped_sample_pixels": int(s_clip.sum()),
+        "clipped_white_pixels": int(w_clip.sum()),
         "exposure_ratio": exposure_ratio,
         "theta_i_max_deg": float(np.max(table.theta_i)),
         "theta_r_range_deg": [float(np.min(table.theta_r)), float(np.max(table.theta_r))],
@@ -305,6 +343,10 @@ def measure_images(
     }
     if lamp_report is not None:
         report["finite_lamp"] = lamp_report
+    usable = geom.covered  # (not `lit`: a column with every pixel clipped has no wi)
+    for which, img, clip in (("sample", sample, s_clip), ("white", white, w_clip)):
+        level = clip_level(img, rig.clip_margin)
+        warn_clipped(img.path, capture, which, clip, usable, cols, level)
     return CaptureResult(
         capture, table, report, srows, wrows, s_acc.mask, w_acc.mask, s_acc.clip, w_acc.clip
     )
@@ -521,7 +563,11 @@ def _rows(
     return rows
 
 
-def _check_fit(fit: CylinderFit, rig: Rig, path: Path, check: bool) -> None:
+def _check_fit(
+    fit: CylinderFit, rig: Rig, path: Path, check: bool, clip_text: str | None = None
+) -> None:
+    """Fail when the white's profile is not the cylinder's (adding ``clip_text``, what is
+    clipped in the white, a possible cause) or not where the rig says."""
     if not check:
         return
     absurd = not (abs(fit.axis_error_px) < fit.rig_radius_px and 0.5 < fit.radius_error + 1 < 2)
@@ -529,6 +575,7 @@ def _check_fit(fit: CylinderFit, rig: Rig, path: Path, check: bool) -> None:
         raise GonioError(
             f"{path}: cylinder not found: the white's column profile does not match the "
             f"rig's prediction (relative rms {fit.rms:.3g})"
+            + (f"; also, {clip_text}" if clip_text else "")
         )
     if (
         abs(fit.axis_error_px) > rig.axis_tolerance * fit.rig_radius_px

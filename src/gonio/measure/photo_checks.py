@@ -1,0 +1,122 @@
+"""Checks of a capture's photographs before and after Eq. 7 (used by :mod:`.extract`).
+
+* A sample or white photograph must be colour (the rig's channels are R, G, B: gonio has no
+  monochrome mode) and finite in the strips it is measured on: a NaN or infinite pixel there
+  is a broken file, not a clipped one.
+* A clipped white is an error when it is more than :data:`WHITE_CLIP_LIMIT` of the white
+  strip on the cylinder (Eq. 7 divides every column by it), and named by the "cylinder not
+  found" error when there is any. Fewer clipped white pixels, and every clipped sample pixel
+  (a clipped specular peak), are dropped with a warning on the ``gonio`` logger.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from .images import Image, ImageError
+from .rig import Capture, Rig
+
+__all__ = [
+    "WHITE_CLIP_LIMIT",
+    "check_photo",
+    "clip_level",
+    "warn_clipped",
+    "white_clip_text",
+]
+
+log = logging.getLogger("gonio")
+WHITE_CLIP_LIMIT = 0.01  # fraction of the white strip's pixels on the cylinder
+
+
+def check_photo(
+    img: Image, rig: Rig, capture: Capture, strips: list[tuple[str, tuple[int, int]]]
+) -> None:
+    """Refuse a 1-channel photograph and NaN/inf pixels in the ``strips`` ``(name, rows)``
+    it is measured on; non-finite pixels elsewhere are only a warning (they are not used)."""
+    if img.meta.get("file_channels") == 1:
+        raise ImageError(
+            f"{img.path}: a 1-channel (monochrome) photograph, but the "
+            f"rig's channels ({rig.channels}) are R, G, B and gonio has no monochrome mode; "
+            "give the camera's colour (RGB or RAW) photograph"
+        )
+    if np.issubdtype(img.data.dtype, np.integer):
+        return
+    bad = ~np.isfinite(img.data).all(axis=2)
+    if not bad.any():
+        return
+    inside = [(name, rows, int(bad[rows[0] : rows[1]].sum())) for name, rows in strips]
+    inside = [s for s in inside if s[2]]
+    if inside:
+        where = ", ".join(
+            f"{n} in the {name} strip (rows {r[0]}..{r[1] - 1})" for name, r, n in inside
+        )
+        raise ImageError(
+            f"{img.path}: {sum(s[2] for s in inside)} NaN/inf pixel(s), "
+            f"{where}; a photograph's values must be finite"
+        )
+    log.warning(
+        "%s: %s: %d NaN/inf pixel(s) outside the sample and white strips (not used)",
+        capture.label(),
+        img.path,
+        int(bad.sum()),
+    )
+
+
+def clip_level(img: Image, margin: float) -> str:
+    """How an image's clipped pixels were judged, for messages."""
+    sat = img.meta.get("saturation", img.saturation)
+    if sat is None:
+        if img.meta.get("format") == "hdr-merge" or "frames" in img.meta:
+            return "clipped in every frame of the bracket"
+        return "not finite"
+    return f"at or above {sat * (1.0 - margin):g}: saturation {sat:g} less clip_margin {margin:g}"
+
+
+def white_clip_text(img: Image, clipped: int, pixels: int, margin: float) -> str:
+    """What is wrong with a clipped white strip (for an error that names ``img.path``)."""
+    return (
+        f"the white strip is clipped in {clipped} of its "
+        f"{pixels} pixels on the cylinder ({clip_level(img, margin)}); lower the exposure "
+        "of the white (or give it an HDR bracket)"
+    )
+
+
+def warn_clipped(
+    path: Path,
+    capture: Capture,
+    which: str,
+    clip: np.ndarray,
+    usable: np.ndarray,
+    kept: np.ndarray,
+    level: str,
+) -> None:
+    """Warn that clipped pixels of a strip were dropped: ``clip`` (rows, W) the strip's clipped
+    pixels, ``usable`` (W,) the columns that could be measured, ``kept`` the table's columns."""
+    cols = clip.any(axis=0) & usable
+    n = int(clip[:, cols].sum())
+    if not n:
+        return
+    lost = int(np.count_nonzero(cols & ~np.isin(np.arange(cols.size), kept)))
+    if which == "sample":
+        effect = (
+            "the fit will miss the specular peak there; lower the exposure or photograph the "
+            "sample as an HDR bracket (sample = [...] with sample_exposures, docs/rig.md)"
+        )
+    else:
+        effect = "Eq. 7 is biased in the columns kept; lower the exposure of the white"
+    partly = int(cols.sum()) - lost
+    log.warning(
+        "%s: %s: %d clipped %s pixel(s) (%s) dropped: %d column(s) lost from the table, %d "
+        "averaged over their unclipped rows only; %s",
+        capture.label(),
+        path,
+        n,
+        which,
+        level,
+        lost,
+        partly,
+        effect,
+    )

@@ -1,0 +1,133 @@
+"""Photographs that must not be measured quietly: monochrome, NaN/inf, an overexposed
+white; the warning for a clipped specular peak; errors that name the capture."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tifffile
+from measure_helpers import capture_text, lambert_image
+from typer.testing import CliRunner
+
+from gonio.cli.main import app
+from gonio.errors import GonioError
+from gonio.measure.extract import measure_images, measure_rig
+from gonio.measure.images import Image, ImageError, write_tiff16
+from gonio.measure.rig import Capture, Rig, load_rig
+
+W, H = 600, 400
+RHO_W = 0.7866
+ROWS = {"sample_rows": [40, 110], "white_rows": [290, 360]}
+
+
+def _rig() -> Rig:
+    return Rig.paper(white_reflectance=(RHO_W,) * 3)
+
+
+def _photo(theta: float = -20.0, rho_s: float = 0.3) -> np.ndarray:
+    """Sample strip (rows < 200) above the white, as counts (H, W, 3)."""
+    return lambert_image(_rig(), theta, 0.0, W, H, [(0, 200, rho_s), (200, H, RHO_W)])
+
+
+def _image(data: np.ndarray, saturation: float = 65535.0) -> Image:
+    return Image(Path("p.tiff"), np.round(data).clip(0, 65535).astype(np.uint16), saturation)
+
+
+def _capture(theta: float = -20.0) -> Capture:
+    p = Path("p.tiff")
+    return Capture(0, theta, 0.0, 1000.0, p, p, sample_rows=(40, 110), white_rows=(290, 360))
+
+
+def _files(tmp_path: Path, write_rig, data: np.ndarray, theta: float = -20.0) -> Rig:
+    tifffile.imwrite(tmp_path / "p.tiff", data, photometric="rgb" if data.ndim == 3 else None)
+    return load_rig(write_rig(capture_text(theta, 0.0, sample="p.tiff", **ROWS)))
+
+
+def test_a_monochrome_photograph_is_refused(tmp_path: Path, write_rig) -> None:
+    """The red channel alone was read as grey (R = G = B): gonio has no monochrome mode."""
+    rgb = _photo()
+    rgb[:200] *= np.array([1.0, 0.7, 0.3])  # a coloured sample over the grey white
+    rgb = np.round(rgb).astype(np.uint16)
+    rig = _files(tmp_path, write_rig, rgb[..., 0])
+    with pytest.raises(ImageError, match=r"capture 1 \(theta_l -20\): .*p\.tiff: a 1-channel"):
+        measure_rig(rig)
+    tifffile.imwrite(tmp_path / "p.tiff", rgb, photometric="rgb")
+    fr = measure_rig(rig).table.rgb
+    np.testing.assert_allclose(np.median(fr, axis=0) / np.median(fr[:, 0]), [1, 0.7, 0.3], 2e-3)
+
+
+def test_nan_pixels_are_refused_not_counted_as_clipped(tmp_path: Path, write_rig, caplog) -> None:
+    data = _photo().astype(np.float32)
+    data[50:60, 100:200] = np.nan  # in the sample strip
+    data[300:305, 100:200] = np.inf  # in the white strip
+    rig = _files(tmp_path, write_rig, data)
+    with pytest.raises(ImageError, match=r"p\.tiff: 1500 NaN/inf .* 1000 in the sample strip"):
+        measure_rig(rig)
+    data = _photo().astype(np.float32)
+    data[150:160, 100:200] = np.nan  # between the strips: not used
+    rig = _files(tmp_path, write_rig, data)
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        res = measure_rig(rig)
+    assert res.captures[0].report["clipped_sample_pixels"] == 0
+    assert "1000 NaN/inf pixel(s) outside the sample and white strips" in caplog.text
+
+
+def test_an_overexposed_white_is_called_clipped(caplog) -> None:
+    """28 % of the white at full scale was 'cylinder not found (relative rms 0.7)'."""
+    cap = _capture()
+    over = _image(_photo() * 3.0)
+    for img in (over, _image(np.full((H, W, 3), 65535.0)), _image(_photo(), saturation=10.0)):
+        with pytest.raises(GonioError, match=r"p\.tiff: the white strip is clipped in \d+ of"):
+            measure_images(_rig(), cap, img, img)
+    with pytest.raises(GonioError, match=r"at or above 9\.8: saturation 10 .*lower the exposure"):
+        measure_images(_rig(), cap, img, img)
+    # a few clipped pixels: measured with a warning; with a white that is not the cylinder's,
+    # "cylinder not found" also names them
+    data = _photo()
+    data[300:302, 290:300] = 65535.0
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        res = measure_images(_rig(), cap, _image(data), _image(data))
+    assert res.report["clipped_white_pixels"] == 20
+    assert "20 clipped white pixel(s)" in caplog.text
+    data[200:] = 20000.0
+    data[300:302, 290:300] = 65535.0
+    with pytest.raises(GonioError, match=r"cylinder not found: .*; also, the white strip is"):
+        measure_images(_rig(), cap, _image(data), _image(data))
+
+
+def test_a_clipped_highlight_warns(caplog) -> None:
+    """Clipped sample columns were dropped with only a count in the table's meta."""
+    cap = _capture()
+    data = _photo()
+    data[40:110, 250:260] = 65535.0  # every row of 10 columns: lost
+    data[40:45, 270:280] = 65535.0  # 5 rows of 10 more: averaged over the others
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        res = measure_images(_rig(), cap, _image(data), _image(data))
+    assert 250 not in res.table.extra["column"] and 275 in res.table.extra["column"]
+    (msg,) = [r.getMessage() for r in caplog.records]
+    assert msg.startswith("capture 1 (theta_l -20): p.tiff: 750 clipped sample pixel(s)")
+    assert "10 column(s) lost from the table, 10 averaged over their unclipped rows" in msg
+    assert "miss the specular peak" in msg and "HDR bracket" in msg
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        measure_images(_rig(), cap, _image(_photo()), _image(_photo()))
+    assert not caplog.records
+
+
+def test_unreadable_image_in_measure_names_file_and_capture(tmp_path: Path, write_rig) -> None:
+    """One line on stderr (tifffile's own log record is not printed) with the capture."""
+    good = _photo()
+    write_tiff16(tmp_path / "a.tiff", good)
+    (tmp_path / "b.tiff").write_bytes(b"II*\x00garbage")
+    caps = capture_text(-20.0, 0.0, sample="a.tiff", **ROWS)
+    caps += capture_text(-30.0, 0.0, sample="b.tiff", **ROWS)
+    rig = write_rig(caps)
+    r = CliRunner().invoke(app, ["measure", str(rig), "-o", str(tmp_path / "t.csv")])
+    assert r.exit_code == 2
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert "capture 2 (theta_l -30): " in lines[0] and "b.tiff: cannot read image" in lines[0]
+    assert not (tmp_path / "t.csv").exists()
