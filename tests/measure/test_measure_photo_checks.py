@@ -131,3 +131,14 @@ def test_unreadable_image_in_measure_names_file_and_capture(tmp_path: Path, writ
     assert len(lines) == 1, r.stderr
     assert "capture 2 (theta_l -30): " in lines[0] and "b.tiff: cannot read image" in lines[0]
     assert not (tmp_path / "t.csv").exists()
+
+
+def test_cylinder_not_found_names_the_capture(tmp_path: Path, write_rig) -> None:
+    """A capture pointing at another capture's photograph (as gonio plan -o wrote them) was
+    blamed on the file alone, with no capture number."""
+    write_tiff16(tmp_path / "a.tiff", _photo())
+    caps = capture_text(-20.0, 0.0, sample="a.tiff", **ROWS)
+    caps += capture_text(-99.96, 0.0, sample="a.tiff", **ROWS)
+    rig = load_rig(write_rig(caps))
+    with pytest.raises(GonioError, match=r"^capture 2 \(theta_l -99\.96\): .*a\.tiff: cylinder"):
+        measure_rig(rig)

@@ -95,3 +95,67 @@ def test_plan_cli_json_plot_and_bad_input(tmp_path: Path) -> None:
         res = runner.invoke(app, ["plan", str(rig_path), *args])
         assert res.exit_code == 2 and "gonio: error:" in res.output, res.output
         assert not (tmp_path / "c.jpg").exists()
+
+
+def _named_rig(tmp_path: Path, names: list[str | list[str]], **extra: object) -> Rig:
+    caps = tuple(
+        Capture(
+            i,
+            t,
+            4.6 if t == 0 else 0.0,
+            1000.0,
+            tmp_path / (n[0] if isinstance(n, list) else n),
+            tmp_path / (n[0] if isinstance(n, list) else n),
+            sample_frames=tuple(tmp_path / f for f in n) if isinstance(n, list) else (),
+            **extra,  # type: ignore[arg-type]
+        )
+        for i, (t, n) in enumerate(zip((0.0, -20.0, -30.0, -40.0), names, strict=False))
+    )
+    return Rig.paper(caps)
+
+
+def test_proposed_captures_get_photographs_of_their_own(tmp_path: Path) -> None:
+    """They pointed at capture 1's photographs (capture_0.tiff), which then failed to measure
+    as 'cylinder not found' blaming capture_0.tiff."""
+    rig = _named_rig(tmp_path, [f"capture_{i}.tiff" for i in range(4)])
+    plan = plan_rig(rig, E2194, 600, 400)
+    new = with_proposals(rig, plan).captures[4:]
+    assert [c.sample.name for c in new] == [f"capture_{i}.tiff" for i in range(4, 9)]
+    assert all(c.same_photo and c.sample_rows == rig.captures[0].sample_rows for c in new)
+    (tmp_path / "IMG_0110.tif").write_bytes(b"")  # on disk already: skipped
+    rig = _named_rig(tmp_path, ["IMG_0107.tif", "IMG_0108.tif", "IMG_0109.tif"])
+    names = [c.sample.name for c in with_proposals(rig, plan).captures[3:]]
+    assert names[:2] == ["IMG_0111.tif", "IMG_0112.tif"]
+    rig = _named_rig(tmp_path, [["gold_a.tiff", "gold_b.tiff"]], sample_exposures=(1.0, 16.0))
+    first = with_proposals(rig, plan).captures[1]
+    assert [f.name for f in first.sample_frames] == ["gold_a_capture2.tiff", "gold_b_capture2.tiff"]
+    assert first.sample_exposures == (1.0, 16.0)
+
+
+def test_plan_output_says_what_to_photograph_and_measure_names_the_capture(
+    tmp_path: Path,
+) -> None:
+    from gonio.measure.rig import rig_to_toml
+
+    strips = {"sample_rows": (90, 180), "white_rows": (220, 310)}
+    rig = _named_rig(tmp_path, [f"capture_{i}.tiff" for i in range(4)], **strips)
+    for c in rig.captures:
+        c.sample.write_bytes(b"II*\x00")  # present (plan does not read them with --size)
+    (tmp_path / "rig.toml").write_text(rig_to_toml(rig, tmp_path))
+    out = tmp_path / "more.toml"
+    runner = CliRunner()
+    res = runner.invoke(
+        app, ["plan", str(tmp_path / "rig.toml"), "--size", "600x400", "-o", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    text = out.read_text()
+    assert (
+        "# proposed by gonio plan for 45as-15: to be photographed at theta_l_deg = -99.96 into "
+        "capture_4.tiff (not taken yet)\n[[capture]]\ntheta_l_deg = -99.96\n"
+    ) in text
+    assert text.count("# proposed by gonio plan") == 5
+    more = load_rig(out, check_files=False)
+    assert [c.sample.name for c in more.captures] == [f"capture_{i}.tiff" for i in range(9)]
+    res = runner.invoke(app, ["measure", str(out), "-o", str(tmp_path / "m.csv")])
+    assert res.exit_code == 2
+    assert "[[capture]] #5 sample: image file" in res.stderr and "capture_4.tiff" in res.stderr

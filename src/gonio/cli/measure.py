@@ -317,8 +317,8 @@ def plan_command(
     """Coverage per capture, the multi-angle geometries measured, and lamp angles to add."""
     from ..atomic import atomic_write, check_outputs
     from ..color.geometry import parse_geometries
-    from ..measure.plan import plan_rig, plot_coverage, with_proposals
-    from ..measure.rig import load_rig, rig_to_toml
+    from ..measure.plan import plan_rig, plot_coverage, proposals_toml
+    from ..measure.rig import load_rig
     from ..measure.simulate import rig_inputs
 
     for p, suffix in ((plot, ".png"), (output, ".toml")):
@@ -331,7 +331,7 @@ def plan_command(
     if plot is not None:
         plot_coverage(plan, plot)
     if output is not None:
-        text = rig_to_toml(with_proposals(rig_obj, plan), output.parent.resolve())
+        text = proposals_toml(rig_obj, plan, output.parent.resolve())
         with atomic_write(output, "w") as fh:
             fh.write(text)
     if json_out:

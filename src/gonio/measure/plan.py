@@ -27,6 +27,8 @@ same half-width (``tests/measure/test_measure_ellipse.py``).
 from __future__ import annotations
 
 import math
+import os
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -38,7 +40,7 @@ from ..directions import half_diff_from_vectors, in_plane_angles
 from ..errors import GonioError
 from ..limits import CAPTURE_BYTES_PER_POINT, check_memory, check_samples
 from .cylinder import pixel_geometry
-from .rig import THETA_L_MAX, Capture, Rig
+from .rig import THETA_L_MAX, Capture, Rig, rig_to_toml
 
 __all__ = ["CapturePlan", "RigPlan", "grazing_gain", "plan_rig", "sweep"]
 
@@ -258,11 +260,94 @@ def plan_rig(
 
 
 def with_proposals(rig: Rig, plan: RigPlan) -> Rig:
-    """The rig with one extra capture per reachable proposed lamp angle."""
+    """The rig with one extra capture per reachable proposed lamp angle: capture 1's settings
+    (rows, exposures, dark frames) and photographs of its own still to be taken, named as
+    the rig's files are (``capture_3.tiff`` -> ``capture_4.tiff``; :func:`proposed_files`)."""
     caps = list(rig.captures)
+    taken = {f for c in caps for f in _capture_files(c)}
     for t in sorted({t for t in plan.proposals.values() if t is not None}):
-        caps.append(replace(caps[0], index=len(caps), theta_l_deg=t, phi_l_deg=0.0))
+        ref = caps[0]
+        files = {}
+        for which in ("sample",) if ref.same_photo else ("sample", "white"):
+            names = proposed_files([c.frames(which) for c in caps], len(caps), taken)
+            taken.update(names)
+            files[which] = names[0]
+            files[f"{which}_frames"] = names if len(names) > 1 else ()
+        if ref.same_photo:
+            files["white"], files["white_frames"] = files["sample"], files["sample_frames"]
+        new = replace(ref, index=len(caps), theta_l_deg=t, phi_l_deg=0.0, **files)
+        caps.append(new)
     return rig.with_changes(captures=tuple(caps))
+
+
+def _capture_files(c: Capture) -> tuple[Path, ...]:
+    """A capture's photographs (sample and white, brackets' frames), each once."""
+    return tuple(dict.fromkeys((*c.frames("sample"), *c.frames("white"))))
+
+
+_NUMBERED = re.compile(r"^(.*?)(\d+)(\D*)$")
+
+
+def proposed_files(
+    existing: list[tuple[Path, ...]], index: int, taken: set[Path]
+) -> tuple[Path, ...]:
+    """New file names for capture ``index`` (0-based), one per frame of the first capture's
+    ``existing`` files (one tuple per capture): the rig's numbering continued past its
+    largest number when all its names are one prefix, a number and one suffix
+    (``IMG_0107.tif`` -> ``IMG_0108.tif``), else
+    ``<name>_capture<index + 1>``; never a name in ``taken`` or already on disk."""
+    matches = [(_NUMBERED.match(f.stem), f) for fs in existing for f in fs]
+    numbered = [(int(m[2]), f) for m, f in matches if m]
+    if len(numbered) < len(matches) or len({(m[1], m[3], f.suffix) for m, f in matches if m}) > 1:
+        numbered = []  # not one numbered pattern: name after the first file instead
+    out: list[Path] = []
+    for frame in existing[0]:
+        if numbered:
+            top, ref = max(numbered)
+            m = _NUMBERED.match(ref.stem)
+            assert m is not None
+            width = len(m[2]) if m[2].startswith("0") else 1
+            n = top + 1
+            while True:
+                cand = ref.with_name(f"{m[1]}{n:0{width}d}{m[3]}{ref.suffix}")
+                if cand not in taken and not cand.exists():
+                    break
+                n += 1
+            numbered.append((n, cand))
+        else:
+            k = 0
+            while True:
+                extra = f"_{k}" if k else ""
+                cand = frame.with_name(f"{frame.stem}_capture{index + 1}{extra}{frame.suffix}")
+                if cand not in taken and cand not in out and not cand.exists():
+                    break
+                k += 1
+        out.append(cand)
+    return tuple(out)
+
+
+def proposals_toml(rig: Rig, plan: RigPlan, relative_to: Path) -> str:
+    """TOML text of :func:`with_proposals`, each new ``[[capture]]`` after a comment that says
+    which geometries it is for and that its photographs are still to be taken."""
+    full = with_proposals(rig, plan)
+    head, *blocks = rig_to_toml(full, relative_to).split("\n[[capture]]\n")
+    out = head
+    for k, block in enumerate(blocks):
+        note = ""
+        if k >= len(rig.captures):
+            c = full.captures[k]
+            names = " ".join(sorted(n for n, t in plan.proposals.items() if t == c.theta_l_deg))
+            files = ", ".join(_rel(f, relative_to) for f in _capture_files(c))
+            note = (
+                f"# proposed by gonio plan for {names}: to be photographed at theta_l_deg = "
+                f"{c.theta_l_deg:g} into {files} (not taken yet)\n"
+            )
+        out += "\n" + note + "[[capture]]\n" + block
+    return out
+
+
+def _rel(p: Path, folder: Path) -> str:
+    return os.path.relpath(p, folder).replace(os.sep, "/")
 
 
 def plot_coverage(plan: RigPlan, path: str | Path) -> Path:
