@@ -124,6 +124,30 @@ def test_color_reference_gives_de00_and_pass_fail(tmp_path: Path) -> None:
     assert bad.exit_code == 2 and "is not one geometry" in bad.stderr
 
 
+@pytest.mark.parametrize(
+    ("tolerance", "message"),
+    [
+        ("dE00=1;45as11:dE00=5", "geometry '45as11' is not in --geometry (45as-15, 45as15,"),
+        ("dE00=1,dE00=3", "dE00 is given twice"),
+        ("dE00=1;dE00=3", "dE00 is given twice"),
+        ("45as15:dE00=1,dL=1,dL=2", "dL is given twice for 45as15"),
+        ("45as15:dE00=1;45AS15.0:dE00=2", "geometry 45as15 is given twice"),
+    ],
+)
+def test_tolerance_typos_repeats_and_no_reference_are_errors(
+    tmp_path: Path, tolerance: str, message: str
+) -> None:
+    out = tmp_path / "c.csv"
+    args = ["color", "nbrdf:pearl-paint", "--reference", "nbrdf:blue-metallic-paint"]
+    res = runner.invoke(app, [*args, "--tolerance", tolerance, "-o", str(out)])
+    assert res.exit_code == 2, res.output
+    assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+    res = runner.invoke(app, ["color", "nbrdf:pearl-paint", "--tolerance", "1", "-o", str(out)])
+    assert res.exit_code == 2 and "--tolerance applies only with --reference" in res.stderr
+    assert not out.exists()
+
+
 def test_color_instrument_files_and_cylinder_reference(tmp_path: Path) -> None:
     doc = _json(
         runner.invoke(

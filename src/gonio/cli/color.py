@@ -18,10 +18,11 @@ GEOMETRY_HELP = "astm-e2194, astm-e2539, din6175-2 or a list such as 45as15,45as
 CHAR_HELP = "Camera RGB -> XYZ: nikon-d200, a sensitivity file, chart.toml or matrix.json."
 
 
-def _tolerance(text: str | None) -> dict[str, float]:
+def _tolerance(text: str | None, geos: Sequence[Any] = ()) -> dict[str, float]:
     """``"1.0"`` (ΔE00) or ``"dE00=1,dL=0.8,dC=0.6,dH=0.5"`` -> limits per quantity; with
     per-geometry limits after ``;``: ``"dE00=1; 45as15:dE00=2,dL=1.5"`` (key ``"by_geometry"``,
-    each geometry's limits replacing the common ones it names)."""
+    each geometry's limits replacing the common ones it names). A per-geometry limit must name
+    one of ``geos`` (the ``--geometry`` set), and no quantity or geometry may be given twice."""
     from ..color import parse_geometries
     from ..errors import GonioError
 
@@ -34,6 +35,7 @@ def _tolerance(text: str | None) -> dict[str, float]:
         by_geo = [p for p in parts if ":" in p]
     out: dict[str, Any] = _limits(common) if common else {"dE00": 1.0}
     per: dict[str, dict[str, float]] = {}
+    names = [g.name for g in geos]
     for part in by_geo:
         geo, _, lims = part.partition(":")
         try:
@@ -42,13 +44,19 @@ def _tolerance(text: str | None) -> dict[str, float]:
             raise GonioError(
                 f"--tolerance: {geo.strip()!r} is not one geometry (e.g. 45as15)"
             ) from None
-        per[g.name] = {**out, **_limits(lims)}
+        if names and g.name not in names:
+            raise GonioError(
+                f"--tolerance: geometry {geo.strip()!r} is not in --geometry ({', '.join(names)})"
+            )
+        if g.name in per:
+            raise GonioError(f"--tolerance: geometry {g.name} is given twice")
+        per[g.name] = {**out, **_limits(lims, f" for {g.name}")}
     if per:
         out["by_geometry"] = per
     return out
 
 
-def _limits(text: str) -> dict[str, float]:
+def _limits(text: str, where: str = "") -> dict[str, float]:
     from ..errors import GonioError
 
     out: dict[str, float] = {}
@@ -59,6 +67,8 @@ def _limits(text: str) -> dict[str, float]:
         key = key.strip()
         if key not in ("dE00", "dL", "dC", "dH"):
             raise GonioError(f"--tolerance: unknown quantity {key!r} (dE00, dL, dC, dH)")
+        if key in out:
+            raise GonioError(f"--tolerance: {key} is given twice{where}")
         try:
             out[key] = float(val)
         except ValueError:
@@ -94,8 +104,8 @@ def color_command(
     tolerance: str | None = typer.Option(
         None,
         "--tolerance",
-        help="Pass/fail: 1.0 (ΔE00, default), dE00=1,dL=..,dC=..,dH=.., per geometry "
-        "'dE00=1; 45as15:dE00=2'",
+        help="Pass/fail against --reference: 1.0 (ΔE00, default), dE00=1,dL=..,dC=..,dH=.., "
+        "per geometry of --geometry 'dE00=1; 45as15:dE00=2' (each key once)",
     ),
     characterisation: str | None = typer.Option(None, "--characterisation", help=CHAR_HELP),
     table_tolerance: float = typer.Option(
@@ -131,7 +141,9 @@ def color_command(
         observer_name(observer)
     if illuminant is not None:
         _check_illuminant(illuminant)
-    limits = _tolerance(tolerance) if reference or tolerance else {}
+    if tolerance is not None and not reference:
+        raise GonioError("--tolerance applies only with --reference (pass/fail against it)")
+    limits = _tolerance(tolerance, geos) if reference else {}
     if not (math.isfinite(table_tolerance) and table_tolerance > 0):
         raise GonioError(f"--table-tolerance {table_tolerance}: must be a finite number > 0")
     _check_output(output, (".csv", ".cxf"), "colours")
