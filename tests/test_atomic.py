@@ -39,3 +39,15 @@ def test_failure_keeps_the_old_file_and_leaves_no_temp(tmp_path: Path) -> None:
 def test_missing_folder_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(GonioError, match="does not exist"), atomic_write(tmp_path / "a" / "b"):
         pass
+
+
+def test_pending_outputs_names_what_the_transaction_will_write(tmp_path: Path) -> None:
+    from gonio.atomic import pending_outputs, transaction
+
+    assert pending_outputs() == {}
+    with transaction():
+        with atomic_write(tmp_path / "a.txt") as fh:
+            fh.write("a")
+        ((tmp, final),) = pending_outputs().items()
+        assert final == tmp_path / "a.txt" and tmp.is_file() and not final.exists()
+    assert pending_outputs() == {} and (tmp_path / "a.txt").read_text() == "a"

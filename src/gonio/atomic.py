@@ -33,6 +33,7 @@ __all__ = [
     "check_outputs",
     "json_default",
     "outside_transaction",
+    "pending_outputs",
     "removing_new_files",
     "sigterm_raises",
     "table_files",
@@ -89,6 +90,13 @@ def transaction() -> Iterator[None]:
     finally:
         _ACTIVE.reset(token)
     tx.commit()
+
+
+def pending_outputs() -> dict[Path, Path]:
+    """The current transaction's prepared writes: temporary file -> the output it becomes
+    when the transaction commits (empty outside a transaction)."""
+    tx = _ACTIVE.get()
+    return {Path(tmp): final for tmp, final in tx.pending} if tx is not None else {}
 
 
 @contextlib.contextmanager

@@ -109,15 +109,22 @@ def test_cli_export_to_gltf_prints_the_fidelity(tmp_path: Path) -> None:
     out = tmp_path / "s.xml"
     res = runner.invoke(app, ["export", str(src), "--to", "mitsuba", "-o", str(out), "--json"])
     assert json.loads(res.stdout)["target"] == "mitsuba" and out.is_file()
+    assert "and beside it its scene assets gonio-sky-v1.exr" in " ".join(res.stderr.split())
 
 
 def test_cli_export_all_writes_a_summary(tmp_path: Path) -> None:
     src = _small(tmp_path)
+    before = {p.name for p in tmp_path.iterdir()}
     res = runner.invoke(app, ["export", str(src), "--all", "-o", str(tmp_path), "--size", "32"])
     assert res.exit_code == 0, res.output
     rows = json.loads((tmp_path / "export-summary.json").read_text())
     assert [r["target"] for r in rows] == list(TARGETS)
     assert all(Path(r["file"]).is_file() for r in rows)
+    # the count is every file written: the exports and the scene asset beside the scenes
+    new = {p.name for p in tmp_path.iterdir()} - before - {"export-summary.json", "index.html"}
+    assert "gonio-sky-v1.exr" in new
+    said = " ".join(res.stderr.split())
+    assert f"wrote {len(new)} files ({len(rows)} exports and scene assets gonio-sky-v1.exr)" in said
     assert set(rows[0]["dE00"]) == {"45as-15", "45as15", "45as25", "45as45", "45as75", "45as110"}
     page = (tmp_path / "index.html").read_text()
     assert "Fidelity of each target" in page and "gonio-viewer" in page
@@ -133,6 +140,10 @@ def test_cli_export_refuses_bad_targets(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "--to" in res.output
     res = runner.invoke(app, ["export", str(src), "--all", "-o", str(tmp_path / "nope")])
     assert res.exit_code == 2 and "not a folder" in res.output
+    before = sorted(tmp_path.iterdir())
+    res = runner.invoke(app, ["export", str(src), "--to", "gltf", "--all", "-o", str(tmp_path)])
+    assert res.exit_code == 2 and "--to gltf and --all conflict" in res.stderr
+    assert sorted(tmp_path.iterdir()) == before
 
 
 def test_export_all_removes_its_files_when_a_target_fails(tmp_path: Path, monkeypatch) -> None:

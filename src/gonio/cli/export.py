@@ -76,13 +76,16 @@ def export_command(
     output: Path = typer.Option(
         ..., "-o", "--output", help="File to write (with --all: an existing folder)."
     ),
-    to: str = typer.Option(
+    to: str | None = typer.Option(
         None,
         "--to",
-        help="gltf, openpbr, usd, mitsuba-native, mitsuba (gonio plugin scene) or brdf.",
+        help="gltf, openpbr, usd, mitsuba-native, mitsuba (gonio plugin scene) or brdf "
+        "(not with --all).",
     ),
     all_targets: bool = typer.Option(
-        False, "--all", help="Every target, export-summary.json and an index.html report."
+        False,
+        "--all",
+        help="Every target, export-summary.json and an index.html report (not with --to).",
     ),
     scene: str = typer.Option("sphere", "--scene", help="Scene of the gonio-plugin export."),
     spp: int = typer.Option(64, "--spp", help="Samples per pixel written into the scene."),
@@ -107,6 +110,8 @@ def export_command(
     from ..export.channels import with_characterisation
     from ..material import load_material
 
+    if all_targets and to is not None:
+        raise GonioError(f"--to {to} and --all conflict: --all writes every target; give one")
     if all_targets and not output.is_dir():
         raise GonioError(f"{output}: not a folder (--all writes every target into a folder)")
     planned = [output / "export-summary.json", output / "index.html"] if all_targets else [output]
@@ -122,12 +127,37 @@ def export_command(
     options = {"scene": scene, "spp": spp, "size": size}
     if target == "brdf":
         options = {}
+    before = _stamps(output.parent)
     result = export_to(mat, target, output, seed=seed, scene=options, film=film)
+    assets = _written(output.parent, before, {result.path.name})
     if json_out:
         print_json(result.row())
     else:
         _print_result(result)
-    err_console.print(f"wrote {result.path}", highlight=False)
+    beside = f" and beside it its scene assets {', '.join(assets)}" if assets else ""
+    err_console.print(f"wrote {result.path}{beside}", highlight=False)
+
+
+def _stamps(folder: Path) -> dict[str, tuple[int, int]]:
+    """Modification time and size of each file in ``folder``."""
+    if not folder.is_dir():
+        return {}
+    return {
+        p.name: (p.stat().st_mtime_ns, p.stat().st_size) for p in folder.iterdir() if p.is_file()
+    }
+
+
+def _written(folder: Path, before: dict[str, tuple[int, int]], exports: set[str]) -> list[str]:
+    """Names of the files other than ``exports`` this command writes into ``folder`` (the
+    scene assets, an environment map or meshes, copied beside a scene): those that appeared
+    or changed since ``before`` and those waiting for the command's transaction to end."""
+    from ..atomic import pending_outputs
+
+    pending = pending_outputs()
+    tmp = {p.name for p in pending if p.parent.resolve() == folder.resolve()}
+    later = {f.name for f in pending.values() if f.parent.resolve() == folder.resolve()}
+    changed = {n for n, st in _stamps(folder).items() if before.get(n) != st} - tmp
+    return sorted((changed | later) - exports)
 
 
 def _export_all(
@@ -139,7 +169,9 @@ def _export_all(
     from ..report.export_page import write_export_report
 
     skipped = unsupported_targets(mat)
+    before = _stamps(output)
     results = export_all(mat, output, seed=seed, scene=scene, film=film)
+    assets = _written(output, before, {r.path.name for r in results})
     rows = [r.row() for r in results]
     rows += [  # the targets that cannot hold the model: named, with why, not written
         {"target": name, "title": TARGETS[name].title, "file": None, "skipped": why}
@@ -158,7 +190,10 @@ def _export_all(
         for name, why in skipped.items():
             console.print(f"{TARGETS[name].title}: not exported: {why}", highlight=False)
     page = write_export_report(mat, results, output, skipped=skipped)
-    err_console.print(f"wrote {len(results)} files, {summary} and {page}", highlight=False)
+    detail = f" ({len(results)} exports and scene assets {', '.join(assets)})" if assets else ""
+    err_console.print(
+        f"wrote {len(results) + len(assets)} files{detail}, {summary} and {page}", highlight=False
+    )
 
 
 def register(app: typer.Typer) -> None:
