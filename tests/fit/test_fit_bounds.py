@@ -52,6 +52,27 @@ def test_bad_bounds(spec, match: str) -> None:
         make_bounds(ABC, spec)
 
 
+def test_a_parameter_bounded_twice_is_refused(tmp_path) -> None:
+    """``"B=10:1e6,B=20:30"`` took the last silently; so did a JSON file naming B twice, and
+    a mapping bounding ``kd`` and its channel ``kd_r``."""
+    with pytest.raises(GonioError, match="bounds: B is given twice in 'B=10:1e6,B=20:30'"):
+        make_bounds(ABC, "B=10:1e6,B=20:30")
+    with pytest.raises(GonioError, match="B is given twice"):
+        make_bounds(ABC, "merl,B=10:1e6,B=20:30")
+    (tmp_path / "b.json").write_text('{"B": [10, 1e6], "C": [0.1, 2], "B": [20, 30]}')
+    with pytest.raises(GonioError, match=r"b\.json: bounds of B are given twice"):
+        make_bounds(ABC, str(tmp_path / "b.json"))
+    (tmp_path / "b.toml").write_text("B = [10, 1e6]\nB = [20, 30]\n")
+    with pytest.raises(GonioError, match=r"b\.toml: cannot parse"):
+        make_bounds(ABC, str(tmp_path / "b.toml"))
+    with pytest.raises(GonioError, match="kd_r is bounded twice \\(by 'kd' and 'kd_r'\\)"):
+        make_bounds(ABC, {"kd": (0, 0.5), "kd_r": (0, 0.2)})
+    with pytest.raises(GonioError, match="kd_g is bounded twice"):
+        make_bounds(ABC, "kd_g=0:0.2,kd=0:0.5")
+    # a named set's ranges are defaults the overrides replace, not a repeat
+    assert make_bounds(ABC, "merl,B=20:30").upper[ABC.flat_names().index("B")] == 30
+
+
 def test_search_space_round_trip(rng: np.random.Generator) -> None:
     b = make_bounds(ABC)
     u = rng.random((50, b.n))

@@ -45,7 +45,7 @@ def fit_command(
         "--bounds",
         help='Default: physical bounds (ABC kd up to 1). "merl": the paper\'s, the ranges of '
         "the published MERL fits (abc, lafortune). Or a file (JSON/TOML) or inline "
-        '"B=10:1e6,C=0.1:2", optionally after "merl,".',
+        '"B=10:1e6,C=0.1:2", optionally after "merl,"; each parameter once.',
     ),
     population: int = typer.Option(100, "--population", help="GA population size."),
     max_generations: int | None = typer.Option(

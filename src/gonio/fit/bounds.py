@@ -14,8 +14,10 @@ Named sets (:data:`NAMED_BOUNDS`): ``physical`` (the default: each model's
 Overrides can be given as a mapping ``name -> (lo, hi)`` where ``name`` is a parameter (``kd``,
 all channels) or a flat entry (``kd_r``); as an inline string ``"B=10:1e6,C=0.1:2"``, which may
 start with a set name (``"merl,kd=0:1"``); or as a JSON/TOML file holding such a mapping
-(``{"B": [10, 1e6]}``). Equal bounds fix a parameter. :attr:`Bounds.name` records the choice
-(``physical``, ``merl``, ``merl+overrides``, ...) for the material's provenance.
+(``{"B": [10, 1e6]}``). Equal bounds fix a parameter. Each flat entry is bounded once: a name
+given twice, or a parameter and one of its channels (``kd`` and ``kd_r``), is an error.
+:attr:`Bounds.name` records the choice (``physical``, ``merl``, ``merl+overrides``, ...) for
+the material's provenance.
 """
 
 from __future__ import annotations
@@ -128,10 +130,12 @@ def parse_bounds_spec(spec: str | Path) -> dict[str, tuple[float, float]]:
             raw: Any = (
                 tomllib.loads(path.read_text())
                 if path.suffix.lower() == ".toml"
-                else json.loads(path.read_text())
+                else json.loads(path.read_text(), object_pairs_hook=_unique_keys)
             )
         except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise GonioError(f"{path}: cannot parse bounds file: {exc}") from None
+        except _RepeatedKey as exc:
+            raise GonioError(f"{path}: bounds of {exc} are given twice") from None
         if not isinstance(raw, Mapping):
             raise GonioError(f"{path}: bounds file must hold a mapping name -> [lo, hi]")
         return {str(k): _pair(v, f"{path}: {k}") for k, v in raw.items()}
@@ -141,9 +145,24 @@ def parse_bounds_spec(spec: str | Path) -> dict[str, tuple[float, float]]:
         lo, sep2, hi = rng.partition(":")
         if not sep or not sep2:
             raise GonioError(f"bounds: {item!r} is not NAME=LO:HI (e.g. B=10:1e6)")
+        if name.strip() in out:
+            raise GonioError(f"bounds: {name.strip()} is given twice in {text!r}")
         out[name.strip()] = _pair((lo, hi), f"bounds: {item!r}")
     if not out:
         raise GonioError(f"bounds: {text!r} gives no bounds (expected e.g. B=10:1e6,C=0.1:2)")
+    return out
+
+
+class _RepeatedKey(Exception):
+    """A JSON object names a key twice (``json`` keeps the last silently)."""
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in pairs:
+        if k in out:
+            raise _RepeatedKey(k)
+        out[k] = v
     return out
 
 
@@ -207,6 +226,7 @@ def _apply(
         for p in model.parameters
         for name in ([f"{p.name}_{c}" for c in "rgb"] if p.per_channel else [p.name])
     }
+    set_by: dict[int, str] = {}  # flat index -> the key that bounded it
     for key, value in bounds.items():
         lo, hi = _pair(value, f"bounds {key}")
         if key in names:
@@ -223,6 +243,11 @@ def _apply(
                 f"(parameters: {', '.join(names)})"
             )
         for i in idx:
+            if i in set_by:
+                raise GonioError(
+                    f"bounds: {names[i]} is bounded twice (by {set_by[i]!r} and {key!r})"
+                )
+            set_by[i] = key
             if not (math.isfinite(lo) and math.isfinite(hi)):
                 raise GonioError(f"bounds {key}: {lo}:{hi} must be finite")
             if lo > hi:
