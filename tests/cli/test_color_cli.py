@@ -267,6 +267,29 @@ def test_chart_toml_errors(tmp_path: Path) -> None:
     assert len(res.stderr.strip().splitlines()) == 1 and not out.exists()
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--space", "srgb", "--camera", "nikon-d200"], "--camera nikon-d200 does not apply to "
+         "--space srgb (only to --space camera)"),
+        (["--space", "xyz", "--camera", "d200"], "--camera d200 does not apply to --space xyz"),
+        (["--space", "camera", "--observer", "10"], "--observer 10 does not apply to --space "
+         "camera (only to --space xyz)"),
+        (["--observer", "2"], "--observer 2 does not apply to --space camera"),
+    ],
+)  # fmt: skip
+def test_gcms_options_of_another_space_are_errors(tmp_path: Path, args, message) -> None:
+    """They were ignored: exit 0 with a table that the option did not change."""
+    out = tmp_path / "x.csv"
+    src = EXAMPLES.parent / "gcms_example.csv"
+    res = runner.invoke(app, ["gcms", str(src), "-o", str(out), *args])
+    assert res.exit_code == 2, res.output
+    assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+    res = runner.invoke(app, ["gcms", str(src), "-o", str(out), "--camera", "nikon-d200"])
+    assert res.exit_code == 0, res.output
+
+
 def test_gcms_xyz_says_xyz_and_takes_the_10_degree_observer(tmp_path: Path) -> None:
     import colour
 

@@ -22,17 +22,20 @@ def gcms_command(
         "or long (theta_i, theta_r, wavelength_nm, beta).",
     ),
     output: Path = typer.Option(..., "-o", "--output", help="Sample table (.csv .parquet .npz)."),
-    camera: str = typer.Option(
-        "nikon-d200",
+    camera: str | None = typer.Option(
+        None,
         "--camera",
-        help="nikon-d200 or a sensitivity file (.json / .csv); --space camera only.",
+        help="nikon-d200 (default) or a sensitivity file (.json / .csv); --space camera only.",
     ),
     illuminant: str = typer.Option(
         "A", "--illuminant", help="CIE illuminant name (A, D65, ...) or a CSV wavelength,power."
     ),
     space: str = typer.Option("camera", "--space", help=SPACE_HELP),
-    observer: str = typer.Option(
-        "2", "--observer", help="--space xyz: 2 (CIE 1931) or 10 (CIE 1964 10 deg)."
+    observer: str | None = typer.Option(
+        None,
+        "--observer",
+        help="--space xyz: 2 (CIE 1931, default) or 10 (CIE 1964 10 deg); srgb is on 2; "
+        "not with --space camera.",
     ),
     spectral_out: Path | None = typer.Option(
         None, "--spectral-out", help="Also write the spectral table (.csv wide form or .npz)."
@@ -45,6 +48,16 @@ def gcms_command(
     from ..errors import GonioError
     from ..sources.spectral import read_gcms_csv
 
+    if camera is not None and space in ("xyz", "srgb"):
+        raise GonioError(
+            f"--camera {camera} does not apply to --space {space} (only to --space camera)"
+        )
+    if observer is not None and space == "camera":  # srgb: 2 deg, checked by channel_weights
+        raise GonioError(
+            f"--observer {observer} does not apply to --space camera (only to --space xyz)"
+        )
+    camera = "nikon-d200" if camera is None else camera
+    observer = "2" if observer is None else observer
     for out, kinds in ((output, (".csv", ".parquet", ".npz")), (spectral_out, (".csv", ".npz"))):
         if out is None:
             continue
