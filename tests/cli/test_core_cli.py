@@ -91,6 +91,29 @@ def test_capture_geometry_and_noise_are_reproducible(tmp_path: Path, material: P
 
 
 @pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--theta-l", "0,-10"], "--theta-l: applies only to --capture, not to the in-plane"),
+        (["--points", "5"], "--points: applies only to --capture"),
+        (["--in-plane", "--theta-l", "0", "--points", "5"], "--theta-l, --points: apply only"),
+        (["--capture", "--theta-i", "0,10"], "--theta-i: applies only to the in-plane sweeps, "
+         "not to --capture"),
+        (["--capture", "--no-retro"], "--retro/--no-retro: applies only to the in-plane"),
+        (["--capture", "--step", "2"], "--step: applies only to the in-plane sweeps"),
+    ],
+)  # fmt: skip
+def test_sample_options_of_the_other_geometry_are_errors(
+    tmp_path: Path, material: Path, args: list[str], message: str
+) -> None:
+    """They were ignored (exit 0, a table the option did not shape)."""
+    out = tmp_path / "x.csv"
+    res = runner.invoke(app, ["sample", str(material), "-o", str(out), *args])
+    assert res.exit_code == 2, res.output
+    assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
     "args, message",
     [
         (["sample", "missing.json", "-o", "{out}"], "no such material file"),

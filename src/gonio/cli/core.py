@@ -116,18 +116,42 @@ def sample_command(
         "--in-plane/--capture",
         help="Goniometer sweeps (default) or the far-field geometry of the rig's captures.",
     ),
-    theta_i: str = typer.Option("0,20,30,40", help="Incidence angles of the sweeps (deg)."),
-    retro: bool = typer.Option(True, "--retro/--no-retro", help="Add the retro-reflective slice."),
-    step: float = typer.Option(0.5, help="Angular step of the sweeps (deg)."),
-    theta_l: str = typer.Option("0,-20,-30,-40", help="Capture directions for --capture (deg)."),
-    points: int = typer.Option(2000, help="Samples per capture for --capture."),
+    theta_i: str | None = typer.Option(
+        None, help="Incidence angles of the sweeps (deg; default 0,20,30,40; not with --capture)."
+    ),
+    retro: bool | None = typer.Option(
+        None,
+        "--retro/--no-retro",
+        help="Add the retro-reflective slice (default: yes; not with --capture).",
+        show_default=False,
+    ),
+    step: float | None = typer.Option(
+        None, help="Angular step of the sweeps (deg; default 0.5; not with --capture)."
+    ),
+    theta_l: str | None = typer.Option(
+        None, help="Capture directions (deg; default 0,-20,-30,-40; --capture only)."
+    ),
+    points: int | None = typer.Option(
+        None, help="Samples per capture (default 2000; --capture only)."
+    ),
     noise: float = typer.Option(0.0, help="Relative Gaussian noise (e.g. 0.02)."),
     seed: int | None = typer.Option(None, help="Seed of the noise."),
 ) -> None:
     """Sample a material (model or neural BRDF) on the paper's in-plane geometry."""
     from ..atomic import check_outputs, table_files
+    from ..errors import GonioError
     from ..material import load_material, sample_material
 
+    sweeps = {"--theta-i": theta_i, "--retro/--no-retro": retro, "--step": step}
+    capture = {"--theta-l": theta_l, "--points": points}
+    given = [k for k, v in (capture if in_plane else sweeps).items() if v is not None]
+    if given:
+        where = (
+            "only to --capture, not to the in-plane sweeps"
+            if in_plane
+            else "only to the in-plane sweeps, not to --capture"
+        )
+        raise GonioError(f"{', '.join(given)}: {'apply' if len(given) > 1 else 'applies'} {where}")
     check_table_suffix(output)
     check_outputs([material], table_files(output))
     check_counts(seed=seed, points=points)
@@ -135,11 +159,13 @@ def sample_command(
     tbl = sample_material(
         mat,
         geometry="in-plane" if in_plane else "capture",
-        theta_i=tuple(float_list(theta_i, "--theta-i") or ()),
-        retro=retro,
-        step=step,
-        theta_l=tuple(float_list(theta_l, "--theta-l") or ()),
-        points=points,
+        theta_i=tuple(float_list("0,20,30,40" if theta_i is None else theta_i, "--theta-i") or ()),
+        retro=True if retro is None else retro,
+        step=0.5 if step is None else step,
+        theta_l=tuple(
+            float_list("0,-20,-30,-40" if theta_l is None else theta_l, "--theta-l") or ()
+        ),
+        points=2000 if points is None else points,
         noise=noise,
         seed=seed,
     )
