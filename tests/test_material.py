@@ -52,3 +52,35 @@ def test_bad_files(tmp_path: Path, content: str, message: str) -> None:
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(MaterialError, match="no such material file"):
         load_material(tmp_path / "x.json")
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (
+            {"channels": "cmyk"},
+            "m.json: channels 'cmyk' is not one of camera_rgb, srgb_linear, xyz, model_rgb$",
+        ),
+        (
+            {"gonio_material": 99},
+            r"m.json: gonio_material format 99 is newer than this gonio reads \(1\); upgrade gonio",
+        ),
+        ({"gonio_material": "1"}, "m.json: gonio_material '1' is not a format version"),
+        ({"gonio_material": True}, "m.json: gonio_material True is not a format version"),
+        ({"gonio_material": 0}, "m.json: gonio_material format 0 does not exist"),
+        ({"model": "nbrdf", "source": "gold-metallic-paint", "channels": "cmyk"}, "m.json: chan"),
+    ],
+)
+def test_unknown_channels_or_a_newer_format_name_the_file(
+    tmp_path: Path, edit: dict, message: str
+) -> None:
+    """``"channels": "cmyk"`` was refused without the file's name (or, before, read with a
+    note); ``"gonio_material": 99`` was read as if it were format 1."""
+    d = Material(get_model("abc"), BMP, name="bmp").to_dict()
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps({**d, **edit}))
+    with pytest.raises(MaterialError, match=message):
+        load_material(path)
+    with pytest.raises(MaterialError, match=r"^my file: "):
+        Material.from_dict({**d, **edit}, "my file")
+    assert load_material(Material(get_model("abc"), BMP).save(tmp_path / "ok.json")).params

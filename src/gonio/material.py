@@ -132,6 +132,7 @@ class Material:
     def from_dict(cls, d: Mapping[str, Any], origin: str = "material") -> Material:
         if not isinstance(d, Mapping) or "gonio_material" not in d:
             raise MaterialError(f"{origin}: not a gonio material (no 'gonio_material' key)")
+        _check_version(d["gonio_material"], origin)
         if "model" not in d:
             raise MaterialError(f"{origin}: no 'model' key")
         try:
@@ -147,7 +148,7 @@ class Material:
                     model=get_model(d["model"]),
                     params=_mapping(d, "parameters", {}),
                     name=_text(d, "name", ""),
-                    channels=_text(d, "channels", "model_rgb"),
+                    channels=_channels(d, "model_rgb"),
                     provenance=_mapping(d, "provenance", {}),
                 )
             return reciprocal_material(mat, rename=False) if wrap else mat
@@ -261,7 +262,7 @@ def _neural_material(source: str, origin: str, d: Mapping[str, Any] | None = Non
             model=model,
             params={},
             name=_text(d, "name", "") or model.name,
-            channels=_text(d, "channels", nbrdf_channels(Path(source).stem)),
+            channels=_channels(d, nbrdf_channels(Path(source).stem)),
             provenance=_mapping(d, "provenance", {"source": f"neural BRDF {source}"}),
             source=source,
         )
@@ -274,6 +275,30 @@ def _mapping(d: Mapping[str, Any], key: str, default: dict[str, Any]) -> dict[st
     if not isinstance(v, Mapping):
         raise MaterialError(f"'{key}' must be a JSON object, not {type(v).__name__} {v!r:.40}")
     return dict(v)
+
+
+def _check_version(version: Any, origin: str) -> None:
+    """Refuse a ``gonio_material`` format that is not a version number or newer than ours."""
+    if isinstance(version, bool) or not isinstance(version, int | float) or version != int(version):
+        raise MaterialError(
+            f"{origin}: gonio_material {version!r:.40} is not a format version (this gonio "
+            f"reads {FORMAT_VERSION})"
+        )
+    if version > FORMAT_VERSION:
+        raise MaterialError(
+            f"{origin}: gonio_material format {int(version)} is newer than this gonio reads "
+            f"({FORMAT_VERSION}); upgrade gonio"
+        )
+    if version < 1:
+        raise MaterialError(f"{origin}: gonio_material format {int(version)} does not exist")
+
+
+def _channels(d: Mapping[str, Any], default: str) -> str:
+    """The file's ``channels``, one of :data:`CHANNEL_SPACES` (the caller names the file)."""
+    v = _text(d, "channels", default)
+    if v not in CHANNEL_SPACES:
+        raise MaterialError(f"channels {v!r:.40} is not one of {', '.join(CHANNEL_SPACES)}")
+    return v
 
 
 def _text(d: Mapping[str, Any], key: str, default: str) -> str:
