@@ -65,6 +65,32 @@ class TestIO:
         ]
         assert (tmp_path / "t.csv.meta.json").is_file()
 
+    @pytest.mark.parametrize(
+        ("sidecar", "message"),
+        [
+            ('{"source": "x", "chan', r"t\.csv\.meta\.json: not valid JSON \(line 1 column 17: "),
+            ('{"source": "x\u0001"}', r"t\.csv\.meta\.json: not valid JSON \(line 1 column 14: "),
+            ('{"channels": "cmyk"}', r"meta\.json: channels 'cmyk' is not one of camera_rgb"),
+            ('{"channels": 3}', r"t\.csv\.meta\.json: channels 3 is not one of"),
+        ],
+    )  # fmt: skip
+    def test_a_bad_sidecar_is_named(self, tmp_path: Path, sidecar: str, message: str) -> None:
+        """A truncated sidecar was "t.csv: cannot read table: ..." (the wrong file), unknown
+        channels named no file."""
+        path = small_table().write(tmp_path / "t.csv")
+        (tmp_path / "t.csv.meta.json").write_text(sidecar)
+        with pytest.raises(SampleTableError, match=message):
+            read_table(path)
+
+    def test_bad_channels_in_parquet_metadata_are_named(self, tmp_path: Path) -> None:
+        import pyarrow.parquet as pq
+
+        path = small_table().write(tmp_path / "t.parquet")
+        tbl = pq.read_table(path)
+        pq.write_table(tbl.replace_schema_metadata({"gonio": '{"channels": "cmyk"}'}), path)
+        with pytest.raises(SampleTableError, match=r"t\.parquet metadata: channels 'cmyk'"):
+            read_table(path)
+
     def test_empty_theta_l_cells(self, tmp_path: Path) -> None:
         t = SampleTable.from_in_plane([10.0, 20.0], [5.0, 6.0], np.ones((2, 3)))
         back = read_table(t.write(tmp_path / "t.csv"))

@@ -434,7 +434,7 @@ def read_table(path: str | os.PathLike[str]) -> SampleTable:
             cols = _read_csv(path)
             sidecar = meta_path(path)
             if sidecar.is_file():
-                meta = json.loads(sidecar.read_text())
+                meta = _read_sidecar(sidecar)
         elif suffix == ".parquet":
             import pyarrow.parquet as pq
 
@@ -455,7 +455,27 @@ def read_table(path: str | os.PathLike[str]) -> SampleTable:
     if not isinstance(meta, dict):
         where = meta_path(path) if suffix == ".csv" else f"{path} metadata"
         raise SampleTableError(f"{where}: must be a JSON object, not {type(meta).__name__}")
+    channels = meta.get("channels", "model_rgb")
+    if not isinstance(channels, str) or channels not in CHANNEL_SPACES:
+        where = meta_path(path) if suffix == ".csv" else f"{path} metadata"
+        raise SampleTableError(
+            f"{where}: channels {channels!r:.40} is not one of {', '.join(CHANNEL_SPACES)}"
+        )
     return _from_columns(cols, meta, str(path))
+
+
+def _read_sidecar(sidecar: Path) -> Any:
+    """The parsed JSON of a CSV table's sidecar; its errors name the sidecar, not the table."""
+    try:
+        return json.loads(sidecar.read_text())
+    except json.JSONDecodeError as exc:
+        raise SampleTableError(
+            f"{sidecar}: not valid JSON (line {exc.lineno} column {exc.colno}: {exc.msg})"
+        ) from None
+    except UnicodeDecodeError:
+        raise SampleTableError(f"{sidecar}: not valid JSON (not UTF-8 text)") from None
+    except RecursionError:
+        raise SampleTableError(f"{sidecar}: not valid JSON (nested too deeply)") from None
 
 
 # ---------------------------------------------------------------------- helpers
