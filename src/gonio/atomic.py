@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
 import tempfile
 import threading
@@ -29,6 +30,7 @@ import numpy as np
 from .errors import GonioError
 
 __all__ = [
+    "NewPaths",
     "atomic_write",
     "check_outputs",
     "json_default",
@@ -124,6 +126,36 @@ def removing_new_files(folder: PathLike) -> Iterator[None]:
             if p.is_file():
                 p.unlink(missing_ok=True)
         raise
+
+
+class NewPaths:
+    """What is under ``root`` now, to remove later what appeared since (:meth:`remove`)."""
+
+    def __init__(self, root: PathLike) -> None:
+        self.root = Path(root)
+        self.top = None  # the outermost missing folder of root's path
+        for p in (self.root, *self.root.parents):
+            if p.exists():
+                break
+            self.top = p
+        exists = self.top is None and self.root.is_dir()
+        self.before = set(self.root.rglob("*")) if exists else set()
+
+    def remove(self) -> None:
+        """Remove ``root`` and its parents if they were missing, else the files that are new
+        under it and the new folders that are empty then; nothing that was there before."""
+        if self.top is not None:
+            shutil.rmtree(self.top, ignore_errors=True)
+            return
+        if not self.root.is_dir():
+            return
+        new = set(self.root.rglob("*")) - self.before
+        for q in sorted(new, key=lambda q: len(q.parts), reverse=True):  # deepest first
+            with contextlib.suppress(OSError):
+                if q.is_dir() and not q.is_symlink():
+                    q.rmdir()
+                else:
+                    q.unlink()
 
 
 class _Terminated(SystemExit):

@@ -276,3 +276,43 @@ def test_kill_9_of_a_study_leaves_no_worker_or_resource_tracker(tmp_path: Path) 
         for k in kids:  # never leave strays behind, even when the test fails
             with contextlib.suppress(psutil.Error):
                 k.kill()
+
+
+def _nan_row(table: Path) -> None:
+    lines = table.read_text().splitlines()
+    cells = lines[5].split(",")
+    cells[lines[0].split(",").index("R")] = "nan"
+    lines[5] = ",".join(cells)
+    table.write_text("\n".join(lines) + "\n")
+
+
+def _tree(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+def test_a_failed_preparation_leaves_nothing_behind(study: Path, tmp_path: Path) -> None:
+    """A sample table with a NaN row failed (exit 2) but left DIR/data/input_digests.json
+    and DIR/.gonio-study.lock behind; what was there before stays."""
+    from gonio.study.run import prepare_jobs, run_study
+    from gonio.study.schema import load_study
+
+    _nan_row(tmp_path / "shiny.csv")
+    out = tmp_path / "out"
+    res = run("study", study, "-o", out / "deeper", "--quiet")
+    assert res.exit_code == 2 and "row 5, column R is NaN" in res.output, res.output
+    assert not out.exists()
+    out.mkdir()
+    (out / "data").mkdir()
+    (out / "data" / "keep.txt").write_text("mine")
+    (out / "notes.txt").write_text("mine")
+    before = _tree(out)
+    res = run("study", study, "-o", out, "--quiet")
+    assert res.exit_code == 2, res.output
+    assert _tree(out) == before
+    for call in (prepare_jobs, lambda s, o: run_study(s, o, workers=0)):
+        with pytest.raises(GonioError, match="NaN"):
+            call(load_study(study), out)
+        assert _tree(out) == before
+        with pytest.raises(GonioError, match="NaN"):
+            call(load_study(study), tmp_path / "new")
+        assert not (tmp_path / "new").exists()

@@ -72,6 +72,7 @@ def run_with_progress(
     quiet: bool,
 ) -> Any:
     """Run a study with a rich progress bar over its jobs; messages on stderr."""
+    from ..atomic import NewPaths
     from ..study.batch import check_timeout, connect, scheduler_address
     from ..study.lock import study_lock
 
@@ -80,8 +81,9 @@ def run_with_progress(
     if scheduler is not None:  # a bad or dead address is one error line, before any output
         client, _ = connect(scheduler_address(scheduler), timeout)
     try:
+        new = NewPaths(output)
         with study_lock(output):  # a second run into this folder: one line naming this one
-            return _run_locked(study, output, client, workers, timeout, render, quiet)
+            return _run_locked(study, output, client, workers, timeout, render, quiet, new)
     finally:
         if client is not None:
             client.close()
@@ -95,6 +97,7 @@ def _run_locked(
     timeout: float,
     render: bool | None,
     quiet: bool,
+    new: Any,
 ) -> Any:
     from ..study.run import prepare_jobs, run_study
 
@@ -106,7 +109,11 @@ def _run_locked(
                 f"[dim]gonio {time.perf_counter() - t0:5.1f} s:[/] {msg}", highlight=False
             )
 
-    jobs = prepare_jobs(study, output, say)  # bad data / settings: one line, no bar yet
+    try:
+        jobs = prepare_jobs(study, output, say)  # bad data / settings: one line, no bar yet
+    except BaseException:
+        new.remove()  # the folder and lock file this run made too: nothing left behind
+        raise
     with progress_bar(f"study {study.name}", len(study.fits), quiet) as bar:
 
         def on_job(name: str, status: str, _result: Any) -> None:

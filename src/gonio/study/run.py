@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic import json_default
+from ..atomic import NewPaths, json_default
 from .batch import BatchReport, Job, run_batch
 from .colors import ANGLE_COLUMNS, add_angle_scores
 from .data import json_digest, sample_table, subset_table, table_digest, write_if_changed
@@ -252,13 +252,19 @@ def prepare_jobs(
 ) -> list[Job]:
     """Create ``out_dir``, prepare the sample data and the jobs, and check that no finished
     result in ``out_dir`` was made with other settings (:class:`GonioError` if one was).
-    Finished results that another gonio build made are reused, and said so (one warning)."""
+    Finished results that another gonio build made are reused, and said so (one warning).
+    When preparing fails, what it created in ``out_dir`` (the folder too) is removed again."""
     from .batch import done_result, made_by_other_build
 
     out = Path(out_dir)
+    new = NewPaths(out)
     with study_lock(out):
-        jobs = build_jobs(study, out, progress)
-        done = [j.name for j in jobs if done_result(out / "jobs", j.name, j.fingerprint)]
+        try:
+            jobs = build_jobs(study, out, progress)
+            done = [j.name for j in jobs if done_result(out / "jobs", j.name, j.fingerprint)]
+        except BaseException:
+            new.remove()
+            raise
     stale = made_by_other_build(out / "jobs", done)
     if stale:
         log.warning(
@@ -299,6 +305,7 @@ def run_study(
     writes only the materials and the Err table (no figures, renders or HTML). ``jobs``: what
     :func:`prepare_jobs` returned (default: prepared here). The output folder is locked for
     the run (:func:`gonio.study.lock.study_lock`): a second run into it fails naming this one.
+    A failure before the fits start (scheduler, sample data) removes what this run created.
     """
     from .batch import check_timeout, refuse_in_worker_start
 
@@ -307,16 +314,23 @@ def run_study(
     out = Path(out_dir)
     say = progress or (lambda _msg: None)
     scheduler = scheduler if scheduler is not None else study.scheduler
+    new = NewPaths(out)
     with study_lock(out):
         owned = None
-        if isinstance(scheduler, str):  # fail fast on a dead address, before any work
-            from .batch import connect
-
-            scheduler, _ = connect(scheduler, timeout)
-            owned = scheduler
         try:
+            if isinstance(scheduler, str):  # fail fast on a dead address, before any work
+                from .batch import connect
+
+                scheduler, _ = connect(scheduler, timeout)
+                owned = scheduler
             if jobs is None:
                 jobs = prepare_jobs(study, out, say)
+        except BaseException:
+            if owned is not None:
+                owned.close()
+            new.remove()  # a failed preparation leaves nothing behind
+            raise
+        try:
             say(f"fitting {len(jobs)} combinations")
             batch = run_batch(
                 jobs,
