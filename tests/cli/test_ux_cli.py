@@ -96,3 +96,17 @@ def test_piped_output_is_not_wrapped(table: Path, tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     assert len(str(deep)) > 120
     assert any(line.endswith(f"-> {deep}") for line in res.stdout.splitlines()), res.stdout
+
+
+def test_calibrate_warnings_have_the_gonio_prefix_on_stderr(capsys) -> None:
+    """`gonio calibrate` printed `warning: ...` on stdout; every other warning is
+    `gonio: warning: ...` on stderr."""
+    from types import SimpleNamespace
+
+    from gonio.cli.measure import _print_calibration
+
+    report = {"rms_before": [0.1], "rms_after": [0.05], "warnings": ["misfit [x] above noise"]}
+    _print_calibration(SimpleNamespace(estimates=[], report=report))
+    out, err = capsys.readouterr()
+    assert "warning" not in out
+    assert err.strip() == "gonio: warning: misfit [x] above noise"

@@ -9,7 +9,15 @@ import typer
 from rich.table import Table
 
 from ..errors import GonioError
-from .common import check_counts, check_number, check_table_suffix, console, guarded, print_json
+from .common import (
+    check_counts,
+    check_number,
+    check_table_suffix,
+    console,
+    err_console,
+    guarded,
+    print_json,
+)
 
 if TYPE_CHECKING:
     from ..measure.calibrate import CalibrationResult
@@ -139,7 +147,7 @@ def _print_calibration(cal: CalibrationResult) -> None:
                 highlight=False,
             )
     for w in cal.report["warnings"]:
-        console.print(f"[yellow]warning:[/] {w}", highlight=False)
+        err_console.print(f"gonio: warning: {w}", highlight=False, soft_wrap=True, markup=False)
 
 
 @guarded
