@@ -62,3 +62,15 @@ def test_sigterm_inside_a_finaliser_still_ends_the_run_with_143() -> None:
     assert ran_on == [True] and exc.value.code == 143
     with sigterm_raises():  # a fresh block: nothing left over
         pass
+
+
+def test_pending_outputs_names_what_the_transaction_will_write(tmp_path: Path) -> None:
+    from gonio.atomic import pending_outputs, transaction
+
+    assert pending_outputs() == {}
+    with transaction():
+        with atomic_write(tmp_path / "a.txt") as fh:
+            fh.write("a")
+        ((tmp, final),) = pending_outputs().items()
+        assert final == tmp_path / "a.txt" and tmp.is_file() and not final.exists()
+    assert pending_outputs() == {} and (tmp_path / "a.txt").read_text() == "a"
