@@ -122,7 +122,7 @@ def slow_write(fh, columns):  # the real CLI, with a writer that stalls half-way
     print("WRITING", flush=True)
     time.sleep(120)
 
-gonio.samples._write_csv = slow_write
+gonio.samples.write_csv = slow_write
 from gonio.cli.main import app
 app(["sample", sys.argv[1], "-o", sys.argv[2]])
 """

@@ -30,11 +30,9 @@ The standard geometries (:func:`in_plane_sweeps`, :func:`capture_geometry`) live
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import logging
-import math
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -50,6 +48,7 @@ from .errors import SampleTableError
 from .geometry import PAPER_RETRO_PHI_L as PAPER_RETRO_PHI_L  # re-exported
 from .geometry import PAPER_THETA_L, capture_geometry, in_plane_sweeps
 from .limits import sweep_rows
+from .table_csv import read_csv, write_csv
 
 __all__ = [
     "CHANNEL_SPACES",
@@ -385,7 +384,7 @@ class SampleTable:
         if suffix == ".csv":
             with transaction():  # the table and its sidecar together, or neither
                 with atomic_write(path, "w", newline="") as fh:
-                    _write_csv(fh, self.columns())
+                    write_csv(fh, self.columns())
                 with atomic_write(meta_path(path), "w") as fh:
                     json.dump(self.meta, fh, indent=2, default=json_default)
         elif suffix == ".parquet":
@@ -435,7 +434,7 @@ def read_table(path: str | os.PathLike[str]) -> SampleTable:
     meta: dict[str, Any] = {}
     try:
         if suffix == ".csv":
-            cols = _read_csv(path)
+            cols = read_csv(path, set(REQUIRED_COLUMNS + OPTIONAL_COLUMNS))
             sidecar = meta_path(path)
             if sidecar.is_file():
                 meta = _read_sidecar(sidecar)
@@ -595,68 +594,3 @@ def _from_columns(
     table.checked(origin)
     table.theta_i, table.theta_r = in_plane_angles(wi, wo)
     return table
-
-
-def _write_csv(fh: Any, cols: Mapping[str, NDArray[Any]]) -> None:
-    names = list(cols)
-    writer = csv.writer(fh)
-    writer.writerow(names)
-    data = [np.asarray(cols[k]) for k in names]
-    for row in zip(*data, strict=True):
-        writer.writerow([_fmt(v) for v in row])
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, np.floating | float):
-        return "" if math.isnan(v) else repr(float(v))
-    if isinstance(v, np.integer | int):
-        return str(int(v))
-    return str(v)
-
-
-def _read_csv(path: Path) -> dict[str, NDArray[Any]]:
-    with open(path, newline="", encoding="utf-8-sig") as fh:
-        lines = (line for line in fh if not line.startswith("#"))
-        reader = csv.reader(lines)
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise SampleTableError(f"{path}: empty file") from None
-        rows = list(reader)
-    if len(set(header)) != len(header):
-        raise SampleTableError(f"{path}: duplicate column names in header")
-    numeric = set(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)
-    out: dict[str, list[Any]] = {h: [] for h in header}
-    for r, row in enumerate(rows, start=1):
-        if not row:
-            continue
-        if len(row) != len(header):
-            raise SampleTableError(
-                f"{path}: row {r} has {len(row)} fields, the header has {len(header)}"
-            )
-        for name, cell in zip(header, row, strict=True):
-            out[name].append(_parse_cell(path, r, name, cell) if name in numeric else cell)
-    cols: dict[str, NDArray[Any]] = {}
-    for name, values in out.items():
-        if name in numeric:
-            cols[name] = np.asarray(values, dtype=np.float64)
-        else:
-            try:
-                cols[name] = np.asarray(values, dtype=np.float64)
-            except ValueError:
-                cols[name] = np.asarray(values, dtype=object)
-    return cols
-
-
-def _parse_cell(path: Path, row: int, column: str, cell: str) -> float:
-    cell = cell.strip()
-    if cell == "":
-        if column in ("theta_l", "theta_i", "theta_r"):
-            return math.nan
-        raise SampleTableError(f"{path}: row {row}, column {column} is empty")
-    try:
-        return float(cell)
-    except ValueError:
-        raise SampleTableError(
-            f"{path}: row {row}, column {column}: {cell!r} is not a number"
-        ) from None
