@@ -187,12 +187,12 @@ def test_color_of_a_rig_table_says_what_it_measures(tmp_path: Path) -> None:
     t.write(tmp_path / "cap.csv")
     res = runner.invoke(app, ["color", str(tmp_path / "cap.csv"), "--json"])
     doc = _json(res)
-    by = {g["name"]: g for g in doc["rig_coverage"]}
-    assert by["45as110"]["measured"] and not by["45as45"]["measured"]
+    assert "rig_coverage" not in doc  # the samples say what is measured, not nominal angles
     rows = {r["name"]: r for r in doc["geometries"]}
     assert rows["45as110"]["measured"] and not rows["45as15"]["measured"]
+    assert rows["45as110"]["reach"] == "measured" and rows["45as15"]["reach"] != "measured"
     assert rows["45as15"]["how"].startswith("not measured")
-    assert "need a fitted model" in res.stderr
+    assert "need a fitted model" in res.stderr and "45as15" in res.stderr
 
 
 def test_characterise_cli(tmp_path: Path) -> None:
@@ -497,8 +497,9 @@ def test_color_of_a_rig_file_lists_what_its_captures_reach() -> None:
     rig = Path(__file__).resolve().parents[2] / "examples" / "rig_example.toml"
     doc = _json(runner.invoke(app, ["color", str(rig), "--json"]))
     by = {g["name"]: g for g in doc["rig_coverage"]}
-    # lamp-camera angle |2I - A|: 45as110 -> 20 (theta_l -20), 45as75 -> 15 (none), 45as45 -> 45
-    assert by["45as110"]["captures"] == [20.0] and not by["45as75"]["measured"]
+    # lamp-camera angle |2I - A|: 45as110 -> 20 (theta_l -20, signed as the rig gives it),
+    # 45as75 -> 15 (none), 45as45 -> 45
+    assert by["45as110"]["captures"] == [-20.0] and not by["45as75"]["measured"]
     assert not by["45as45"]["measured"] and not by["45as15"]["measured"]
     res = runner.invoke(app, ["color", str(rig), "--reference", "nbrdf:pearl-paint"])
     assert res.exit_code == 2 and "rig file has no colours" in res.stderr
@@ -617,3 +618,21 @@ def test_cxf3_refuses_a_white_it_cannot_name_before_writing(tmp_path: Path) -> N
     res = runner.invoke(app, ["color", str(table), "-o", str(out)])
     assert res.exit_code == 2 and "not a CIE standard illuminant" in res.stderr
     assert not out.exists()
+
+
+def test_a_tables_colours_are_labelled_as_the_fit_classifies_their_reach(tmp_path: Path) -> None:
+    """One classification (gonio.color.tables.geometry_coverage) for `gonio color TABLE` and
+    the fit: a geometry with samples within the tolerance but outside their (θh, θd) hull is
+    'extrapolated' in both, and its row says so (it read 'interpolated (4 samples)')."""
+    from gonio.color.tables import geometry_coverage
+    from gonio.material import load_material, sample_material
+
+    full = sample_material(load_material("nbrdf:pearl-paint"), theta_i=(45.0,), step=0.5)
+    near = np.abs(full.theta_r) <= 10.0  # a short stretch of one sweep through 45as45
+    table = full.select(near & (full.theta_l == 45.0))
+    table.write(tmp_path / "short.csv")
+    doc = _json(runner.invoke(app, ["color", str(tmp_path / "short.csv"), "--json"]))
+    rows = {r["name"]: r for r in doc["geometries"]}
+    assert [r["reach"] for r in doc["geometries"]] == geometry_coverage(table)
+    assert rows["45as45"]["measured"] and rows["45as45"]["reach"] == "extrapolated"
+    assert "outside their (θh, θd) hull: extrapolated" in rows["45as45"]["how"]

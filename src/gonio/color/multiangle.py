@@ -44,6 +44,9 @@ class MultiAngleColors:
     distance_deg: Array | None = None
     neighbours: NDArray[np.int_] | None = None
     tolerance_deg: float | None = None
+    #: tables only: ``measured`` / ``interpolated`` / ``extrapolated`` per geometry, the
+    #: classification of :func:`gonio.color.tables.geometry_coverage` (the fit's coverage)
+    reach: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.measured is None:
@@ -86,6 +89,8 @@ class MultiAngleColors:
                 row[key] = float(v) if ok else None
             if self.distance_deg is not None:
                 row["how"] = _how(self, k)
+            if self.reach is not None:
+                row["reach"] = self.reach[k]
                 row["distance_deg"] = float(self.distance_deg[k]) if ok else None
             out.append(row)
         return out
@@ -95,7 +100,11 @@ def _how(c: MultiAngleColors, k: int) -> str:
     if not c.measured[k]:
         return f"not measured (no sample within {c.tolerance_deg:g} deg)"
     n = 0 if c.neighbours is None else int(c.neighbours[k])
-    return "nearest sample" if n == 1 else f"interpolated ({n} samples)"
+    how = "nearest sample" if n == 1 else f"mean of {n} samples"
+    how += f" within {c.tolerance_deg:g} deg"
+    if c.reach is not None and c.reach[k] == "extrapolated":
+        how += ", at the data's edge (outside their (θh, θd) hull: extrapolated)"
+    return how
 
 
 def material_colors(

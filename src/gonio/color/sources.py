@@ -26,7 +26,7 @@ from ..errors import GonioError
 from .colorimetry import SRGB_CHANNELS, color_space_or_fallback
 from .geometry import AngleGeometry, parse_geometries
 from .multiangle import MultiAngleColors, material_colors
-from .tables import DEFAULT_TOLERANCE_DEG, rig_coverage, table_colors
+from .tables import DEFAULT_TOLERANCE_DEG, table_colors
 
 __all__ = ["ColorSource", "source_colors", "split_sample"]
 
@@ -101,15 +101,14 @@ def source_colors(
     c = table_colors(table, geos, space, tolerance_deg=tolerance_deg)
     out = ColorSource(c, "table", table=table)
     out.notes += _space_notes(space.note, table.channels, illuminant, observer)
-    if _is_capture_table(table):
-        out.coverage = rig_coverage(table.theta_l, geos, tolerance_deg=tolerance_deg)
-        need = [g["name"] for g in out.coverage if not g["measured"]]
-        if need:
-            out.notes.append(
-                f"{path.name}: the rig's captures (theta_l "
-                f"{', '.join(f'{t:g}' for t in sorted(set(table.theta_l.tolist())))}) do not "
-                f"reach {', '.join(need)}: those need a fitted model"
-            )
+    need = [g.name for g, m in zip(c.geometries, c.measured, strict=True) if not m]
+    if _is_capture_table(table) and need:  # the samples decide, not the lamps' nominal angles
+        out.notes.append(
+            f"{path.name}: the samples of its captures (theta_l "
+            f"{', '.join(f'{t:g}' for t in sorted(set(table.theta_l.tolist())))}) do not "
+            f"reach {', '.join(need)} (none within {tolerance_deg:g} deg): those need a "
+            "fitted model"
+        )
     return out
 
 

@@ -110,6 +110,10 @@ def table_colors(
     ghd = _hd_deg(gwi, gwo)
     beta, dist, count = _near_means(lambda i: np.pi * rgb[i], hd, ghd, tolerance_deg, wi, gwi)
     xyz = space.to_xyz(beta)
+    reach = [
+        "extrapolated" if not inside else "measured" if n else "interpolated"
+        for n, inside in zip(count, _inside_hull(hd, ghd), strict=True)
+    ]
     return MultiAngleColors(
         geos,
         beta,
@@ -120,7 +124,19 @@ def table_colors(
         distance_deg=dist,
         neighbours=count,
         tolerance_deg=tolerance_deg,
+        reach=tuple(reach),
     )
+
+
+def _inside_hull(hd: Array, ghd: Array) -> NDArray[np.bool_]:
+    """Per geometry ``ghd`` ``(G, 2)``: inside the convex hull of the samples ``hd``."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(hd)  # equations: unit outward normals n, offsets c (n.x + c <= 0)
+    except (QhullError, ValueError):  # fewer than 3 samples or all on one line
+        return np.zeros(len(ghd), dtype=bool)
+    return np.all(ghd @ hull.equations[:, :2].T + hull.equations[:, 2] <= HULL_EPS_DEG, 1)
 
 
 def spectral_colors(
@@ -196,15 +212,16 @@ def rig_coverage(
 ) -> list[dict[str, Any]]:
     """Which geometries the rig's captures reach (see module docstring); one dict each.
 
-    ``{"name", "theta_d_deg", "captures": [theta_l...], "measured": bool}``: ``measured`` is
+    ``{"name", "theta_d_deg", "captures": [theta_l...], "measured": bool}`` (the captures'
+    ``theta_l`` as the rig gives them, sign included): ``measured`` is
     False when no capture's ``|theta_l|`` is within ``tolerance_deg`` of the geometry's
     lamp–camera angle ``|2 I - A|`` (then the colour there needs a fitted model).
     """
-    tl = np.unique(np.abs(np.asarray(theta_l_deg, dtype=np.float64).ravel()))
+    tl = np.unique(np.asarray(theta_l_deg, dtype=np.float64).ravel())
     out = []
     for g in parse_geometries(geometries):
         angle = abs(2.0 * g.illumination_deg - g.aspecular_deg)
-        hits = [float(t) for t in tl if abs(t - angle) <= tolerance_deg]
+        hits = [float(t) for t in tl if abs(abs(t) - angle) <= tolerance_deg]  # signed, as given
         out.append(
             {
                 "name": g.name,
@@ -225,27 +242,12 @@ def geometry_coverage(
     ``extrapolated`` outside the convex hull of the samples' ``(theta_h, theta_d)``;
     ``measured`` inside, with a sample within ``tolerance_deg`` (:func:`table_colors` reaches
     it); ``interpolated`` inside, with no sample that near (between two captures or sweeps)."""
-    from scipy.spatial import ConvexHull, QhullError
-
     from .colorimetry import color_space
-    from .geometry import geometry_vectors, parse_geometries
 
-    geos = parse_geometries(geometries)
-    ok = np.asarray(table.mask, dtype=bool)
-    hd = _hd_deg(table.wi[ok], table.wo[ok])
-    measured = table_colors(
-        table, geos, color_space("srgb_linear"), tolerance_deg=tolerance_deg
-    ).measured  # only where it reaches matters here, not the colour
-    ghd = _hd_deg(*geometry_vectors(geos))
-    try:
-        hull = ConvexHull(hd)  # equations: unit outward normals n, offsets c (n.x + c <= 0)
-        inside = np.all(ghd @ hull.equations[:, :2].T + hull.equations[:, 2] <= HULL_EPS_DEG, 1)
-    except (QhullError, ValueError):  # fewer than 3 samples or all on one line
-        inside = np.zeros(len(geos), dtype=bool)
-    return [
-        "extrapolated" if not i else "measured" if m else "interpolated"
-        for m, i in zip(measured, inside, strict=True)
-    ]
+    colors = table_colors(
+        table, geometries, color_space("srgb_linear"), tolerance_deg=tolerance_deg
+    )
+    return list(colors.reach or ())  # only where it reaches matters here, not the colour
 
 
 def coverage_lines(coverage: Mapping[str, Any]) -> list[str]:
