@@ -138,8 +138,11 @@ def test_cli_export_refuses_bad_targets(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "unknown export target 'axf'" in res.output
     res = runner.invoke(app, ["export", str(src), "-o", str(tmp_path / "a.gltf")])
     assert res.exit_code == 2 and "--to" in res.output
-    res = runner.invoke(app, ["export", str(src), "--all", "-o", str(tmp_path / "nope")])
+    (tmp_path / "afile").write_text("x")
+    res = runner.invoke(app, ["export", str(src), "--all", "-o", str(tmp_path / "afile")])
     assert res.exit_code == 2 and "not a folder" in res.output
+    res = runner.invoke(app, ["export", str(src), "--all", "-o", str(tmp_path / "no" / "dir")])
+    assert res.exit_code == 2 and "does not exist" in res.output
     before = sorted(tmp_path.iterdir())
     res = runner.invoke(app, ["export", str(src), "--to", "gltf", "--all", "-o", str(tmp_path)])
     assert res.exit_code == 2 and "--to gltf and --all conflict" in res.stderr
@@ -163,6 +166,30 @@ def test_export_all_removes_its_files_when_a_target_fails(tmp_path: Path, monkey
     with pytest.raises(GonioError, match="refused"):
         export_all(_ggx(), tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt"]
+
+
+def test_cli_export_all_makes_its_folder_and_removes_it_on_failure(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """`--all -o DIR` (docs/export.md's command) makes DIR; a failed run leaves no folder."""
+    import dataclasses
+
+    from gonio.errors import GonioError
+    from gonio.export import targets
+
+    src = _small(tmp_path)
+    res = runner.invoke(app, ["export", str(src), "--all", "-o", str(tmp_path / "new")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "new" / "export-summary.json").is_file()
+
+    def refuse(*args, **kwargs):
+        raise GonioError("usd: refused")
+
+    broken = {**targets.TARGETS, "usd": dataclasses.replace(targets.TARGETS["usd"], write=refuse)}
+    monkeypatch.setattr(targets, "TARGETS", broken)
+    res = runner.invoke(app, ["export", str(src), "--all", "-o", str(tmp_path / "failed")])
+    assert res.exit_code == 2 and "refused" in res.output
+    assert not (tmp_path / "failed").exists()
 
 
 @pytest.mark.parametrize(

@@ -112,16 +112,25 @@ def export_command(
 
     if all_targets and to is not None:
         raise GonioError(f"--to {to} and --all conflict: --all writes every target; give one")
-    if all_targets and not output.is_dir():
+    if all_targets and output.exists() and not output.is_dir():
         raise GonioError(f"{output}: not a folder (--all writes every target into a folder)")
+    if all_targets and not output.parent.is_dir():
+        raise GonioError(f"{output}: folder {output.parent} does not exist")
     planned = [output / "export-summary.json", output / "index.html"] if all_targets else [output]
-    check_outputs([material], planned)
+    check_outputs([material], planned if output.is_dir() or not all_targets else [output])
     mat = load_material(material)
     if (char := characterisation_option(characterisation)) is not None:
         mat = with_characterisation(mat, char)
     if all_targets:
-        with removing_new_files(output):  # the exports are in place already (read back)
-            _export_all(mat, output, seed, {"spp": spp, "size": size}, json_out, film)
+        made = not output.exists()
+        output.mkdir(exist_ok=True)  # a new folder, as -o of one file would be a new file
+        try:
+            with removing_new_files(output):  # the exports are in place already (read back)
+                _export_all(mat, output, seed, {"spp": spp, "size": size}, json_out, film)
+        except BaseException:
+            if made and not any(output.iterdir()):
+                output.rmdir()  # no half-made folder either
+            raise
         return
     target = _target_of(output, to)
     options = {"scene": scene, "spp": spp, "size": size}
