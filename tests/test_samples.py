@@ -149,6 +149,14 @@ class TestValidation:
             read_table(tmp_path / "m.csv")
         assert "gonio gcms" not in str(plain.value)
 
+    def test_a_table_missing_rgb_columns_is_not_called_spectral(self, tmp_path: Path) -> None:
+        """A sample table without G and B (it has angles and R) is a broken table."""
+        p = tmp_path / "t.csv"
+        p.write_text("wi_x,wi_y,wi_z,wo_x,wo_y,wo_z,R,theta_i,theta_r\n0,0,1,0,0,1,0.1,0,0\n")
+        with pytest.raises(SampleTableError, match="missing column") as err:
+            read_table(p)
+        assert "goniospectrophotometer" not in str(err.value) and "G, B" in str(err.value)
+
     def test_a_spectral_file_is_pointed_to_gonio_gcms(self) -> None:
         """The shipped GCMS example read as a sample table: the error names the converter."""
         gcms = Path(__file__).parents[1] / "examples" / "gcms_example.csv"

@@ -548,7 +548,8 @@ def _first_bad(
 
 def _hint(cols: Mapping[str, Any]) -> str:
     """What a table with the wrong columns probably is, and the command that converts it."""
-    if {"theta_i", "theta_r"} <= set(cols):
+    names = set(cols)
+    if {"theta_i", "theta_r"} <= names and not names & {"R", "G", "B"}:  # angles, no RGB
         return (
             "; this looks like goniospectrophotometer data (theta_i, theta_r, spectra): "
             "convert it with `gonio gcms FILE -o table.csv` first"
