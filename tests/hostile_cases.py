@@ -538,6 +538,18 @@ CASES: list[Case] = [
         _rig("bad.toml", RIG_HEAD.replace("fov_deg = 8.5", "fov_deg = 8.5\nsaturaton = 5")),
     ),
     Case(
+        "rig-typo-of-a-required-key",
+        ("measure", "bad.toml", "-o", "m.csv"),
+        ("bad.toml", "[camera] needs fov_deg", "'fov_dg'", "did you mean 'fov_deg'"),
+        _rig("bad.toml", RIG_HEAD.replace("fov_deg = 8.5", "fov_dg = 8.5")),
+    ),
+    Case(
+        "rig-typo-of-a-required-number",
+        ("measure", "bad.toml", "-o", "m.csv"),
+        ("bad.toml", "missing field [camera] distance_mm", "did you mean 'distance_mm'"),
+        _rig("bad.toml", RIG_HEAD.replace("distance_mm", "distanse_mm", 1)),
+    ),
+    Case(
         "rig-unknown-capture-key",
         ("measure", "bad.toml", "-o", "m.csv"),
         ("bad.toml", "[[capture]] #1", "'lamp'"),

@@ -237,8 +237,10 @@ def rig_from_dict(data: Mapping[str, Any], path: Path, *, check_files: bool = Tr
         if focal is not None:
             raise RigError(f"{path}: [camera] give fov_deg or focal_length_mm, not both")
     elif focal is None or pitch is None:
+        typo = r.typo_of(r.section("camera"), "fov_deg", "focal_length_mm", "pixel_pitch_um")
         raise RigError(
             f"{path}: [camera] needs fov_deg, or focal_length_mm together with pixel_pitch_um"
+            + typo
         )
     white = r.reflectance()
     captures = r.captures(check_files)
@@ -423,6 +425,16 @@ class _Reader:
                         hint = f" (did you mean {close[0]!r}?)" if close else ""
                         raise RigError(f"{self.path}: {where} has an unknown key {key!r}{hint}")
 
+    @staticmethod
+    def typo_of(table: Mapping[str, Any], *keys: str) -> str:
+        """`` (it has 'fov_dg': did you mean 'fov_deg'?)`` when a key of ``table`` is a close
+        misspelling of one of the missing ``keys``, else ''."""
+        for key in keys:
+            close = difflib.get_close_matches(key, [k for k in dict.keys(table) if k != key], 1)
+            if close:
+                return f" (it has {close[0]!r}: did you mean {key!r}?)"
+        return ""
+
     def section(self, name: str) -> Mapping[str, Any]:
         sec = self.data.get(name)
         if sec is None:
@@ -445,7 +457,7 @@ class _Reader:
         where = where or f"[{sec}] {key}"
         if key not in src:
             if required:
-                raise RigError(f"{self.path}: missing field {where}")
+                raise RigError(f"{self.path}: missing field {where}{self.typo_of(src, key)}")
             return None
         v = src[key]
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
