@@ -146,6 +146,9 @@ def test_cli_export_refuses_bad_targets(tmp_path: Path) -> None:
     before = sorted(tmp_path.iterdir())
     res = runner.invoke(app, ["export", str(src), "--to", "gltf", "--all", "-o", str(tmp_path)])
     assert res.exit_code == 2 and "--to gltf and --all conflict" in res.stderr
+    res = runner.invoke(app, ["export", str(src), "--to", "gltf", "--scene", "cornell", "-o",
+                              str(tmp_path / "s.gltf")])  # fmt: skip
+    assert res.exit_code == 2 and "--scene applies to the Mitsuba exports" in res.stderr
     assert sorted(tmp_path.iterdir()) == before
 
 
@@ -181,6 +184,12 @@ def test_cli_export_all_makes_its_folder_and_removes_it_on_failure(
     res = runner.invoke(app, ["export", str(src), "--all", "-o", str(tmp_path / "new")])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "new" / "export-summary.json").is_file()
+    plain = (tmp_path / "new" / "ggx-paint-mitsuba.xml").read_text()
+    res = runner.invoke(app, ["export", str(src), "--all", "--scene", "cornell", "-o",
+                              str(tmp_path / "box")])  # fmt: skip
+    assert res.exit_code == 0, res.output  # --scene reaches the Mitsuba scenes of --all
+    box = (tmp_path / "box" / "ggx-paint-mitsuba.xml").read_text()
+    assert box.count("rectangle") > plain.count("rectangle")
 
     def refuse(*args, **kwargs):
         raise GonioError("usd: refused")

@@ -87,7 +87,9 @@ def export_command(
         "--all",
         help="Every target, export-summary.json and an index.html report (not with --to).",
     ),
-    scene: str = typer.Option("sphere", "--scene", help="Scene of the gonio-plugin export."),
+    scene: str | None = typer.Option(
+        None, "--scene", help="Scene of the Mitsuba exports (mitsuba, mitsuba-native; sphere)."
+    ),
     spp: int = typer.Option(64, "--spp", help="Samples per pixel written into the scene."),
     size: int = typer.Option(512, "--size", help="Image size written into the scene."),
     seed: int = typer.Option(1, "--seed", help="Seed of the target fits."),
@@ -126,14 +128,17 @@ def export_command(
         output.mkdir(exist_ok=True)  # a new folder, as -o of one file would be a new file
         try:
             with removing_new_files(output):  # the exports are in place already (read back)
-                _export_all(mat, output, seed, {"spp": spp, "size": size}, json_out, film)
+                options = {"scene": scene or "sphere", "spp": spp, "size": size}
+                _export_all(mat, output, seed, options, json_out, film)
         except BaseException:
             if made and not any(output.iterdir()):
                 output.rmdir()  # no half-made folder either
             raise
         return
     target = _target_of(output, to)
-    options = {"scene": scene, "spp": spp, "size": size}
+    options = {"scene": scene or "sphere", "spp": spp, "size": size}
+    if scene is not None and target not in ("mitsuba", "mitsuba-native"):
+        raise GonioError(f"--scene applies to the Mitsuba exports, not --to {target}")
     if target == "brdf":
         options = {}
     before = _stamps(output.parent)
