@@ -166,7 +166,19 @@ def test_workspace_is_good(workspace: Path, tmp_path: Path, monkeypatch) -> None
     for args in (
         ["eval", "mat.json", "t.csv"],
         ["measure", "rig.toml", "-o", "m.csv"],
-        ["sample", "mat.json", "-o", "o.csv", "--capture", "--points", "50", "--seed", "0"],
+        [
+            "sample",
+            "mat.json",
+            "-o",
+            "o.csv",
+            "--capture",
+            "--points",
+            "50",
+            "--noise",
+            "0.01",
+            "--seed",
+            "0",
+        ],
     ):
         r = runner.invoke(app, args)
         assert r.exit_code == 0, (args, r.output)

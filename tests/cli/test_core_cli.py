@@ -100,6 +100,7 @@ def test_capture_geometry_and_noise_are_reproducible(tmp_path: Path, material: P
          "not to --capture"),
         (["--capture", "--no-retro"], "--retro/--no-retro: applies only to the in-plane"),
         (["--capture", "--step", "2"], "--step: applies only to the in-plane sweeps"),
+        (["--seed", "3"], "--seed is the seed of the noise: it needs --noise"),
     ],
 )  # fmt: skip
 def test_sample_options_of_the_other_geometry_are_errors(

@@ -152,6 +152,8 @@ def sample_command(
             else "only to the in-plane sweeps, not to --capture"
         )
         raise GonioError(f"{', '.join(given)}: {'apply' if len(given) > 1 else 'applies'} {where}")
+    if seed is not None and not noise:
+        raise GonioError("--seed is the seed of the noise: it needs --noise (e.g. 0.02)")
     check_table_suffix(output)
     check_outputs([material], table_files(output))
     check_counts(seed=seed, points=points)
