@@ -68,6 +68,8 @@ def test_missing_file(tmp_path: Path) -> None:
         ({"gonio_material": "1"}, "m.json: gonio_material '1' is not a format version"),
         ({"gonio_material": True}, "m.json: gonio_material True is not a format version"),
         ({"gonio_material": 0}, "m.json: gonio_material format 0 does not exist"),
+        ({"gonio_material": float("inf")}, "m.json: gonio_material inf is not a format version"),
+        ({"gonio_material": float("nan")}, "m.json: gonio_material nan is not a format version"),
         ({"model": "nbrdf", "source": "gold-metallic-paint", "channels": "cmyk"}, "m.json: chan"),
     ],
 )

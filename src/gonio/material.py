@@ -26,6 +26,7 @@ Helmholtz-reciprocal part of its model, ``(f(wi, wo) + f(wo, wi)) / 2``
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -78,7 +79,7 @@ class Material:
             )
         if self.channels not in CHANNEL_SPACES:
             raise MaterialError(
-                f"Material: channels {self.channels!r} is not one of {', '.join(CHANNEL_SPACES)}"
+                f"channels {self.channels!r} is not one of {', '.join(CHANNEL_SPACES)}"
             )
         self.params = self.model.validate(self.params)
         if not self.name:
@@ -151,7 +152,7 @@ class Material:
                     model=get_model(d["model"]),
                     params=_mapping(d, "parameters", {}),
                     name=_text(d, "name", ""),
-                    channels=_channels(d, "model_rgb"),
+                    channels=_text(d, "channels", "model_rgb"),
                     provenance=_mapping(d, "provenance", {}),
                 )
             return reciprocal_material(mat, rename=False) if wrap else mat
@@ -267,7 +268,7 @@ def _neural_material(source: str, origin: str, d: Mapping[str, Any] | None = Non
             model=model,
             params={},
             name=_text(d, "name", "") or model.name,
-            channels=_channels(d, nbrdf_channels(Path(source).stem)),
+            channels=_text(d, "channels", nbrdf_channels(Path(source).stem)),
             provenance=_mapping(d, "provenance", {"source": f"neural BRDF {source}"}),
             source=source,
         )
@@ -284,7 +285,8 @@ def _mapping(d: Mapping[str, Any], key: str, default: dict[str, Any]) -> dict[st
 
 def _check_version(version: Any, origin: str) -> None:
     """Refuse a ``gonio_material`` format that is not a version number or newer than ours."""
-    if isinstance(version, bool) or not isinstance(version, int | float) or version != int(version):
+    number = isinstance(version, int | float) and not isinstance(version, bool)
+    if not (number and math.isfinite(version) and version == int(version)):
         raise MaterialError(
             f"{origin}: gonio_material {version!r:.40} is not a format version (this gonio "
             f"reads {FORMAT_VERSION})"
@@ -296,14 +298,6 @@ def _check_version(version: Any, origin: str) -> None:
         )
     if version < 1:
         raise MaterialError(f"{origin}: gonio_material format {int(version)} does not exist")
-
-
-def _channels(d: Mapping[str, Any], default: str) -> str:
-    """The file's ``channels``, one of :data:`CHANNEL_SPACES` (the caller names the file)."""
-    v = _text(d, "channels", default)
-    if v not in CHANNEL_SPACES:
-        raise MaterialError(f"channels {v!r:.40} is not one of {', '.join(CHANNEL_SPACES)}")
-    return v
 
 
 def _text(d: Mapping[str, Any], key: str, default: str) -> str:
