@@ -69,7 +69,8 @@ def test_fit_takes_a_table_or_its_path_and_refuses_anything_else(
 @pytest.mark.parametrize(
     ("option", "value"),
     [("seed", "x"), ("seed", 1.5), ("seed", -1), ("population", "12"), ("population", 10.5),
-     ("population", 3), ("max_generations", 0), ("restarts", True)],
+     ("population", 3), ("max_generations", 0), ("restarts", True),
+     ("population", float("nan")), ("seed", float("inf"))],
 )  # fmt: skip
 def test_fit_refuses_non_integer_counts(table: SampleTable, option: str, value) -> None:
     with pytest.raises(GonioError, match=f"{option} must be an integer"):

@@ -23,9 +23,11 @@ def check_integer(name: str, value: object, minimum: int = 0) -> int:
     """``value`` as an ``int`` when it is a whole number ``>= minimum`` (an int, a numpy
     integer or an integral float such as ``4.0``; not a bool or a string), else
     :class:`GonioError` saying so: ``population=10.5`` is refused, not truncated."""
+    import math
     import numbers
 
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
-    if ok and float(value) == int(value) and int(value) >= minimum:  # type: ignore[call-overload]
-        return int(value)  # type: ignore[call-overload]
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        number = float(value)
+        if math.isfinite(number) and number == int(number) >= minimum:
+            return int(number)
     raise GonioError(f"{name} must be an integer >= {minimum}, got {value!r}")
