@@ -114,3 +114,15 @@ def test_simulate_and_fit_budgets(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(GonioError, match="memory budget"):
         fit(table, "abc", population=8, seed=0)
     assert np.isfinite(table.rgb).all()
+
+
+def test_capture_geometry_takes_the_rigs_lamp_angles() -> None:
+    """A capture past 90 deg, as the planner proposes for 45as-15 (theta_l about -100), can be
+    sampled, as the rig file accepts it (|theta_l| < 135): its samples are lit and seen, at
+    the capture's lamp-camera angle (far field)."""
+    wi, wo, _ = capture_geometry((-100.0,), points=400)
+    assert len(wi) > 100 and (wi[:, 2] > 0).all() and (wo[:, 2] > 0).all()
+    angle = np.degrees(np.arccos(np.clip(np.sum(wi * wo, axis=1), -1.0, 1.0)))
+    np.testing.assert_allclose(angle, 100.0, atol=1e-6)  # far field: the lamp-camera angle
+    with pytest.raises(GonioError, match=r"outside \(-135, 135\)"):
+        capture_geometry((140.0,), points=10)

@@ -26,6 +26,7 @@ __all__ = [
     "DEFAULT_MAX_RENDER_SAMPLES",
     "DEFAULT_MAX_SAMPLES",
     "DEFAULT_MEMORY_MB",
+    "THETA_L_MAX",
     "check_capture",
     "check_memory",
     "check_render",
@@ -38,6 +39,9 @@ __all__ = [
 DEFAULT_MAX_SAMPLES = 5_000_000
 DEFAULT_MEMORY_MB = 4096
 DEFAULT_MAX_RENDER_SAMPLES = 2**32
+#: |theta_l| bound of a capture (deg): past 90 the lamp is behind the axis plane, lighting the
+#: limb the camera sees (the 105 deg lamp-camera angle of 45as-15); the rig file's too
+THETA_L_MAX = 135.0
 TABLE_BYTES_PER_ROW = 400  # geometry + angles + RGB + evaluation temporaries (float64)
 CAPTURE_BYTES_PER_POINT = 800  # the same, plus the cylinder points before the horizon cut
 
@@ -125,8 +129,10 @@ def check_capture(theta_l: Sequence[float], points: int) -> None:
     if isinstance(points, bool) or int(points) != points or points < 1:
         raise SampleTableError(f"points must be a positive integer, got {points}")
     for t in theta_l:
-        if not -90.0 < t < 90.0:
-            raise SampleTableError(f"theta_l {t} is outside (-90, 90) degrees")
+        if not -THETA_L_MAX < t < THETA_L_MAX:
+            raise SampleTableError(
+                f"theta_l {t} is outside (-{THETA_L_MAX:g}, {THETA_L_MAX:g}) degrees"
+            )
     what = f"{len(theta_l)} capture(s) x {points} points"
     check_samples(what, len(theta_l) * points)
     check_memory(what, len(theta_l) * points * CAPTURE_BYTES_PER_POINT)

@@ -38,9 +38,9 @@ import numpy as np
 from ..color.geometry import AngleGeometry
 from ..directions import half_diff_from_vectors, in_plane_angles
 from ..errors import GonioError
-from ..limits import CAPTURE_BYTES_PER_POINT, check_memory, check_samples
+from ..limits import CAPTURE_BYTES_PER_POINT, THETA_L_MAX, check_memory, check_samples
 from .cylinder import pixel_geometry
-from .rig import THETA_L_MAX, Capture, Rig, rig_to_toml
+from .rig import Capture, Rig, rig_to_toml
 
 __all__ = ["CapturePlan", "RigPlan", "grazing_gain", "plan_rig", "sweep"]
 

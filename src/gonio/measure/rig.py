@@ -46,13 +46,11 @@ from typing import Any
 import numpy as np
 
 from ..errors import GonioError
+from ..limits import THETA_L_MAX
 from ..samples import CHANNEL_SPACES
 
 __all__ = ["Camera", "Capture", "Rig", "RigError", "load_rig", "rig_to_dict", "rig_to_toml"]
 
-# |theta_l_deg| bound: past 90 deg the lamp is behind the axis plane, lighting the limb the
-# camera sees (the 105 deg lamp-camera angle of 45as-15)
-THETA_L_MAX = 135.0
 
 # The sections whose keys are checked: a key that the reader never looked at (a typo such as
 # ``saturaton``) is an error. Other sections (``[simulate]`` provenance) are ignored.
