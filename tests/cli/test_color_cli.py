@@ -17,8 +17,9 @@ runner = CliRunner()
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "instrument"
 
 
-def _json(res) -> dict:
-    assert res.exit_code == 0, res.output
+def _json(res, code: int = 0) -> dict:
+    """The JSON of a run that exited with ``code`` (1: a comparison that is not a PASS)."""
+    assert res.exit_code == code, res.output
     return json.loads(res.stdout)
 
 
@@ -115,10 +116,10 @@ def test_color_reference_gives_de00_and_pass_fail(tmp_path: Path) -> None:
         assert {"dE00", "dL", "dC", "dH"} <= set(r) and r["dE00"] > 1
     # a per-geometry limit replaces the common one there only
     args = ["color", "nbrdf:pearl-paint", "--reference", "nbrdf:blue-metallic-paint", "--json"]
-    doc = _json(runner.invoke(app, [*args, "--tolerance", "dE00=50; 45as-15:dE00=0.5"]))
+    doc = _json(runner.invoke(app, [*args, "--tolerance", "dE00=50; 45as-15:dE00=0.5"]), code=1)
     passed = {r["name"]: r["pass"] for r in doc["geometries"]}
     assert passed.pop("45as-15") is False and all(passed.values())
-    assert not doc["summary"]["pass"]
+    assert not doc["summary"]["pass"] and doc["summary"]["verdict"] == "FAIL"
     assert doc["tolerance"]["by_geometry"] == {"45as-15": {"dE00": 0.5}}
     bad = runner.invoke(app, [*args, "--tolerance", "45as:dE00=1"])
     assert bad.exit_code == 2 and "is not one geometry" in bad.stderr
@@ -451,8 +452,9 @@ def test_fit_from_an_instrument_file_warns_when_underdetermined(tmp_path: Path) 
     assert mat.channels == "xyz" and len(mat.provenance["white_xyz"]) == 3
     # the fitted material against the instrument: the same geometries, ΔE00 at each
     doc = _json(runner.invoke(app, ["color", str(out), "--reference", spec, "--observer", "2",
-                                    "--json"]))  # fmt: skip
+                                    "--json"]), code=1)  # fmt: skip
     assert doc["summary"]["n"] == 6 and doc["channels"] == "xyz"
+    assert doc["summary"]["verdict"] == "FAIL"  # Lafortune misses the paint's colour shift
 
 
 def test_cxf3_file_equals_the_same_numbers_as_csv(tmp_path: Path) -> None:
@@ -466,10 +468,12 @@ def test_cxf3_file_equals_the_same_numbers_as_csv(tmp_path: Path) -> None:
     np.testing.assert_allclose(cxf.spectra, csv_.spectra, atol=5e-6)
     a = _json(runner.invoke(app, ["color", f"{EXAMPLES / 'byk.cxf'}#batch-1", "--geometry",
                                   "astm-e2539", "--reference", str(EXAMPLES / "byk.cxf"),
-                                  "--json"]))  # fmt: skip
+                                  "--json"]), code=1)  # fmt: skip
     b = _json(runner.invoke(app, ["color", f"{EXAMPLES / 'byk_spectral.csv'}#batch-1",
                                   "--geometry", "astm-e2539", "--reference",
-                                  str(EXAMPLES / "byk_spectral.csv"), "--json"]))  # fmt: skip
+                                  str(EXAMPLES / "byk_spectral.csv"), "--json"]),
+              code=1)  # fmt: skip
+    assert a["summary"]["verdict"] == b["summary"]["verdict"] == "FAIL"
     assert a["summary"]["dE00_max"] == pytest.approx(b["summary"]["dE00_max"], abs=1e-3)
     assert a["summary"]["dE00_max"] > 0.05  # batch-1 differs from the standard
 
@@ -583,8 +587,8 @@ def test_colours_written_as_cxf3_read_back_as_the_same_cielab(tmp_path: Path) ->
 
     out = tmp_path / "pearl.cxf"
     args = ["color", "nbrdf:pearl-paint", "--reference", "nbrdf:gold-metallic-paint"]
-    shown = _json(runner.invoke(app, [*args, "--json"]))
-    assert runner.invoke(app, [*args, "-o", str(out)]).exit_code == 0
+    shown = _json(runner.invoke(app, [*args, "--json"]), code=1)  # FAIL: other paints
+    assert runner.invoke(app, [*args, "-o", str(out)]).exit_code == 1 and out.is_file()
     back = read_cxf(out)
     assert back.samples == ("nbrdf:gold-metallic-paint", "nbrdf:pearl-paint")
     assert [g.name for g in back.geometries] == [g["name"] for g in shown["geometries"]]
@@ -596,8 +600,9 @@ def test_colours_written_as_cxf3_read_back_as_the_same_cielab(tmp_path: Path) ->
         o.get("ObjectType") for o in ET.parse(out).getroot().iter() if o.tag.endswith("}Object")
     ]
     assert kinds == ["Standard", "Target"]
-    again = _json(runner.invoke(app, ["color", f"{out}#nbrdf:pearl-paint", "--reference",
-                                      f"{out}#nbrdf:gold-metallic-paint", "--json"]))  # fmt: skip
+    back_args = ["color", f"{out}#nbrdf:pearl-paint", "--reference",
+                 f"{out}#nbrdf:gold-metallic-paint", "--json"]  # fmt: skip
+    again = _json(runner.invoke(app, back_args), code=1)
     assert again["summary"]["dE00_max"] == pytest.approx(shown["summary"]["dE00_max"], rel=1e-9)
 
 
@@ -636,3 +641,29 @@ def test_a_tables_colours_are_labelled_as_the_fit_classifies_their_reach(tmp_pat
     assert [r["reach"] for r in doc["geometries"]] == geometry_coverage(table)
     assert rows["45as45"]["measured"] and rows["45as45"]["reach"] == "extrapolated"
     assert "outside their (θh, θd) hull: extrapolated" in rows["45as45"]["how"]
+
+
+def test_a_comparison_missing_geometries_is_incomplete_not_a_pass(tmp_path: Path) -> None:
+    """QC: every geometry asked for must be compared. A table that reaches two of the six
+    E2194 geometries is INCOMPLETE (exit 1) even within tolerance, and one that reaches none
+    says so in strict JSON (no NaN) instead of 'PASS over 0 geometries'."""
+    from gonio.material import load_material, sample_material
+
+    t = sample_material(
+        load_material("nbrdf:pearl-paint"), geometry="capture", theta_l=(-20.0,), points=4000
+    )
+    t.write(tmp_path / "cap.csv")
+    args = ["color", str(tmp_path / "cap.csv"), "--reference", "nbrdf:pearl-paint"]
+    res = runner.invoke(app, [*args, "--tolerance", "dE00=50", "--json"])
+    doc = json.loads(res.stdout, parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
+    s = doc["summary"]
+    assert res.exit_code == 1 and s["verdict"] == "INCOMPLETE" and not s["pass"]
+    assert 0 < s["n"] < 6 and "45as15" in s["missing"] and "45as110" not in s["missing"]
+    text = runner.invoke(app, [*args, "--tolerance", "dE00=50"])
+    assert text.exit_code == 1 and "INCOMPLETE (not compared: " in text.stdout
+    same = runner.invoke(app, ["color", "nbrdf:pearl-paint", "--reference", "nbrdf:pearl-paint"])
+    assert same.exit_code == 0 and "PASS" in same.stdout
+    none = runner.invoke(app, [*args, "--geometry", "45as15,45as25", "--json"])
+    s = json.loads(none.stdout, parse_constant=lambda c: pytest.fail(f"{c} in JSON"))["summary"]
+    assert none.exit_code == 1 and s["n"] == 0 and s["dE00_mean"] is None
+    assert s["verdict"] == "INCOMPLETE"

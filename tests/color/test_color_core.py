@@ -76,6 +76,18 @@ def test_flop_index_closed_form():
     assert flop_index(100, 50, 10) == pytest.approx(2.69 * 90**1.11 / 50**0.86)
     assert flop_index(10, 50, 10) == 0.0
     assert flop_index(5, 50, 10) < 0
+    assert np.isnan(flop_index(30, 0, 20))  # L*45 = 0: undefined (it was 7.2e11)
+
+
+def test_flop_index_of_a_black_at_45_is_not_given() -> None:
+    from gonio.color.colorimetry import color_space
+    from gonio.color.geometry import parse_geometries
+    from gonio.color.multiangle import MultiAngleColors
+
+    geos = parse_geometries("45as15,45as45,45as110")
+    lab = np.array([[30.0, 0, 0], [0.0, 0, 0], [20.0, 0, 0]])
+    c = MultiAngleColors(geos, np.ones((3, 3)), np.ones((3, 3)), lab, color_space("srgb_linear"))
+    assert c.flop_index is None
 
 
 def test_lambertian_material_is_flat_across_angles():

@@ -12,7 +12,7 @@ from typing import Any
 import typer
 from rich.table import Table
 
-from .common import console, err_console, guarded, print_json
+from .common import ExitCode, console, err_console, guarded, print_json
 
 GEOMETRY_HELP = "astm-e2194, astm-e2539, din6175-2 or a list such as 45as15,45as110."
 CHAR_HELP = "Camera RGB -> XYZ: nikon-d200, a sensitivity file, chart.toml or matrix.json."
@@ -127,7 +127,7 @@ def color_command(
     plot: Path | None = typer.Option(
         None, "--plot", help="Figure (.png/.svg/.pdf): L*, a*, b*, C* vs angle, a*b*, swatches."
     ),
-) -> None:
+) -> ExitCode | None:
     """CIELAB, C*ab, h_ab per multi-angle geometry, flop index; ΔE00 against --reference."""
     from ..atomic import check_outputs
     from ..color import compare_colors, parse_geometries
@@ -197,10 +197,7 @@ def color_command(
             "geometries": ref.colors.rows(),
         }
         doc["tolerance"] = limits
-        doc["summary"] = {
-            **cmp.summary(),
-            "pass": all(r["pass"] for r in rows if r.get("pass") is not None),
-        }
+        doc["summary"] = _verdict(cmp.summary(), rows)
     if output is not None and output.suffix.lower() == ".cxf":
         _write_cxf(output, (source, test), (reference, ref) if ref else None)
     elif output is not None:
@@ -211,6 +208,17 @@ def color_command(
         print_json(doc)
     else:
         _print_table(doc, rows, ref is not None)
+    if ref is not None and doc["summary"]["verdict"] != "PASS":
+        return ExitCode(1)  # a QC gate: FAIL or INCOMPLETE is not a pass (errors exit 2)
+    return None
+
+
+def _verdict(summary: dict[str, Any], rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """PASS when every geometry asked for was compared and is within tolerance; FAIL when one
+    is outside; INCOMPLETE when none is outside but one side lacks a geometry (``missing``)."""
+    failed = any(r.get("pass") is False for r in rows)
+    verdict = "FAIL" if failed else "INCOMPLETE" if summary["missing"] else "PASS"
+    return {**summary, "verdict": verdict, "pass": verdict == "PASS"}
 
 
 #: how a fitted material's colour at a geometry stands to the data it was fitted to
@@ -383,7 +391,8 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
         line += (
             f"   reference: {_fmt(doc['reference']['flop_index'])}   ΔE00 mean "
             f"{_fmt(s['dE00_mean'])}, max {_fmt(s['dE00_max'])} over {s['n']} geometries: "
-            f"{'PASS' if s['pass'] else 'FAIL'}"
+            f"{s['verdict']}"
+            + (f" (not compared: {', '.join(s['missing'])})" if s["missing"] else "")
         )
     console.print(line, highlight=False)
     if "reciprocity" in doc:

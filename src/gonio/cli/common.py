@@ -105,14 +105,22 @@ def _guard(fn: F, transactional: bool) -> F:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             with sigterm_raises(), transaction() if transactional else nullcontext():
-                return fn(*args, **kwargs)
+                result = fn(*args, **kwargs)
         except GonioError as exc:
             fail(str(exc))
         except OSError as exc:
             where = f"{exc.filename}: " if exc.filename else ""
             fail(f"{where}{exc.strerror or exc}")
+        if isinstance(result, ExitCode):  # a verdict, after the outputs are in place
+            raise typer.Exit(int(result))
+        return result
 
     return wrapper  # type: ignore[return-value]
+
+
+class ExitCode(int):
+    """Returned by a command: exit with this code once its outputs are written (``gonio
+    color``'s 1 for a comparison that is not a PASS; errors exit 2 through :func:`fail`)."""
 
 
 def fail(message: str) -> NoReturn:
@@ -133,10 +141,11 @@ def float_list(text: str | None, what: str = "value") -> list[float] | None:
 
 
 def print_json(obj: Any) -> None:
-    """Machine-readable output on stdout."""
+    """Machine-readable output on stdout: strict JSON, NaN and infinities as ``null``."""
     from ..atomic import json_default
 
-    sys.stdout.write(json.dumps(obj, indent=2, default=json_default) + "\n")
+    plain = json.loads(json.dumps(obj, default=json_default), parse_constant=lambda _: None)
+    sys.stdout.write(json.dumps(plain, indent=2, allow_nan=False) + "\n")
 
 
 @contextmanager

@@ -262,9 +262,11 @@ def flop_index(l15: ArrayLike, l45: ArrayLike, l110: ArrayLike) -> Array:
 
     From X-Rite's MA-series documentation ("A guide to understanding color tolerancing" /
     MA98 user guide; the aspecular angles 15, 45 and 110 deg at 45 deg illumination). A reverse
-    flop (``L*15 < L*110``) gives a negative index: ``sign(d) |d|^1.11``.
+    flop (``L*15 < L*110``) gives a negative index: ``sign(d) |d|^1.11`` (gonio's extension:
+    X-Rite's formula is defined for ``L*15 >= L*110``). NaN where ``L*45 <= 0`` (undefined).
     """
     d = np.asarray(l15, dtype=np.float64) - np.asarray(l110, dtype=np.float64)
     l45 = np.asarray(l45, dtype=np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return 2.69 * np.sign(d) * np.abs(d) ** 1.11 / np.maximum(l45, 1e-12) ** 0.86
+        fi = 2.69 * np.sign(d) * np.abs(d) ** 1.11 / np.maximum(l45, 1e-12) ** 0.86
+    return np.where(l45 > 0.0, fi, np.nan)

@@ -69,7 +69,8 @@ class MultiAngleColors:
         if any(k is None or not self.measured[k] for k in ks):
             return None
         l15, l45, l110 = (float(self.lab[k, 0]) for k in ks)  # type: ignore[index]
-        return float(flop_index(l15, l45, l110))
+        fi = float(flop_index(l15, l45, l110))
+        return fi if np.isfinite(fi) else None  # L*45 = 0: undefined
 
     def rows(self) -> list[dict[str, Any]]:
         """One dict per geometry: name, angles, wi, wo, L, a, b, C, h (None where not measured)."""
@@ -140,11 +141,16 @@ class ColorComparison:
     def de00(self) -> Array:
         return self.differences["dE00"]
 
-    def summary(self) -> dict[str, float]:
-        d = self.de00[np.isfinite(self.de00)]
+    def summary(self) -> dict[str, Any]:
+        """ΔE00 mean / max over the geometries both sides have (``None`` if none), their
+        number, and ``missing``: the geometries asked for that one side does not have."""
+        ok = np.isfinite(self.de00)
+        d = self.de00[ok]
+        missing = [g.name for g, k in zip(self.reference.geometries, ok, strict=True) if not k]
         if d.size == 0:
-            return {"dE00_mean": float("nan"), "dE00_max": float("nan"), "n": 0}
-        return {"dE00_mean": float(d.mean()), "dE00_max": float(d.max()), "n": int(d.size)}
+            return {"dE00_mean": None, "dE00_max": None, "n": 0, "missing": missing}
+        return {"dE00_mean": float(d.mean()), "dE00_max": float(d.max()), "n": int(d.size),
+                "missing": missing}  # fmt: skip
 
 
 def compare_colors(reference: MultiAngleColors, test: MultiAngleColors) -> ColorComparison:
