@@ -431,3 +431,33 @@ def test_slightly_negative_beta_is_kept_with_one_warning(tmp_path: Path, caplog)
     assert (table.rgb[-1] < 0).all() and (table.rgb[:-1] > 0).all()
     assert len(Target.build("m1", table.rgb, table.cos_i)) == 7
     assert len(Target.build("m2", table.rgb, table.cos_i)) == 6
+
+
+def test_a_line_illuminant_between_the_data_points_is_flagged(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """The rectangle rule on 10 nm data samples FL11 at its lines' feet: its white is 20 %
+    off in Z (colour-science's ASTM E308 integral: 0.656, the rule: 0.521), so gonio says so;
+    smooth illuminants and 1 nm data are not flagged."""
+    import logging
+
+    from gonio.backend import _WARNED
+    from gonio.sources.spectral_rgb import channel_weights
+
+    _WARNED.clear()
+    wl10 = np.arange(400.0, 701.0, 10.0)
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        for ill in ("D65", "A", "D50"):
+            channel_weights(wl10, illuminant=ill, space="xyz", observer="10")
+        assert "finer than the data" not in caplog.text
+        _, info = channel_weights(wl10, illuminant="FL11", space="xyz", observer="10")
+        assert "illuminant FL11: its spectrum has structure finer than the data's 10 nm" in (
+            caplog.text
+        )
+    cmfs = colour.MSDS_CMFS["CIE 1964 10 Degree Standard Observer"]
+    e308 = colour.sd_to_XYZ(colour.sd_ones(), cmfs, colour.SDS_ILLUMINANTS["FL11"])
+    assert abs(info["white_xyz"][2] / (e308[2] / e308[1]) - 1.0) > 0.1  # what it flags
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        channel_weights(np.arange(400.0, 701.0, 1.0), illuminant="FL11", space="xyz")
+    assert "finer than the data" not in caplog.text

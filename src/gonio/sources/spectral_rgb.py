@@ -232,6 +232,7 @@ def channel_weights(
         raise GonioError(f"space {space!r} is not one of {', '.join(SPACES)}")
     obs = observer_name(observer)
     e, ill_name = _illuminant(illuminant, wl)
+    _warn_if_undersampled(illuminant, ill_name, wl, e, obs)
     info: dict[str, Any] = {"channels": SPACES[space], "illuminant": ill_name}
     if space == "camera":
         cam = load_camera(camera)
@@ -254,6 +255,34 @@ def channel_weights(
     w = (xyz_raw / xyz_raw[:, 1].sum()) @ m.T
     info["normalisation"] = "linear sRGB (Bradford to D65), per channel: white = 1/pi"
     return w / w.sum(axis=0), info
+
+
+#: the white's X, Y, Z sampled at the data's wavelengths may differ this much (relative)
+#: from a 1 nm integral over the same range before :func:`channel_weights` warns
+UNDERSAMPLED = 0.01
+
+
+def _warn_if_undersampled(spec: Any, name: str, wl: Array, e: Array, obs: str) -> None:
+    """Warn once when the rectangle rule on the data's wavelengths misses the illuminant's
+    structure: a line illuminant (FL11's lines at 435 and 545 nm) between 10 nm data points
+    (FL11 at 10 nm: Z off by 20 %, up to 3.7 ΔE00 from ASTM E308 on smooth spectra)."""
+    if wl.size < 2 or np.min(np.diff(wl)) <= 1.0:
+        return
+    from ..backend import warn_once
+
+    fine = np.unique(np.concatenate([np.arange(np.ceil(wl[0]), np.floor(wl[-1]) + 1.0), wl]))
+    e_fine, _ = _illuminant(spec, fine)
+    point = _cmfs(wl, obs).T @ (e * np.gradient(wl))
+    exact = np.trapezoid(_cmfs(fine, obs) * e_fine[:, None], fine, axis=0)
+    off = float(np.max(np.abs((point / point[1]) / (exact / exact[1]) - 1.0)))
+    if off > UNDERSAMPLED:
+        warn_once(
+            f"undersampled:{name}:{wl[0]}:{wl[-1]}:{wl.size}",
+            f"illuminant {name}: its spectrum has structure finer than the data's "
+            f"{np.median(np.diff(wl)):g} nm step (the white sampled at the data's wavelengths is "
+            f"{100 * off:.0f} % off a 1 nm integral): colours under it are approximate; measure "
+            "at a finer step or report under a smooth illuminant (D65, D50, A)",
+        )
 
 
 def _normalised(raw: Array, what: str) -> Array:
