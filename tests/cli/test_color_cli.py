@@ -667,3 +667,25 @@ def test_a_comparison_missing_geometries_is_incomplete_not_a_pass(tmp_path: Path
     s = json.loads(none.stdout, parse_constant=lambda c: pytest.fail(f"{c} in JSON"))["summary"]
     assert none.exit_code == 1 and s["n"] == 0 and s["dE00_mean"] is None
     assert s["verdict"] == "INCOMPLETE"
+
+
+def test_fluorescent_illuminants_are_read_as_cxf3_and_instruments_spell_them(
+    tmp_path: Path,
+) -> None:
+    """CxF3 and instruments write F11; colour-science knows FL11. Both spellings are read."""
+    from gonio.color.cxf import read_cxf
+    from gonio.sources.spectral_rgb import fluorescent_alias
+
+    assert [fluorescent_alias(n) for n in ("F11", "f2", "FL7", "D65", "F13")] == [
+        "FL11", "FL2", "FL7", "D65", "F13"
+    ]  # fmt: skip
+    out = tmp_path / "o.cxf"
+    args = ["color", f"{EXAMPLES / 'byk.cxf'}#batch-1", "--reference", str(EXAMPLES / "byk.cxf")]
+    assert runner.invoke(app, [*args, "-o", str(out)]).exit_code == 1  # FAIL, written
+    f11 = tmp_path / "f11.cxf"
+    f11.write_text(out.read_text().replace("<cc:Illuminant>D65", "<cc:Illuminant>F11"))
+    assert read_cxf(f11).illuminant == "F11"
+    res = runner.invoke(app, ["color", str(f11), "--json"])
+    assert res.exit_code == 0, res.output
+    spectral = runner.invoke(app, [*args[:2], "--illuminant", "F11", "--json"])
+    assert spectral.exit_code == 0 and "illuminant FL11" in spectral.stderr

@@ -177,12 +177,14 @@ def standard_white(white_xyz: Any) -> tuple[str, str]:
     :class:`GonioError` for any other white (CxF3 would need it as a custom spectrum)."""
     import colour
 
+    from ..sources.spectral_rgb import fluorescent_alias
+
     w = np.asarray(white_xyz, dtype=np.float64)
     xy = w[:2] / w.sum()
     for obs, key in (("2", "CIE 1931 2 Degree Standard Observer"),
                      ("10", "CIE 1964 10 Degree Standard Observer")):  # fmt: skip
         for name in ("D65", "D50", "A", "C", "D55", "D75", "E", "F2", "F7", "F11"):
-            ref = colour.CCS_ILLUMINANTS[key].get(name)
+            ref = colour.CCS_ILLUMINANTS[key].get(fluorescent_alias(name))  # F11: FL11 there
             if ref is not None and np.all(np.abs(np.asarray(ref) - xy) < 2e-4):
                 return name, obs
     raise GonioError(

@@ -152,11 +152,22 @@ def _checked_curves(
 
 
 # ====================================================================== illuminants, weights
+def fluorescent_alias(name: str) -> str:
+    """``F1`` ... ``F12`` (CxF3's and instruments' spelling) -> colour-science's ``FL1`` ...
+    ``FL12``; other names unchanged."""
+    text = str(name).strip()
+    if len(text) > 1 and text[0] in "Ff" and text[1:].isdigit() and 1 <= int(text[1:]) <= 12:
+        return f"FL{int(text[1:])}"
+    return text
+
+
 def _illuminant(spec: str | os.PathLike[str], wl: Array) -> tuple[Array, str]:
     """Illuminant SPD at ``wl`` and its name: a colour-science name (A, D65, ...) or a CSV."""
     import colour
 
     text = str(spec).strip()
+    if not Path(text).is_file():  # F11 as CxF3 and instruments write it: FL11 in colour
+        text = fluorescent_alias(text)
     names = {k.lower(): k for k in colour.SDS_ILLUMINANTS}
     if text.lower() == "a":  # CIE A from its defining formula (Planck 2856 K), any range
         shape = colour.SpectralShape(float(wl[0]), float(wl[-1]), _step(wl))
