@@ -689,3 +689,17 @@ def test_fluorescent_illuminants_are_read_as_cxf3_and_instruments_spell_them(
     assert res.exit_code == 0, res.output
     spectral = runner.invoke(app, [*args[:2], "--illuminant", "F11", "--json"])
     assert spectral.exit_code == 0 and "illuminant FL11" in spectral.stderr
+
+
+def test_colours_under_different_whites_are_not_compared(tmp_path: Path) -> None:
+    """ma-t6_lab.csv holds D65/2° CIELAB, byk.cxf D65/10° spectra: a ΔE00 between them mixes
+    viewing conditions, so it is refused (it printed a table and FAIL); under one observer it
+    runs."""
+    args = ["color", f"{EXAMPLES / 'ma-t6_lab.csv'}#cc-ibiza-sunset", "--reference",
+            f"{EXAMPLES / 'byk.cxf'}#standard"]  # fmt: skip
+    out = tmp_path / "mix.csv"
+    res = runner.invoke(app, [*args, "-o", str(out)])
+    assert res.exit_code == 2 and "are under different whites" in res.stderr
+    assert "CIE 1964 10 Degree" in res.stderr and not out.exists()
+    same = runner.invoke(app, [*args, "--observer", "2", "-o", str(out)])
+    assert same.exit_code in (0, 1) and out.is_file(), same.output  # compared (PASS or FAIL)

@@ -170,6 +170,8 @@ def color_command(
     ref = source_colors(reference, geos, **opts) if reference else None
     for n in dict.fromkeys(test.notes + (ref.notes if ref else [])):
         _note(n)
+    if ref is not None:
+        _same_white(source, test.colors.space, reference, ref.colors.space)
     rows = test.colors.rows()
     doc: dict[str, Any] = {
         "source": source,
@@ -211,6 +213,25 @@ def color_command(
     if ref is not None and doc["summary"]["verdict"] != "PASS":
         return ExitCode(1)  # a QC gate: FAIL or INCOMPLETE is not a pass (errors exit 2)
     return None
+
+
+def _same_white(source: str, a: Any, reference: str, b: Any) -> None:
+    """Refuse ΔE00 between colours under different reference whites (another illuminant or
+    observer): each L*a*b* is relative to its own white, so the difference mixes viewing
+    conditions (D65/2° against D65/10° moves a saturated colour by several ΔE00)."""
+    import numpy as np
+
+    from ..errors import GonioError
+
+    wa, wb = (np.asarray(s.white_xyz, dtype=np.float64) for s in (a, b))
+    wa, wb = wa / wa[1], wb / wb[1]
+    if not np.allclose(wa, wb, rtol=2e-3, atol=0.0):
+        raise GonioError(
+            f"{source} and --reference {reference} are under different whites (XYZ "
+            f"{np.round(wa, 4).tolist()}: {a.note}; {np.round(wb, 4).tolist()}: {b.note}): "
+            "ΔE00 between them would mix viewing conditions; give both under one illuminant "
+            "and observer (--illuminant / --observer set a spectral source's)"
+        )
 
 
 def _verdict(summary: dict[str, Any], rows: list[dict[str, Any]]) -> dict[str, Any]:
