@@ -703,3 +703,18 @@ def test_colours_under_different_whites_are_not_compared(tmp_path: Path) -> None
     assert "CIE 1964 10 Degree" in res.stderr and not out.exists()
     same = runner.invoke(app, [*args, "--observer", "2", "-o", str(out)])
     assert same.exit_code in (0, 1) and out.is_file(), same.output  # compared (PASS or FAIL)
+
+
+def test_an_instrument_file_with_a_hash_in_its_name(tmp_path: Path) -> None:
+    """QC lot numbers carry '#': 'lot#7.csv#SAMPLE' is the file 'lot#7.csv' (it was 'lot')."""
+    from gonio.color.sources import split_sample
+
+    lot = tmp_path / "lot#7.csv"
+    lot.write_text((EXAMPLES / "ma-t6_lab.csv").read_text())
+    assert split_sample(f"{lot}#cc-ibiza-sunset") == (str(lot), "cc-ibiza-sunset")
+    assert split_sample(str(lot)) == (str(lot), None)
+    assert split_sample("nbrdf:pearl-paint#reciprocal") == ("nbrdf:pearl-paint#reciprocal", None)
+    a = _json(runner.invoke(app, ["color", f"{lot}#cc-ibiza-sunset", "--json"]))
+    b = _json(runner.invoke(app, ["color", f"{EXAMPLES / 'ma-t6_lab.csv'}#cc-ibiza-sunset",
+                                  "--json"]))  # fmt: skip
+    assert a["geometries"] == b["geometries"]

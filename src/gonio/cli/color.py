@@ -148,7 +148,9 @@ def color_command(
         raise GonioError(f"--table-tolerance {table_tolerance}: must be a finite number > 0")
     _check_output(output, (".csv", ".cxf"), "colours")
     _check_output(plot, (".png", ".svg", ".pdf"), "figures")
-    inputs = [s.partition("#")[0] for s in (source, reference, characterisation) if s]
+    from ..color.sources import split_sample
+
+    inputs = [split_sample(s)[0] for s in (source, reference, characterisation) if s]
     check_outputs(inputs, [output, plot])
     if source.lower().endswith(".toml"):  # a rig file: which geometries its captures reach
         if reference or output or plot:
@@ -352,9 +354,10 @@ def _write_cxf(path: Path, test: tuple[str, Any], ref: tuple[str, Any] | None) -
     (alone: the ``Standard``), each named by its file (or ``#SAMPLE``)."""
     from .. import __version__
     from ..color.cxf import write_cxf
+    from ..color.sources import split_sample
 
     def name(spec: str) -> str:
-        file, _, sample = spec.partition("#")
+        file, sample = split_sample(spec)
         return sample or Path(file).stem or file
 
     objects = [(name(ref[0]), "Standard", ref[1].colors)] if ref else []

@@ -322,12 +322,26 @@ def read_instrument(path: str | os.PathLike[str]) -> InstrumentFile:
     return read_cxf(path) if is_cxf(path) else read_instrument_csv(path)
 
 
+def split_sample(spec: str | os.PathLike[str]) -> tuple[str, str | None]:
+    """``"file.csv#standard"`` -> ``("file.csv", "standard")``; a ``#`` may be part of the
+    file's name (``lot#7.csv#standard``): the first split whose file exists is taken, the
+    whole text when it is a file, else the first ``#`` (the error then names that file).
+    ``nbrdf:NAME#reciprocal`` is not split (its option)."""
+    text = str(spec)
+    if "#" not in text or text.startswith("nbrdf:") or Path(text).is_file():
+        return text, None
+    cuts = [i for i, c in enumerate(text) if c == "#"]
+    for i in cuts:
+        if Path(text[:i]).is_file():
+            return text[:i], text[i + 1 :] or None
+    return text[: cuts[0]], text[cuts[0] + 1 :] or None
+
+
 def instrument_spec(spec: str | os.PathLike[str]) -> tuple[Path, str | None] | None:
     """``"file.csv#SAMPLE"`` (or a plain path) of an instrument file, else None (not one)."""
-    text = str(spec)
-    path, _, sample = text.partition("#") if "#" in text else (text, "", "")
+    path, sample = split_sample(spec)
     p = Path(path)
-    return (p, sample or None) if is_instrument_file(p) else None
+    return (p, sample) if is_instrument_file(p) else None
 
 
 def fit_table(spec: str | os.PathLike[str], model: str) -> tuple[Any, list[str]]:

@@ -25,6 +25,7 @@ from typing import Any
 from ..errors import GonioError
 from .colorimetry import SRGB_CHANNELS, color_space_or_fallback
 from .geometry import AngleGeometry, parse_geometries
+from .instrument import split_sample
 from .multiangle import MultiAngleColors, material_colors
 from .tables import DEFAULT_TOLERANCE_DEG, table_colors
 
@@ -44,14 +45,6 @@ class ColorSource:
     table: Any = None
     #: a fitted material's ``provenance["coverage"]``: where the data it was fitted to reach
     fit_coverage: dict[str, Any] | None = None
-
-
-def split_sample(spec: str) -> tuple[str, str | None]:
-    """``"file.csv#standard"`` -> ``("file.csv", "standard")``."""
-    if "#" in spec and not spec.startswith("nbrdf:"):
-        path, _, sample = spec.partition("#")
-        return path, sample or None
-    return spec, None
 
 
 def source_colors(
