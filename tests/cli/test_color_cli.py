@@ -718,3 +718,14 @@ def test_an_instrument_file_with_a_hash_in_its_name(tmp_path: Path) -> None:
     b = _json(runner.invoke(app, ["color", f"{EXAMPLES / 'ma-t6_lab.csv'}#cc-ibiza-sunset",
                                   "--json"]))  # fmt: skip
     assert a["geometries"] == b["geometries"]
+
+
+def test_a_cxf3_file_mixing_observers_is_refused(tmp_path: Path) -> None:
+    """Its colours were all read under the first ColorSpecification's observer."""
+    text = (EXAMPLES / "byk.cxf").read_text()
+    assert text.count("10_Degree") > 1
+    mixed = tmp_path / "mixed.cxf"
+    mixed.write_text(text.replace("10_Degree", "2_Degree", 1))
+    res = runner.invoke(app, ["color", f"{mixed}#batch-1"])
+    assert res.exit_code == 2 and "different illuminants / observers" in res.stderr
+    assert "mixed.cxf" in res.stderr

@@ -154,6 +154,12 @@ def read_cxf(path: str | os.PathLike[str]) -> Any:
     if spectra and lab:
         raise GonioError(f"{path}: some objects are spectral, others CIELAB only")
     first = next(iter(specs.values()))
+    views = {(v["illuminant"], v["observer"]) for v in specs.values()}
+    if len(views) > 1:  # one white per file: colours under others are not comparable
+        raise GonioError(
+            f"{path}: ColorSpecifications under different illuminants / observers "
+            f"({', '.join(f'{i} {o} deg' for i, o in sorted(views))}): one white per file"
+        )
     common = dict(
         path=path,
         samples=tuple(names),
