@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
@@ -55,6 +56,44 @@ def _console(stderr: bool = False) -> Console:
 console = _console()
 err_console = _console(stderr=True)
 EXIT_BAD_INPUT = 2
+
+
+class ClosedPipeSafe:
+    """stdout that, once its reader has gone (``| head``, a pager quit early), drops what is
+    still printed instead of raising ``BrokenPipeError``: the command goes on and writes its
+    files (``gonio fit ... | head -1`` reported a material it then rolled back)."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream, self._closed = stream, False
+
+    def write(self, text: str) -> int:
+        if not self._closed:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._lost()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self._closed:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._lost()
+
+    def _lost(self) -> None:
+        self._closed = True
+        with contextlib.suppress(OSError, ValueError):  # Python's exit flush must not fail
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self._stream.fileno())
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+def guard_stdout() -> None:
+    """Install :class:`ClosedPipeSafe` on ``sys.stdout`` (once)."""
+    if not isinstance(sys.stdout, ClosedPipeSafe):
+        sys.stdout = ClosedPipeSafe(sys.stdout)  # type: ignore[assignment]
 
 
 def _hide_flag_types() -> None:

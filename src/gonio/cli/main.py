@@ -12,6 +12,7 @@ import logging
 import typer
 
 from .. import __version__
+from .common import guard_stdout
 
 COMMAND_MODULES = [
     "core",
@@ -49,6 +50,7 @@ def _main(
 ) -> None:
     """gonio: camera + lamp + cylinder -> BRDF samples -> fitted models -> renders, reports."""
     logging.basicConfig(level=logging.WARNING, format="gonio: note: %(message)s")
+    guard_stdout()  # a closed pipe (| head) must not cost the command its files
 
 
 for _name in COMMAND_MODULES:
