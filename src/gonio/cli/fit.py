@@ -135,7 +135,7 @@ def fit_command(
     if bootstrap:
         from ..fit.bootstrap import check_bootstrap_args
 
-        check_bootstrap_args(bootstrap, block, workers)
+        check_bootstrap_args(bootstrap, block, workers, bootstrap_seed)
     if instrument_spec(table) is not None:  # a multi-angle instrument export (file.csv#SAMPLE)
         data, notes = fit_table(table, model)
         for n in notes:

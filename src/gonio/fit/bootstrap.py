@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import GonioError
+from ..errors import GonioError, check_integer
 from ..samples import SampleTable
 from .bounds import Bounds
 from .problem import FitProblem
@@ -115,10 +115,23 @@ def _draw_chunk(job: _Job, seeds: Sequence[np.random.SeedSequence]) -> Array:
     return np.array([_one_draw(job, s) for s in seeds])
 
 
-def check_bootstrap_args(n: int, block: int | None = None, workers: int = 1) -> None:
+#: most bootstrap draws (each a refit: 0.1-1 s; 200-2000 give stable 95 % intervals)
+MAX_DRAWS = 100_000
+
+
+def check_bootstrap_args(
+    n: int, block: int | None = None, workers: int = 1, seed: int | None = None
+) -> None:
     """Raise :class:`GonioError` for a bootstrap that cannot run (checked before any fit)."""
     if n < 2:
         raise GonioError(f"bootstrap needs at least 2 draws, got {n}")
+    if n > MAX_DRAWS:
+        raise GonioError(
+            f"bootstrap: {n} draws are over the limit of {MAX_DRAWS:,} (each draw is a refit; "
+            "200-2000 give stable 95 % intervals)"
+        )
+    if seed is not None:
+        check_integer("bootstrap seed", seed)
     if block is not None and block < 1:
         raise GonioError(f"bootstrap block length must be >= 1 column, got {block}")
     if workers < 1:

@@ -334,6 +334,22 @@ def _check_sample_options(options: Mapping[str, Any], origin: str, where: str) -
             _check_keys(value, _option_names(key), origin, f"{where}.{key}")
         elif not isinstance(value, (int, float)) or isinstance(value, bool) or value <= 0:
             raise _err(origin, f"{where}.{key}", f"must be a positive number, got {value!r}")
+        elif key.endswith("_points"):
+            _check_points(value, origin, f"{where}.{key}")
+
+
+def _check_points(value: float, origin: str, where: str) -> None:
+    """A number of sampled directions: whole, and within the work-size limits (docs/limits.md)
+    before any array is made (``full_points = 1e12`` asked numpy for 7 TiB)."""
+    from ..limits import TABLE_BYTES_PER_ROW, check_memory, check_samples
+
+    if value != int(value):
+        raise _err(origin, where, f"must be a whole number of directions, got {value!r}")
+    try:
+        check_samples(where, value)
+        check_memory(where, value * TABLE_BYTES_PER_ROW)
+    except GonioError as exc:
+        raise _err(origin, where, str(exc).removeprefix(f"{where}: ")) from None
 
 
 def _check_fit_options(options: Mapping[str, Any], origin: str, where: str) -> None:

@@ -1,0 +1,52 @@
+"""Work-size limits are checked when a study file is read, and `--bootstrap` before any fit
+(a walk-through found a 7 TiB allocation traceback and a bootstrap the kernel killed)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from gonio.cli.main import app
+from gonio.errors import GonioError
+from gonio.fit.bootstrap import MAX_DRAWS, check_bootstrap_args
+from gonio.study.schema import load_study
+
+runner = CliRunner()
+STUDY = """[[sample]]
+name = "g"
+nbrdf = "gold-metallic-paint"
+options = {{ {option} }}
+[[fits]]
+models = ["abc"]
+subsets = ["full"]
+"""
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        ("full_points = 1e12", "options.full_points: 1e+12 samples exceed the limit"),
+        ("capture_points = 0.5", "options.capture_points: must be a whole number"),
+        ("capture_points = 1e10", "options.capture_points: 1e+10 samples exceed the limit"),
+    ],
+)
+def test_sampling_options_beyond_the_limits_are_refused_on_reading(
+    tmp_path: Path, option: str, message: str
+) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text(STUDY.format(option=option))
+    with pytest.raises(GonioError, match=re.escape(message)):
+        load_study(path)
+    res = runner.invoke(app, ["study", str(path), "-o", str(tmp_path / "out"), "-q"])
+    assert res.exit_code == 2 and message in res.stderr and not (tmp_path / "out").exists()
+
+
+def test_bootstrap_arguments_are_checked_before_the_fit() -> None:
+    check_bootstrap_args(200, seed=3)
+    with pytest.raises(GonioError, match="over the limit"):
+        check_bootstrap_args(MAX_DRAWS + 1)
+    with pytest.raises(GonioError, match="bootstrap seed must be an integer >= 0"):
+        check_bootstrap_args(10, seed=-1)
