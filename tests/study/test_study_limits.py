@@ -50,3 +50,12 @@ def test_bootstrap_arguments_are_checked_before_the_fit() -> None:
         check_bootstrap_args(MAX_DRAWS + 1)
     with pytest.raises(GonioError, match="bootstrap seed must be an integer >= 0"):
         check_bootstrap_args(10, seed=-1)
+
+
+def test_a_scheduler_address_of_unknown_form_is_refused_on_reading(tmp_path: Path) -> None:
+    """Given in the file it was checked only after the data were prepared (files left)."""
+    path = tmp_path / "s.toml"
+    path.write_text('scheduler = "foo://bar"\n' + STUDY.format(option="full_points = 100"))
+    res = runner.invoke(app, ["study", str(path), "-o", str(tmp_path / "out"), "-q"])
+    assert res.exit_code == 2 and "unknown scheme 'foo://'" in res.stderr
+    assert not (tmp_path / "out").exists()

@@ -570,6 +570,13 @@ def parse_study(d: Mapping[str, Any], base: Path, origin: str, path: Path | None
     scheduler = d.get("scheduler")
     if scheduler is not None and not isinstance(scheduler, str):
         raise _err(origin, "scheduler", "must be an address such as 'tcp://HOST:8786'")
+    if scheduler is not None:  # its form, before anything is written (reaching it: later)
+        from .batch import scheduler_address
+
+        try:
+            scheduler_address(scheduler)
+        except GonioError as exc:
+            raise _err(origin, "scheduler", str(exc)) from None
     return Study(
         name=name,
         path=path,
