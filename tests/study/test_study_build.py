@@ -68,3 +68,19 @@ def test_resumed_study_says_it_reuses_another_builds_results(
     assert caplog.text.count("sample data made by another gonio build") == 1  # once per folder
     # reused, not refitted: the materials are those of the first run
     assert {p.name: p.read_bytes() for p in (out / "materials").glob("*.json")} == materials
+
+
+def test_changed_report_settings_redraw_the_report_of_a_finished_study(tmp_path: Path) -> None:
+    """No fit is new, but the [report] section changed: the report is drawn again (it kept
+    the old title and figures, exit 0)."""
+    write_inputs(tmp_path)
+    study = tmp_path / "study.toml"
+    study.write_text(study_text())
+    out = tmp_path / "out"
+    assert runner.invoke(app, ["study", str(study), "-o", str(out), "--quiet"]).exit_code == 0
+    jobs = {p.name: p.read_bytes() for p in (out / "jobs").glob("*.json")}
+    study.write_text(study_text().replace("[report]\n", '[report]\ntitle = "Lot 7 check"\n'))
+    again = runner.invoke(app, ["study", str(study), "-o", str(out), "--quiet"])
+    assert again.exit_code == 0, again.output
+    assert "Lot 7 check" in (out / "index.html").read_text()
+    assert {p.name: p.read_bytes() for p in (out / "jobs").glob("*.json")} == jobs  # no refit

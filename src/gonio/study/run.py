@@ -376,7 +376,13 @@ def _write_results(
     if rows and write_if_changed(out / "subset_table.csv", subset_table_csv(study, rows)):
         written.append(out / "subset_table.csv")
     renders = bool(study.report.get("renders", True)) if render is None else bool(render)
-    stale = state.get("digest") != digest or state.get("renders") != renders or index is None
+    settings = json_digest({"report": dict(study.report), "title": study.title})  # [report]
+    stale = (
+        state.get("digest") != digest
+        or state.get("renders") != renders
+        or state.get("report_settings") != settings
+        or index is None
+    )
     reported = bool(rows and report and stale)
     if reported:
         index, more = write_outputs(study, out, rows, batch.results, render=render, progress=say)
@@ -392,6 +398,7 @@ def _write_results(
         # what the report was made from (kept from the last run that wrote it)
         "digest": digest if reported else state.get("digest"),
         "renders": renders if reported else state.get("renders"),
+        "report_settings": settings if reported else state.get("report_settings"),
         "outputs": outputs if reported else state.get("outputs", outputs),
     }
     write_if_changed(state_path, json.dumps(summary, indent=2) + "\n")
