@@ -84,3 +84,18 @@ def test_changed_report_settings_redraw_the_report_of_a_finished_study(tmp_path:
     assert again.exit_code == 0, again.output
     assert "Lot 7 check" in (out / "index.html").read_text()
     assert {p.name: p.read_bytes() for p in (out / "jobs").glob("*.json")} == jobs  # no refit
+
+
+def test_the_e2194_table_names_the_seed_as_the_err_table_does(capsys) -> None:
+    from gonio.cli.study import _print_angles
+    from gonio.study.colors import GEOMETRY_NAMES
+
+    rows = [
+        {"sample": "gold", "model": "abc", "metric": "m2", "optimizer": "hybrid", "seed": s,
+         "subset": "theta0", "coverage": ["measured"] * 6, "dE00_E2194_mean": m,
+         "dE00_E2194_max": m, **{f"dE00_{n}": m for n in GEOMETRY_NAMES}}
+        for s, m in ((1, 10.38), (2, 4.93))
+    ]  # fmt: skip
+    _print_angles(rows)
+    text = capsys.readouterr().out
+    assert "abc M2 hybrid s1" in text and "abc M2 hybrid s2" in text

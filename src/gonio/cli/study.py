@@ -11,13 +11,18 @@ import typer
 from .common import console, err_console, guarded_streaming, print_json, progress_bar
 
 
+def _fit_label(r: dict[str, Any], rows: list[dict[str, Any]]) -> str:
+    """A row's fit as both tables name it: model, metric, optimiser, and the seed when the
+    study has several (rows of two seeds must not read the same)."""
+    seed = f" s{r['seed']}" if len({x["seed"] for x in rows}) > 1 else ""
+    return f"{r['model']} {r['metric'].upper()} {r['optimizer']}{seed}"
+
+
 def _print_table(rows: list[dict[str, Any]]) -> None:
     """The Err table as aligned plain text (readable at any terminal width, and in logs)."""
-    many_seeds = len({x["seed"] for x in rows}) > 1
     lines = [["sample", "fit", "subset", "M1", "M2", "Err", "ΔE00 mean/max", "time [s]"]]
     for r in rows:
-        seed = f" s{r['seed']}" if many_seeds else ""
-        fit = f"{r['model']} {r['metric'].upper()} {r['optimizer']}{seed}"
+        fit = _fit_label(r, rows)
         de = (f"{r['dE00_mean']:.2f}/{r['dE00_max']:.2f}"
               if isinstance(r.get("dE00_mean"), float) else "–")  # fmt: skip
         lines.append([r["sample"], fit, r["subset"], f"{r['M1']:.3g}", f"{r['M2']:.3g}",
@@ -52,7 +57,7 @@ def _print_angles(rows: list[dict[str, Any]]) -> None:
         marks = {"extrapolated": "*", "interpolated": "+"}
         cells = [f"{r[f'dE00_{n}']:.2f}{marks.get(c, ' ')}"
                  for n, c in zip(GEOMETRY_NAMES, r["coverage"], strict=True)]  # fmt: skip
-        lines.append([r["sample"], f"{r['model']} {r['metric'].upper()} {r['optimizer']}",
+        lines.append([r["sample"], _fit_label(r, rows),
                       r["subset"], *cells, f"{r['dE00_E2194_mean']:.2f}",
                       f"{r['dE00_E2194_max']:.2f}"])  # fmt: skip
     console.print("ΔE00 at the ASTM E2194 geometries, fitted material against the truth "
