@@ -133,3 +133,12 @@ def test_concat_refuses_tables_whose_channels_differ(table: SampleTable) -> None
     white2 = table.with_rgb(table.rgb, channels="xyz", white_xyz=[1.0, 1.0, 1.0])
     with pytest.raises(GonioError, match="do not mean table 1's"):
         SampleTable.concat([white, white2])
+
+
+def test_nfev_is_the_fits_own_count_everywhere(table: SampleTable) -> None:
+    """The printed count, the result and the provenance agree, and the uncertainty record's
+    Jacobian is not counted as the fit's (184 printed against 32 recorded)."""
+    with_unc = fit(table, "abc", seed=4, **{**QUICK, "uncertainty": True})
+    without = fit(table, "abc", seed=4, **QUICK)
+    assert with_unc.nfev == with_unc.material.provenance["nfev"] == without.nfev
+    assert without.nfev >= QUICK["population"] * 2  # the GA's generations are in it

@@ -467,8 +467,10 @@ def _fit(
             message += f"; best of {len(runs)} GA runs"
     x = problem.bounds.from_unit(u)
     engine_used = problem.engine
+    nfev = problem.nfev  # the search's; the footprint step's polish runs on a new problem
     if use_footprint:
         problem, x, extra["footprint"] = _footprint_step(problem, table, x, opt)
+        nfev += problem.nfev
     fun = problem.cost64(x)
     elapsed = time.perf_counter() - t0
     material = Material.from_vector(
@@ -489,7 +491,7 @@ def _fit(
             "bounds": problem.bounds.as_dict(),
             "engine": engine_used,
             "separable": bool(separable and problem.separable),
-            "nfev": problem.nfev,
+            "nfev": nfev,  # the fit's cost evaluations (not the uncertainty's Jacobian)
             "nit": int(nit),
             "time_s": elapsed,
             "history": {k: [float(v) for v in history.get(k, [])] for k in ("best", "mean")},
@@ -508,7 +510,7 @@ def _fit(
         params=material.params,
         material=material,
         fun=fun,
-        nfev=problem.nfev,
+        nfev=nfev,
         nit=int(nit),
         history=history,
         time_s=elapsed,
