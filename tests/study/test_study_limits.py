@@ -59,3 +59,12 @@ def test_a_scheduler_address_of_unknown_form_is_refused_on_reading(tmp_path: Pat
     res = runner.invoke(app, ["study", str(path), "-o", str(tmp_path / "out"), "-q"])
     assert res.exit_code == 2 and "unknown scheme 'foo://'" in res.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_a_title_that_is_not_text_and_a_folder_as_study_file(tmp_path: Path) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text("title = [1]\n" + STUDY.format(option="full_points = 100"))
+    with pytest.raises(GonioError, match=r"title: must be a string, got \[1\]"):
+        load_study(path)
+    with pytest.raises(GonioError, match="is a folder, not a study file"):
+        load_study(tmp_path)

@@ -570,6 +570,8 @@ def parse_study(d: Mapping[str, Any], base: Path, origin: str, path: Path | None
     scheduler = d.get("scheduler")
     if scheduler is not None and not isinstance(scheduler, str):
         raise _err(origin, "scheduler", "must be an address such as 'tcp://HOST:8786'")
+    if not isinstance(d.get("title", ""), str):
+        raise _err(origin, "title", f"must be a string, got {d['title']!r}")
     if scheduler is not None:  # its form, before anything is written (reaching it: later)
         from .batch import scheduler_address
 
@@ -593,6 +595,8 @@ def parse_study(d: Mapping[str, Any], base: Path, origin: str, path: Path | None
 def load_study(path: str | os.PathLike[str]) -> Study:
     """Read and validate a study file (TOML); every problem is one :class:`GonioError`."""
     p = Path(path)
+    if p.is_dir():
+        raise GonioError(f"{p}: is a folder, not a study file (.toml)")
     if not p.is_file():
         raise GonioError(f"{p}: no such study file")
     try:
