@@ -486,6 +486,7 @@ def test_cxf3_file_equals_the_same_numbers_as_csv(tmp_path: Path) -> None:
         (lambda t: t.replace("<cc:Aspecular>15<", "<cc:Aspecular>fifteen<", 1),
          "Aspecular: not a number"),
         (lambda t: t.replace("0.57998 ", "0.57998 x ", 1), "spectrum is not numbers"),
+        (lambda t: t.replace("0.57998", "nan", 1), "1 NaN/inf value(s) in the spectrum"),
         (lambda t: t[: len(t) // 2], "cannot read CxF3 XML"),
     ],
 )  # fmt: skip
@@ -729,3 +730,12 @@ def test_a_cxf3_file_mixing_observers_is_refused(tmp_path: Path) -> None:
     res = runner.invoke(app, ["color", f"{mixed}#batch-1"])
     assert res.exit_code == 2 and "different illuminants / observers" in res.stderr
     assert "mixed.cxf" in res.stderr
+
+
+def test_an_unknown_illuminant_in_an_instrument_header_names_the_file(tmp_path: Path) -> None:
+    bad = tmp_path / "badill.csv"
+    bad.write_text(
+        (EXAMPLES / "ma-t6_lab.csv").read_text().replace("illuminant: D65", "illuminant: D66")
+    )
+    res = runner.invoke(app, ["color", f"{bad}#cc-ibiza-sunset"])
+    assert res.exit_code == 2 and "badill.csv: illuminant 'D66'" in res.stderr

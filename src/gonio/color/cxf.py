@@ -138,7 +138,10 @@ def read_cxf(path: str | os.PathLike[str]) -> Any:
             except ValueError:
                 raise GonioError(f"{path}: {name} {g}: spectrum is not numbers") from None
             start = v.get("StartWL") or s["start"]
-            if start is None or s["step"] is None or r.size < 2 or not np.all(np.isfinite(r)):
+            if not np.all(np.isfinite(r)):
+                bad = int(np.count_nonzero(~np.isfinite(r)))
+                raise GonioError(f"{path}: {name} {g}: {bad} NaN/inf value(s) in the spectrum")
+            if start is None or s["step"] is None or r.size < 2:
                 raise GonioError(f"{path}: {name} {g}: spectrum without StartWL/Increment")
             w = float(start) + float(s["step"]) * np.arange(r.size)
             if wl is None:

@@ -102,7 +102,18 @@ class InstrumentFile:
     def colors(
         self, sample: str | None = None, illuminant: str | None = None, observer: str | None = None
     ) -> MultiAngleColors:
-        """CIELAB per geometry: the file's own (Lab exports) or integrated (spectral ones)."""
+        """CIELAB per geometry: the file's own (Lab exports) or integrated (spectral ones);
+        an illuminant or observer the file names but colour-science lacks names the file."""
+        try:
+            return self._colors(sample, illuminant, observer)
+        except GonioError as exc:
+            if illuminant is None and observer is None and str(self.path) not in str(exc):
+                raise GonioError(f"{self.path}: {exc}") from None  # the file's own header
+            raise
+
+    def _colors(
+        self, sample: str | None, illuminant: str | None, observer: str | None
+    ) -> MultiAngleColors:
         from .tables import spectral_colors
 
         k = self.index(sample)
