@@ -308,9 +308,9 @@ CASES: list[Case] = [
         ("noise", "nan"),
     ),
     Case(
-        "sample-theta-l-95",
-        ("sample", "mat.json", "-o", "o.csv", "--capture", "--theta-l", "95"),
-        ("theta_l 95",),
+        "sample-theta-l-140",  # beyond the rig's |theta_l| < 135 (95 is a valid capture)
+        ("sample", "mat.json", "-o", "o.csv", "--capture", "--theta-l", "140"),
+        ("theta_l 140", "(-135, 135)"),
     ),
     Case(
         "sample-points-neg",
