@@ -305,8 +305,9 @@ TARGETS: dict[str, Target] = {
             TARGET_MODELS["usd_preview"],
             _write_usd,
             _read_usd,
-            "a GGX base lobe and a clear-coat lobe with Schlick Fresnel over Lambert, "
-            "so no colour shift with angle",
+            "a GGX base lobe and a clear-coat lobe with Schlick Fresnel over Lambert, in the "
+            "metallic workflow (a coloured specular only as a metal's, with a metal's dark "
+            "diffuse), so no colour shift with angle",
         ),
         Target(
             "mitsuba",
