@@ -1,6 +1,6 @@
 """Cost engines: a whole population scored in one call, ``(P, n)`` model vectors -> ``(P,)``.
 
-* :class:`NumpyCost` -- the float64 reference: ``Model.evaluate_population`` then
+* :class:`NumpyCost` -- the float64 reference: ``Model.population_at`` (its geometry made once) then
   :meth:`gonio.metrics.Target.cost` (chunked over the population to bound memory).
 * :class:`DrJitCost` -- the fast path, Dr.Jit LLVM (float32 by default, ``float64`` for
   polishing), every formula run through :func:`gonio.backend.drjit_ops`:
@@ -54,6 +54,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..backend import NUMPY, drjit_ops, has_llvm, warn_once
+from ..directions import unit_directions
 from ..errors import GonioError
 from ..metrics import Target
 from ..models import Geometry, Model
@@ -144,16 +145,17 @@ class NumpyCost:
     def __init__(self, model: Model, target: Target, wi: ArrayLike, wo: ArrayLike) -> None:
         self.model = model
         self.target = target
-        self.wi = np.asarray(wi, dtype=np.float64)
-        self.wo = np.asarray(wo, dtype=np.float64)
+        self.wi, self.wo = unit_directions(wi, wo)
+        self._g = Geometry.from_vectors(self.wi[None], self.wo[None])  # once, not per call
+
+    def _fr(self, X: Array) -> Array:
+        return self.model.population_at(X, self._g)
 
     def __call__(self, X: ArrayLike) -> Array:
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
         step = max(1, _CHUNK_LANES // max(1, self.wi.shape[0]))
         out = [
-            np.atleast_1d(
-                self.target.cost(self.model.evaluate_population(X[k : k + step], self.wi, self.wo))
-            )
+            np.atleast_1d(self.target.cost(self._fr(X[k : k + step])))
             for k in range(0, X.shape[0], step)
         ]
         return np.concatenate(out)
@@ -161,12 +163,12 @@ class NumpyCost:
     def sums(self, X: ArrayLike) -> Array:
         """Weighted residual means per individual and channel, ``(P, 3)``."""
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        return np.atleast_2d(self.target.sums(self.model.evaluate_population(X, self.wi, self.wo)))
+        return np.atleast_2d(self.target.sums(self._fr(X)))
 
     def residuals(self, X: ArrayLike) -> Array:
         """Weighted transformed differences ``sqrt(w_n) (t(fe) - t(fm))``, ``(P, N, 3)``."""
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        fe = self.model.evaluate_population(X, self.wi, self.wo)
+        fe = self._fr(X)
         metric = self.target.metric
         diff = metric.transform(NUMPY, fe, self.target.cos_i[:, None]) - self.target.measured_t
         return diff * np.sqrt(self.target.weight)[:, None]
@@ -175,7 +177,7 @@ class NumpyCost:
         """Per individual and channel ``(sum w L, sum w L^2, sum w L fm)``: ``(P, 3, 3)``."""
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
         q = self.model.population_params(X)
-        g = Geometry.from_vectors(self.wi[None], self.wo[None])
+        g = self._g
         lobes = channel_lobes(self.model.lobe(NUMPY, g, q))
         fm = self.target.measured
         out = np.empty((X.shape[0], 3, 3))
@@ -186,9 +188,7 @@ class NumpyCost:
         return out  # (P, 3 channels, 3 sums)
 
     def per_channel(self, x: ArrayLike) -> Array:
-        return self.target.per_channel(
-            self.model.evaluate_population(np.atleast_2d(x), self.wi, self.wo)[0]
-        )
+        return self.target.per_channel(self._fr(np.atleast_2d(np.asarray(x, dtype=np.float64)))[0])
 
 
 class DrJitCost:

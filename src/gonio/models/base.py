@@ -420,11 +420,15 @@ class Model:
         self, X: ArrayLike, wi: ArrayLike, wo: ArrayLike
     ) -> NDArray[np.float64]:
         """fr of a population ``(P, n)`` at ``(N, 3)`` directions -> ``(P, N, 3)`` (numpy f64)."""
-        q = self.population_params(X)
         wi, wo = (w[None] for w in unit_directions(wi, wo))
-        g = Geometry.from_vectors(wi, wo)
-        P = np.atleast_2d(np.asarray(X)).shape[0]
-        chans = [np.broadcast_to(c, (P, wi.shape[1])) for c in self.fr(NUMPY, g, q)]
+        return self.population_at(X, Geometry.from_vectors(wi, wo))
+
+    def population_at(self, X: ArrayLike, g: Geometry) -> NDArray[np.float64]:
+        """:meth:`evaluate_population` on a geometry already made from ``(1, N, 3)`` checked
+        directions (the numpy cost makes it once, not per evaluation)."""
+        q = self.population_params(X)
+        P, N = np.atleast_2d(np.asarray(X)).shape[0], np.shape(g.cos_i)[-1]
+        chans = [np.broadcast_to(c, (P, N)) for c in self.fr(NUMPY, g, q)]
         return np.stack(chans, axis=-1)
 
     @classmethod
