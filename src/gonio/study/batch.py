@@ -53,9 +53,9 @@ __all__ = [
     "check_timeout",
     "connect",
     "die_with_parent",
+    "done_payload",
     "done_result",
     "execute_job",
-    "made_by_other_build",
     "result_path",
     "run_batch",
     "scheduler_address",
@@ -128,6 +128,15 @@ def done_result(
     With ``fingerprint``, a result stored with another fingerprint raises :class:`GonioError`
     (it was made with other settings; it is never silently reused nor overwritten).
     """
+    d = done_payload(out_dir, name, fingerprint)
+    return None if d is None else dict(d["result"])
+
+
+def done_payload(
+    out_dir: str | os.PathLike[str], name: str, fingerprint: str | None = None
+) -> dict[str, Any] | None:
+    """:func:`done_result`'s whole record: the result with its ``fingerprint`` and the
+    ``gonio_build`` that wrote it (:func:`gonio.build.build_digest`; absent in older ones)."""
     path = result_path(out_dir, name)
     if not path.is_file():
         return None
@@ -142,22 +151,7 @@ def done_result(
             f"{path}: this job was run with other settings or data; use a new output folder "
             "(finished results are never overwritten)"
         )
-    return dict(d["result"])
-
-
-def made_by_other_build(out_dir: str | os.PathLike[str], names: Iterable[str]) -> list[str]:
-    """The finished jobs among ``names`` whose result another gonio build wrote (or one that
-    recorded none): :func:`gonio.build.build_digest` differs from this one's."""
-    here, out = build_digest(), []
-    for name in names:
-        path = result_path(out_dir, name)
-        try:
-            d = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
-            continue
-        if isinstance(d, dict) and d.get("job") == name and d.get("gonio_build") != here:
-            out.append(name)
-    return out
+    return d
 
 
 def _resolve(func: str | Callable[..., Mapping[str, Any]]) -> Callable[..., Mapping[str, Any]]:

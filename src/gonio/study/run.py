@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..atomic import NewPaths, json_default
+from ..build import build_digest
 from .batch import BatchReport, Job, run_batch
 from .colors import ANGLE_COLUMNS, add_angle_scores
 from .data import json_digest, sample_table, subset_table, table_digest, write_if_changed
@@ -254,18 +255,19 @@ def prepare_jobs(
     result in ``out_dir`` was made with other settings (:class:`GonioError` if one was).
     Finished results that another gonio build made are reused, and said so (one warning).
     When preparing fails, what it created in ``out_dir`` (the folder too) is removed again."""
-    from .batch import done_result, made_by_other_build
+    from .batch import done_payload
 
     out = Path(out_dir)
     new = NewPaths(out)
     with study_lock(out):
         try:
             jobs = build_jobs(study, out, progress)
-            done = [j.name for j in jobs if done_result(out / "jobs", j.name, j.fingerprint)]
+            done = {j.name: done_payload(out / "jobs", j.name, j.fingerprint) for j in jobs}
         except BaseException:
             new.remove()
             raise
-    stale = made_by_other_build(out / "jobs", done)
+    here = build_digest()
+    stale = [n for n, d in done.items() if d is not None and d.get("gonio_build") != here]
     if stale:
         log.warning(
             f"{out / 'jobs'}: {len(stale)} of the {len(jobs)} fits were made by another gonio "
