@@ -276,7 +276,7 @@ UNDERSAMPLED = 0.01
 def _warn_if_undersampled(spec: Any, name: str, wl: Array, e: Array, obs: str) -> None:
     """Warn once when the rectangle rule on the data's wavelengths misses the illuminant's
     structure: a line illuminant (FL11's lines at 435 and 545 nm) between 10 nm data points
-    (FL11 at 10 nm: Z off by 20 %, up to 3.7 ΔE00 from ASTM E308 on smooth spectra)."""
+    (FL11 at 10 nm: the white's Z 0.521 against colour-science's ASTM E308 0.656)."""
     if wl.size < 2 or np.min(np.diff(wl)) <= 1.0:
         return
     from ..backend import warn_once
