@@ -7,9 +7,9 @@ micro-facet specular term uses the film's reflectance in place of Fresnel::
     fr_c = kd_c / pi + ks_c D_GGX(alpha) G2 max(F_c(v.h), 0) / (4 (n.l)(n.v))    (TF.1)
 
 ``F_c`` (Eq. TF.4) is the film's reflectance integrated to linear sRGB: a channel is negative
-where the film's colour lies outside sRGB's gamut (e.g. red -0.025 at normal incidence for
-``d`` = 500 nm, ``eta_film`` = 1.8 on ``eta`` = 1.2), and fr must not be; it is clipped to 0,
-as the glTF reference renderer clips its iridescence Fresnel (``max(I, 0)``).
+where the film's colour lies outside sRGB's gamut (e.g. red < -0.01 at normal incidence for
+``d`` = 500 nm, ``eta_film`` = 1.8 on ``eta`` = 1.2, by tmm), and fr must not be; it is
+clipped to 0, as the glTF reference renderer clips its iridescence Fresnel (``max(I, 0)``).
 
 **Airy reflectance** (per polarisation s, p; Belcour & Barla Eq. 3). With ``r12`` (real) the
 air-film amplitude reflection coefficient at ``cos t1 = v.h``, ``r23 = rho e^(i phi)`` the
