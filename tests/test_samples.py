@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +73,8 @@ class TestIO:
             ('{"source": "x\u0001"}', r"t\.csv\.meta\.json: not valid JSON \(line 1 column 14: "),
             ('{"channels": "cmyk"}', r"meta\.json: channels 'cmyk' is not one of camera_rgb"),
             ('{"channels": 3}', r"t\.csv\.meta\.json: channels 3 is not one of"),
+            ('{"units": "%"}', r"t\.csv\.meta\.json: units '%' are not fr in 1/sr.*beta / pi"),
+            ('{"units": "radiance factor"}', r"meta\.json: units 'radiance factor' are not fr"),
         ],
     )  # fmt: skip
     def test_a_bad_sidecar_is_named(self, tmp_path: Path, sidecar: str, message: str) -> None:
@@ -81,6 +84,26 @@ class TestIO:
         (tmp_path / "t.csv.meta.json").write_text(sidecar)
         with pytest.raises(SampleTableError, match=message):
             read_table(path)
+
+    def test_a_csv_without_sidecar_says_what_it_assumes(
+        self, tmp_path: Path, caplog: pytest.LogCaptureFixture
+    ) -> None:
+        """A CSV without its sidecar was read as fr in 1/sr, model_rgb, without a word."""
+        path = small_table().write(tmp_path / "t.csv")
+        with caplog.at_level(logging.WARNING, logger="gonio"):
+            read_table(path)
+        assert not caplog.records  # the sidecar states them: nothing assumed
+        (tmp_path / "t.csv.meta.json").unlink()
+        with caplog.at_level(logging.WARNING, logger="gonio"):
+            table = read_table(path)
+        [record] = caplog.records
+        assert "t.csv: no metadata sidecar t.csv.meta.json" in record.getMessage()
+        assert "1/sr" in record.getMessage() and "model_rgb" in record.getMessage()
+        assert table.channels == "model_rgb"
+
+    def test_a_table_in_other_units_is_refused_on_construction(self) -> None:
+        with pytest.raises(SampleTableError, match=r"units 'percent' are not fr in 1/sr"):
+            SampleTable.from_in_plane([10.0], [5.0], np.ones((1, 3)), meta={"units": "percent"})
 
     def test_bad_channels_in_parquet_metadata_are_named(self, tmp_path: Path) -> None:
         import pyarrow.parquet as pq
@@ -237,3 +260,15 @@ class TestGeometries:
         np.testing.assert_allclose(r.theta_r, -r.theta_i, atol=1e-9)
         with pytest.raises(SampleTableError):
             in_plane_sweeps((95.0,))
+
+
+def test_the_documented_csv_example_reads_as_documented(tmp_path: Path) -> None:
+    """docs/tables.md's example rows are a valid table: fr in 1/sr at the angles it states."""
+    text = (Path(__file__).parents[1] / "docs" / "tables.md").read_text()
+    block = text.split("```\n", 2)[1]
+    (tmp_path / "doc.csv").write_text(block)
+    table = read_table(tmp_path / "doc.csv")
+    assert table.channels == "model_rgb"
+    np.testing.assert_allclose(table.theta_i, [0.0])
+    np.testing.assert_allclose(table.theta_r, [10.0], atol=0.01)
+    np.testing.assert_allclose(table.rgb, [[0.241, 0.198, 0.133]])

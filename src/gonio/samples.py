@@ -68,6 +68,8 @@ ANGLE_COLUMNS = ("theta_i", "theta_r", "theta_l")
 RGB_COLUMNS = ("R", "G", "B")
 REQUIRED_COLUMNS = VECTOR_COLUMNS + ANGLE_COLUMNS + RGB_COLUMNS
 OPTIONAL_COLUMNS = ("weight", "valid")
+FR_UNITS = "1/sr"  #: the unit of a table's R, G, B (the BRDF fr), as its metadata says it
+FR_UNIT_NAMES = (FR_UNITS, "sr^-1", "sr-1", "1/steradian")  #: accepted spellings of it
 CHANNEL_SPACES = ("camera_rgb", "srgb_linear", "xyz", "model_rgb")
 TABLE_SUFFIXES = (".csv", ".parquet", ".npz")  #: the file formats of :func:`read_table`
 UNIT_TOLERANCE = 1e-3
@@ -438,6 +440,14 @@ def read_table(path: str | os.PathLike[str]) -> SampleTable:
             sidecar = meta_path(path)
             if sidecar.is_file():
                 meta = _read_sidecar(sidecar)
+            else:
+                log.warning(
+                    "%s: no metadata sidecar %s: values read as fr in 1/sr, channels model_rgb "
+                    "(linear sRGB by convention); write the sidecar to state units, channels "
+                    "and white (docs/tables.md)",
+                    path,
+                    sidecar.name,
+                )
         elif suffix == ".parquet":
             import pyarrow.parquet as pq
 
@@ -464,7 +474,18 @@ def read_table(path: str | os.PathLike[str]) -> SampleTable:
         raise SampleTableError(
             f"{where}: channels {channels!r:.40} is not one of {', '.join(CHANNEL_SPACES)}"
         )
+    units = meta.get("units", FR_UNITS)
+    if units not in FR_UNIT_NAMES:
+        where = meta_path(path) if suffix == ".csv" else f"{path} metadata"
+        raise SampleTableError(f"{where}: {_units_message(units)}")
     return _from_columns(cols, meta, str(path))
+
+
+def _units_message(units: Any) -> str:
+    return (
+        f"units {units!r:.40} are not fr in 1/sr: R, G, B must be the BRDF fr (1/sr); "
+        "a radiance factor beta is fr = beta / pi (a percentage: beta / 100 first)"
+    )
 
 
 def _read_sidecar(sidecar: Path) -> Any:
@@ -490,8 +511,10 @@ def _column(value: ArrayLike | float | None, n: int, fill: float) -> NDArray[np.
 
 
 def _default_meta(meta: Mapping[str, Any] | None) -> dict[str, Any]:
-    out: dict[str, Any] = {"units": "1/sr", "channels": "model_rgb", "source": "unknown"}
+    out: dict[str, Any] = {"units": FR_UNITS, "channels": "model_rgb", "source": "unknown"}
     out.update(meta or {})
+    if out["units"] not in FR_UNIT_NAMES:
+        raise SampleTableError(_units_message(out["units"]))
     if not isinstance(out["channels"], str) or out["channels"] not in CHANNEL_SPACES:
         raise SampleTableError(
             f"channels {out['channels']!r} is not one of {', '.join(CHANNEL_SPACES)}"

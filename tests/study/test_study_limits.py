@@ -68,3 +68,14 @@ def test_a_title_that_is_not_text_and_a_folder_as_study_file(tmp_path: Path) -> 
         load_study(path)
     with pytest.raises(GonioError, match="is a folder, not a study file"):
         load_study(tmp_path)
+
+
+def test_a_population_over_the_memory_budget_is_refused_before_any_job(tmp_path: Path) -> None:
+    """It was refused only inside each job, after the data were prepared and the pool started
+    (one failed job per fit); now the study stops at preparation and leaves no folder."""
+    path = tmp_path / "s.toml"
+    path.write_text("[fit]\npopulation = 5000000\n" + STUDY.format(option="full_points = 100"))
+    res = runner.invoke(app, ["study", str(path), "-o", str(tmp_path / "out"), "-q"])
+    assert res.exit_code == 2, res.output
+    assert "fit 'g--abc--m2--full--ga--s1': population 5000000 x 100 samples" in res.stderr
+    assert "over the memory budget" in res.stderr and not (tmp_path / "out").exists()

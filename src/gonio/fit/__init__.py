@@ -77,12 +77,14 @@ from .result import FitResult
 from .separable import is_exact
 
 __all__ = [
+    "DEFAULT_POPULATION",
     "GA_DEFAULTS",
     "HYBRID_GENERATIONS",
     "OPTIMIZERS",
     "Bounds",
     "FitProblem",
     "FitResult",
+    "check_fit_memory",
     "fit",
     "make_bounds",
     "parse_bounds_spec",
@@ -102,6 +104,22 @@ _ALIASES = {
     "neldermead": "nelder-mead",
     "hybrid_nm": "hybrid-nm",
 }
+DEFAULT_POPULATION = 100  #: the GA's population (the paper's)
+BYTES_PER_LANE = 100  #: estimated memory of one (individual, sample) lane of a GA generation
+
+
+def check_fit_memory(
+    population: int, n_samples: int, optimizer: str = "ga", where: str = ""
+) -> None:
+    """Refuse a GA fit whose ``population x n_samples`` lanes (:data:`BYTES_PER_LANE` each)
+    exceed the memory budget (:func:`gonio.limits.check_memory`; Nelder-Mead has no
+    population). ``where`` prefixes the message (e.g. a study's fit)."""
+    if _optimizer_name(optimizer) == "nelder-mead":
+        return
+    what = f"population {population} x {n_samples} samples"
+    check_memory(
+        f"{where}: {what}" if where else what, float(population) * n_samples * BYTES_PER_LANE
+    )
 
 
 def _optimizer_name(name: str) -> str:
@@ -128,7 +146,7 @@ def fit(
     optimizer: str = "ga",
     seed: int | None = 1,
     bounds: Mapping[str, Any] | str | Path | Bounds | None = None,
-    population: int = 100,
+    population: int = DEFAULT_POPULATION,
     max_generations: int | None = None,
     stall_generations: int | None = None,
     tol: float | None = None,
@@ -335,9 +353,7 @@ def _fit(
     seed = None if seed is None else check_integer("seed", seed)
     t0 = time.perf_counter()
     problem = FitProblem(table, model, metric, bounds=bounds, theta_l=theta_l, engine=engine)
-    if opt != "nelder-mead":
-        lanes = float(population) * problem.n_samples
-        check_memory(f"population {population} x {problem.n_samples} samples", lanes * 100)
+    check_fit_memory(population, problem.n_samples, opt)
     rng = np.random.default_rng(seed)
     x0v = _x0_vector(problem, x0)
     u0 = None if x0v is None else problem.bounds.to_unit(x0v)

@@ -110,7 +110,10 @@ def fit_job(
 def build_jobs(
     study: Study, work: Path, progress: Callable[[str], None] | None = None
 ) -> list[Job]:
-    """Prepare the sample data and make one :class:`Job` per combination."""
+    """Prepare the sample data and make one :class:`Job` per combination; a fit over the
+    memory budget is refused here, before any job runs (:func:`gonio.fit.check_fit_memory`)."""
+    from ..fit import DEFAULT_POPULATION, check_fit_memory
+
     say = progress or (lambda _msg: None)
     tables: dict[tuple[str, str], Any] = {}
 
@@ -138,6 +141,9 @@ def build_jobs(
         }
         table = subset_table(get(spec.sample, sub.data), sub, f"{origin}: sample {spec.sample!r}")
         evaluation = subset_table(get(spec.sample, ev.data), ev, origin)
+        population = spec.options.get("population", DEFAULT_POPULATION)
+        where = f"{origin}: fit {spec.name!r}"
+        check_fit_memory(population, int(table.mask.sum()), spec.optimizer, where)
         jobs.append(
             Job(
                 spec.name,
