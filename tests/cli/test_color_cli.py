@@ -292,7 +292,6 @@ def test_gcms_options_of_another_space_are_errors(tmp_path: Path, args, message)
 
 
 def test_gcms_xyz_says_xyz_and_takes_the_10_degree_observer(tmp_path: Path) -> None:
-    import colour
 
     src = EXAMPLES.parent / "gcms_example.csv"
     out = tmp_path / "xyz.csv"
@@ -317,16 +316,10 @@ def test_gcms_xyz_says_xyz_and_takes_the_10_degree_observer(tmp_path: Path) -> N
     t = read_table(out)
     assert t.channels == "xyz" and t.meta["observer"] == "CIE 1964 10 Degree Standard Observer"
     assert t.meta["columns"] == {"R": "X/Xn/pi", "G": "Y/Yn/pi", "B": "Z/Zn/pi"}
-    wl = np.asarray(t.meta["wavelengths_nm"])
-    shape = colour.SpectralShape(wl[0], wl[1], wl[2])
-    cmfs = colour.MSDS_CMFS["CIE 1964 10 Degree Standard Observer"].copy().align(shape)
-    white = colour.sd_to_XYZ(
-        colour.sd_ones(shape),
-        cmfs,
-        colour.SDS_ILLUMINANTS["D65"].copy().align(shape),
-        method="Integration",
-    )
-    np.testing.assert_allclose(t.meta["white_xyz"], white / white[1], rtol=1e-9)
+    # ASTM E308's D65 / 10 deg white (its Table 5 at 10 nm: 94.811, 100, 107.304), the ends
+    # of the 390-730 nm data held (Eq. SP.2)
+    assert t.meta["integration"] == "ASTM E308 (E2022 weights at 10 nm)"
+    np.testing.assert_allclose(t.meta["white_xyz"], [0.94811, 1.0, 1.07304], atol=2e-5)
     two = tmp_path / "xyz2.csv"
     assert (
         runner.invoke(

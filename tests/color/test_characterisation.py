@@ -21,10 +21,11 @@ MIX = np.array([[0.9, 0.3, 0.0], [0.2, 1.0, 0.1], [0.0, 0.1, 1.2]])
 
 
 def synthetic_camera(observer: str = "CIE 1964 10 Degree Standard Observer") -> Sensitivities:
-    """Sensitivities = a known linear mix of the CIE colour-matching functions."""
+    """Sensitivities = a known linear mix of the CIE colour-matching functions, on their own
+    1 nm grid (so the mix holds at every nanometre the E308 weights, Eq. SP.2, read)."""
     import colour
 
-    cmfs = colour.MSDS_CMFS[observer].copy().align(colour.SpectralShape(380, 780, 5))
+    cmfs = colour.MSDS_CMFS[observer]
     return Sensitivities("synthetic", cmfs.wavelengths, np.asarray(cmfs.values) @ MIX.T)
 
 

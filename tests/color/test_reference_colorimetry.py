@@ -80,23 +80,20 @@ def test_xyz_to_lab_against_colour_and_cie_formula():
 
 
 @pytest.mark.parametrize("observer", ["2", "10"])
-def test_spectral_xyz_matches_colour_integration(observer):
+def test_spectral_xyz_matches_colour_astm_e308(observer):
+    """5 nm data: ASTM E308's direct sum, the 360-375 nm below the data held at 380 nm (Eq.
+    SP.2), as colour-science's ``sd_to_XYZ(method="ASTM E308")``."""
     import colour
 
     wl = np.arange(380.0, 781.0, 5.0)
     refl = 0.2 + 0.6 * np.exp(-0.5 * ((wl - 560.0) / 40.0) ** 2)
     xyz, white, name = spectral_xyz(wl, refl[None], "D65", observer)
-    shape = colour.SpectralShape(380, 780, 5)
-    cmfs = colour.MSDS_CMFS[observer_name(observer)].copy().align(shape)
-    ill = colour.SDS_ILLUMINANTS["D65"].copy().align(shape)
+    cmfs = colour.MSDS_CMFS[observer_name(observer)]
+    ill = colour.SDS_ILLUMINANTS["D65"]
     sd = colour.SpectralDistribution(refl, wl)
-    ref = colour.sd_to_XYZ(sd, cmfs, ill, method="Integration") / 100.0
-    ref_white = (
-        colour.sd_to_XYZ(
-            colour.SpectralDistribution(np.ones_like(wl), wl), cmfs, ill, method="Integration"
-        )
-        / 100.0
-    )
+    ref = colour.sd_to_XYZ(sd, cmfs, ill, method="ASTM E308") / 100.0
+    ones = colour.SpectralDistribution(np.ones_like(wl), wl)
+    ref_white = colour.sd_to_XYZ(ones, cmfs, ill, method="ASTM E308") / 100.0
     np.testing.assert_allclose(xyz[0], ref, rtol=1e-9)
     np.testing.assert_allclose(white, ref_white, rtol=1e-9)
     assert name == observer_name(observer)

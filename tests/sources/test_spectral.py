@@ -71,6 +71,23 @@ def hand_camera_fr(wls: list[float], beta: list[float]) -> list[float]:
     return out
 
 
+def colour_e308_camera_fr(wls: list[float], beta: list[float]) -> np.ndarray:
+    """fr of the D200 under A by colour-science's ASTM E308 (``sd_to_XYZ``), its curves read
+    with json and interpolated linearly to 1 nm, A from the hand formula: Eq. SP.2."""
+    raw = raw_d200()
+    nm = np.arange(380.0, 781.0)
+    keys = np.array(sorted(raw))
+    curves = np.stack([np.interp(nm, keys, [raw[k][c] for k in keys]) for c in range(3)], 1)
+    cam = colour.MultiSpectralDistributions(curves, nm)
+    light = colour.SpectralDistribution(np.array([cie_a(w) for w in nm]), nm)
+
+    def e308(values: list[float]) -> np.ndarray:
+        sd = colour.SpectralDistribution(np.asarray(values, dtype=float), np.asarray(wls, float))
+        return colour.sd_to_XYZ(sd, cam, light, method="ASTM E308")
+
+    return e308(beta) / e308([1.0] * len(wls)) / math.pi
+
+
 def write_wide(path: Path, rows: list[tuple[float, float, list[float]]], wls=WL, fmt="{}"):
     lines = ["theta_i,theta_r," + ",".join(fmt.format(w) for w in wls)]
     lines += [f"{a},{b}," + ",".join(repr(v) for v in beta) for a, b, beta in rows]
@@ -107,10 +124,15 @@ def test_perfect_diffuser_with_a_csv_camera(tmp_path: Path) -> None:
     ids=["390-730/10", "400-700/5", "off-grid"],
 )
 def test_camera_rgb_of_a_gaussian_matches_a_hand_sum(wls: list[float]) -> None:
+    """Whole-nm uniform grids: ASTM E308 (colour-science's); off the grid: the rectangle rule
+    (the hand sum)."""
     beta = gaussian(wls)
-    t = SpectralSampleTable([30], [20], wls, [beta])
-    got = t.to_rgb().rgb[0]
-    np.testing.assert_allclose(got, hand_camera_fr(wls, beta), rtol=1e-10)
+    t = SpectralSampleTable([30], [20], wls, [beta]).to_rgb()
+    got = t.rgb[0]
+    off_grid = wls[0] % 1 != 0
+    want = hand_camera_fr(wls, beta) if off_grid else colour_e308_camera_fr(wls, beta)
+    np.testing.assert_allclose(got, want, rtol=1e-9)
+    assert t.meta["integration"].startswith("rectangle" if off_grid else "ASTM E308")
     # a green Gaussian is greener than grey through the D200: a sanity check on channel order
     assert got[1] > got[0] and got[1] > got[2]
 
@@ -118,45 +140,50 @@ def test_camera_rgb_of_a_gaussian_matches_a_hand_sum(wls: list[float]) -> None:
 def test_camera_rgb_of_a_step_matches_a_hand_sum() -> None:
     beta = [0.05 if w < 600 else 0.8 for w in WL]
     got = SpectralSampleTable([0], [-45], WL, [beta]).to_rgb().rgb[0]
-    want = hand_camera_fr(WL, beta)
-    np.testing.assert_allclose(got, want, rtol=1e-10)
+    want = colour_e308_camera_fr(WL, beta)
+    np.testing.assert_allclose(got, want, rtol=1e-9)
     assert want[0] > 3 * want[2]  # red step: R >> B
 
 
-def test_xyz_matches_colour_sd_to_xyz() -> None:
+def _linear_1nm(sd: colour.SpectralDistribution, lo: int, hi: int) -> colour.SpectralDistribution:
+    """An illuminant at 1 nm interpolated linearly, as gonio does (colour's default: Sprague)."""
+    sd = sd.copy()
+    sd.interpolator = colour.LinearInterpolator
+    nm = np.arange(lo, hi + 1.0)
+    return colour.SpectralDistribution(sd[nm], nm)
+
+
+def test_xyz_matches_colour_sd_to_xyz_by_astm_e308() -> None:
+    """Uniform whole-nm data are integrated by ASTM E308 (Eq. SP.2), as colour-science's
+    ``sd_to_XYZ(method="ASTM E308")`` does given the same 1 nm illuminant."""
     shape = colour.SpectralShape(390, 730, 10)
     cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
-    for name, ill in (("D65", colour.SDS_ILLUMINANTS["D65"]), ("A", colour.SDS_ILLUMINANTS["A"])):
+    a = colour.sd_CIE_standard_illuminant_A(colour.SpectralShape(360, 830, 1))
+    for name, ill in (("D65", _linear_1nm(colour.SDS_ILLUMINANTS["D65"], 360, 780)), ("A", a)):
         beta = np.array(gaussian(WL, mu=470.0, sigma=25.0))
         sample = colour.SpectralDistribution(beta, shape.wavelengths)
         white = colour.SpectralDistribution(np.ones(35), shape.wavelengths)
-        xyz = colour.sd_to_XYZ(sample, cmfs, ill, method="Integration", shape=shape)
-        xyz_w = colour.sd_to_XYZ(white, cmfs, ill, method="Integration", shape=shape)
+        xyz = colour.sd_to_XYZ(sample, cmfs, ill, method="ASTM E308")
+        xyz_w = colour.sd_to_XYZ(white, cmfs, ill, method="ASTM E308")
         t = SpectralSampleTable([10], [10], WL, [beta]).to_rgb(space="xyz", illuminant=name)
-        np.testing.assert_allclose(t.rgb[0], xyz / xyz_w / np.pi, rtol=1e-6)
-        np.testing.assert_allclose(t.meta["white_xyz"], xyz_w / xyz_w[1], rtol=1e-6)
+        np.testing.assert_allclose(t.rgb[0], xyz / xyz_w / np.pi, rtol=1e-9)
+        np.testing.assert_allclose(t.meta["white_xyz"], xyz_w / xyz_w[1], rtol=1e-9)
+        assert t.meta["integration"] == "ASTM E308 (E2022 weights at 10 nm)"
 
 
 @pytest.mark.parametrize("illuminant", ["D65", "A"])
 def test_srgb_matches_colour_xyz_to_rgb(illuminant: str) -> None:
-    shape = colour.SpectralShape(390, 730, 10)
+    """colour-science's ASTM E308 XYZ (Eq. SP.2, the same 1 nm illuminant), then its sRGB."""
+    wavelengths = colour.SpectralShape(390, 730, 10).wavelengths
     cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
-    ill = colour.SDS_ILLUMINANTS[illuminant]
+    ill = _linear_1nm(colour.SDS_ILLUMINANTS[illuminant], 360, 780)
+    if illuminant == "A":
+        ill = colour.sd_CIE_standard_illuminant_A(colour.SpectralShape(360, 780, 1))
     beta = np.array(gaussian(WL, mu=620.0, sigma=40.0, base=0.2, amp=0.5))
-    xyz = colour.sd_to_XYZ(
-        colour.SpectralDistribution(beta, shape.wavelengths),
-        cmfs,
-        ill,
-        method="Integration",
-        shape=shape,
-    )
-    xyz_w = colour.sd_to_XYZ(
-        colour.SpectralDistribution(np.ones(35), shape.wavelengths),
-        cmfs,
-        ill,
-        method="Integration",
-        shape=shape,
-    )
+    sample = colour.SpectralDistribution(beta, wavelengths)
+    xyz = colour.sd_to_XYZ(sample, cmfs, ill, method="ASTM E308")
+    white = colour.SpectralDistribution(np.ones(35), wavelengths)
+    xyz_w = colour.sd_to_XYZ(white, cmfs, ill, method="ASTM E308")
     xy_w = colour.XYZ_to_xy(xyz_w)
 
     def srgb(x: np.ndarray) -> np.ndarray:
@@ -164,7 +191,7 @@ def test_srgb_matches_colour_xyz_to_rgb(illuminant: str) -> None:
 
     want = srgb(xyz) / srgb(xyz_w) / np.pi
     t = SpectralSampleTable([10], [10], WL, [beta]).to_rgb(space="srgb", illuminant=illuminant)
-    np.testing.assert_allclose(t.rgb[0], want, rtol=1e-6)
+    np.testing.assert_allclose(t.rgb[0], want, rtol=1e-9)
     assert t.channels == "srgb_linear"
 
 
@@ -400,10 +427,11 @@ def test_sensitivities_object_and_bad_npz(tmp_path: Path) -> None:
 
     flat = Sensitivities("flat", np.array([300.0, 900.0]), np.ones((2, 3)))
     assert load_camera(flat) is flat
-    t = SpectralSampleTable([0], [10], WL, [gaussian(WL)])
+    off = [w + 0.5 for w in WL]  # off the whole-nm grid: the rectangle rule (Eq. SP.1)
+    t = SpectralSampleTable([0], [10], off, [gaussian(off)])
     # flat sensitivities under illuminant E: every channel is the plain mean of beta / pi
     rgb = t.to_rgb(camera=flat, illuminant="E").rgb[0]
-    np.testing.assert_allclose(rgb, np.mean(gaussian(WL)) / np.pi, rtol=1e-12)
+    np.testing.assert_allclose(rgb, np.mean(gaussian(off)) / np.pi, rtol=1e-12)
     bad = tmp_path / "bad.npz"
     np.savez(bad, theta_i=np.array(["a"]), theta_r=[0.0], wavelengths=[400.0, 410.0], beta=[[1, 1]])
     with pytest.raises(GonioError, match=r"bad\.npz"):
@@ -437,8 +465,9 @@ def test_a_line_illuminant_between_the_data_points_is_flagged(
     caplog: pytest.LogCaptureFixture,
 ) -> None:
     """The rectangle rule on 10 nm data samples FL11 at its lines' feet: its white is 20 %
-    off in Z (colour-science's ASTM E308 integral: 0.656, the rule: 0.521), so gonio says so;
-    smooth illuminants and 1 nm data are not flagged."""
+    off in Z (colour-science's ASTM E308 integral: 0.656, the rule: 0.521). Whole-nm 10 nm
+    data are weighted by E308 (Eq. SP.2), whose white is right, so only grids E308 cannot
+    weight (off the whole nanometre) are flagged; smooth illuminants and 1 nm data never are."""
     import logging
 
     from gonio.backend import _WARNED
@@ -446,16 +475,18 @@ def test_a_line_illuminant_between_the_data_points_is_flagged(
 
     _WARNED.clear()
     wl10 = np.arange(400.0, 701.0, 10.0)
+    cmfs = colour.MSDS_CMFS["CIE 1964 10 Degree Standard Observer"]
+    e308 = colour.sd_to_XYZ(colour.sd_ones(), cmfs, colour.SDS_ILLUMINANTS["FL11"])
     with caplog.at_level(logging.WARNING, logger="gonio"):
         for ill in ("D65", "A", "D50"):
-            channel_weights(wl10, illuminant=ill, space="xyz", observer="10")
-        assert "finer than the data" not in caplog.text
+            channel_weights(wl10 + 0.5, illuminant=ill, space="xyz", observer="10")
         _, info = channel_weights(wl10, illuminant="FL11", space="xyz", observer="10")
+        assert "finer than the data" not in caplog.text
+        assert abs(info["white_xyz"][2] / (e308[2] / e308[1]) - 1.0) < 1e-3
+        _, info = channel_weights(wl10 + 0.5, illuminant="FL11", space="xyz", observer="10")
         assert "illuminant FL11: its spectrum has structure finer than the data's 10 nm" in (
             caplog.text
         )
-    cmfs = colour.MSDS_CMFS["CIE 1964 10 Degree Standard Observer"]
-    e308 = colour.sd_to_XYZ(colour.sd_ones(), cmfs, colour.SDS_ILLUMINANTS["FL11"])
     assert abs(info["white_xyz"][2] / (e308[2] / e308[1]) - 1.0) > 0.1  # what it flags
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="gonio"):

@@ -167,7 +167,7 @@ def spectral_colors(
         "xyz",
         np.diag(white),
         white,
-        f"spectral, illuminant {info['illuminant']}, {info['observer']}",
+        f"spectral, illuminant {info['illuminant']}, {info['observer']}, {info['integration']}",
     )
     xyz = space.to_xyz(beta_xyz)
     return MultiAngleColors(

@@ -18,12 +18,17 @@ and keeps the file's angles in the ``gcms_theta_i`` / ``gcms_theta_r`` columns.
 
 Spectral -> RGB (:func:`channel_weights`)
 -----------------------------------------
-For channel ``c`` with sensitivity ``S_c`` (a camera, or the CIE 1931 2 deg CMFs) under
-illuminant ``E``, sampled at the data wavelengths (rectangle rule, equal ``d lambda``)::
+For channel ``c`` with sensitivity ``S_c`` (a camera, or a CIE observer's CMFs) under
+illuminant ``E``, weights ``W_c`` on the data wavelengths::
 
-    fr_c = sum(beta S_c E dl) / sum(S_c E dl) / pi
+    fr_c = sum_j beta_j W_c(lambda_j) / sum_j W_c(lambda_j) / pi
 
-so a perfect diffuser (``beta = 1``) gives ``fr = 1/pi`` in every channel. For ``xyz`` this
+On a uniform whole-nm grid ``W`` are ASTM E308's (Eq. SP.2, :mod:`gonio.sources.spectral_e308`:
+E2022's weights at 10 and 20 nm, the direct sum at 1 and 5 nm, the ends held), the same for
+every channel, so a camera whose curves are a mix of the CMFs stays that mix; otherwise the
+rectangle rule ``W_c = S_c E`` at the data wavelengths (Eq. SP.1). The table's
+``meta["integration"]`` says which. A perfect diffuser (``beta = 1``) gives ``fr = 1/pi``
+in every channel. For ``xyz`` this
 is the white-normalised ``(X/Xn, Y/Yn, Z/Zn) / pi`` (the white's XYZ is in the table's meta,
 ``white_xyz``); ``srgb`` is linear sRGB from absolute XYZ adapted (Bradford) from the
 illuminant's white to D65, then scaled per channel so the perfect diffuser is exactly 1/pi;

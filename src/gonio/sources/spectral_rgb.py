@@ -1,14 +1,17 @@
 """Spectral -> RGB: camera sensitivities, illuminants, CIE observers, channel weights.
 
 See :mod:`gonio.sources.spectral` for the integral (:func:`channel_weights`): for channel
-``c`` with sensitivity ``S_c`` under illuminant ``E``, ``fr_c = sum(beta S_c E dl) /
-sum(S_c E dl) / pi`` (rectangle rule on the data wavelengths).
+``c`` with sensitivity ``S_c`` under illuminant ``E``, ``fr_c = sum(beta W_c) / sum(W_c) /
+pi`` with ASTM E308's weights ``W_c`` on uniform whole-nm grids (Eq. SP.2), else the
+rectangle rule ``W_c = S_c E`` (Eq. SP.1).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -19,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import GonioError
-from .spectral_csv import Array, _check_wavelengths, _csv_rows, _number, _step, _wavelength
+from .spectral_csv import Array, _check_wavelengths, _csv_rows, _number, _wavelength
 
 SPACES = {"camera": "camera_rgb", "xyz": "xyz", "srgb": "srgb_linear"}
 CAMERAS = {"nikon-d200": "nikon_d200_380_780_5.json"}
@@ -163,17 +166,31 @@ def fluorescent_alias(name: str) -> str:
 
 def _illuminant(spec: str | os.PathLike[str], wl: Array) -> tuple[Array, str]:
     """Illuminant SPD at ``wl`` and its name: a colour-science name (A, D65, ...) or a CSV."""
+    at, (lo, hi), name, origin = _illuminant_spd(spec)
+    if wl[0] < lo - 1e-9 or wl[-1] > hi + 1e-9:
+        raise GonioError(
+            f"{origin}: the spectrum covers {lo:g}-{hi:g} nm but the data span "
+            f"{wl[0]:g}-{wl[-1]:g} nm"
+        )
+    e = at(np.clip(wl, lo, hi))
+    if not np.all(np.isfinite(e)) or np.any(e < 0) or e.max() <= 0:
+        raise GonioError(f"{origin}: the spectrum must be finite, >= 0 and not all zero")
+    return e, name
+
+
+def _illuminant_spd(
+    spec: str | os.PathLike[str],
+) -> tuple[Callable[[Array], Array], tuple[float, float], str, str]:
+    """``(values at nm, (lo, hi) nm covered, name, origin)`` of an illuminant: linear
+    interpolation of its table; CIE A from its defining formula (Planck 2856 K) anywhere."""
     import colour
 
     text = str(spec).strip()
     if not Path(text).is_file():  # F11 as CxF3 and instruments write it: FL11 in colour
         text = fluorescent_alias(text)
     names = {k.lower(): k for k in colour.SDS_ILLUMINANTS}
-    if text.lower() == "a":  # CIE A from its defining formula (Planck 2856 K), any range
-        shape = colour.SpectralShape(float(wl[0]), float(wl[-1]), _step(wl))
-        sd = colour.sd_CIE_standard_illuminant_A(shape)
-        sd.interpolator = colour.LinearInterpolator  # Sprague needs >= 6 wavelengths
-        return np.asarray(sd[wl], dtype=np.float64), "A"
+    if text.lower() == "a":
+        return _cie_a, (0.0, math.inf), "A", "illuminant A"
     if text.lower() in names:
         name = names[text.lower()]
         sd = colour.SDS_ILLUMINANTS[name]
@@ -187,18 +204,18 @@ def _illuminant(spec: str | os.PathLike[str], wl: Array) -> tuple[Array, str]:
             )
         sd = _illuminant_csv(path)
         name, origin = str(path), str(path)
-    lo, hi = float(sd.wavelengths[0]), float(sd.wavelengths[-1])
-    if wl[0] < lo - 1e-9 or wl[-1] > hi + 1e-9:
-        raise GonioError(
-            f"{origin}: the spectrum covers {lo:g}-{hi:g} nm but the data span "
-            f"{wl[0]:g}-{wl[-1]:g} nm"
-        )
     sd = sd.copy()
     sd.interpolator = colour.LinearInterpolator
-    e = np.asarray(sd[np.clip(wl, lo, hi)], dtype=np.float64)
-    if not np.all(np.isfinite(e)) or np.any(e < 0) or e.max() <= 0:
-        raise GonioError(f"{origin}: the spectrum must be finite, >= 0 and not all zero")
-    return e, name
+    coverage = (float(sd.wavelengths[0]), float(sd.wavelengths[-1]))
+    return lambda nm: np.asarray(sd[nm], dtype=np.float64), coverage, name, origin
+
+
+def _cie_a(nm: Array) -> Array:
+    """CIE illuminant A at ``nm`` (CIE 15:2004 Eq. 3.1: Planck at 2848 K with c2 = 1.435e7
+    nm K, ``S(560 nm) = 100``), at any wavelength."""
+    nm = np.asarray(nm, dtype=np.float64)
+    c = 1.435e7 / 2848.0
+    return 100.0 * (560.0 / nm) ** 5 * np.expm1(c / 560.0) / np.expm1(c / nm)
 
 
 def _illuminant_csv(path: Path) -> Any:
@@ -237,22 +254,30 @@ def channel_weights(
     (linear sRGB from the 2 deg observer, Bradford-adapted to D65). Each column of ``W`` sums
     to 1, so ``beta = 1`` gives ``fr = 1/pi`` (see module docstring).
     """
+    import colour
+
     wl = np.asarray(wavelengths, dtype=np.float64).ravel()
     _check_wavelengths("data", wl)
     if space not in SPACES:
         raise GonioError(f"space {space!r} is not one of {', '.join(SPACES)}")
     obs = observer_name(observer)
     e, ill_name = _illuminant(illuminant, wl)
-    _warn_if_undersampled(illuminant, ill_name, wl, e, obs)
     info: dict[str, Any] = {"channels": SPACES[space], "illuminant": ill_name}
     if space == "camera":
         cam = load_camera(camera)
-        raw = cam.at(wl) * e[:, None]
+        cover = (float(cam.wavelengths[0]), float(cam.wavelengths[-1]))
+        raw, info["integration"] = _weights(wl, cam.at, cover, illuminant)
+        if "E2022" not in info["integration"]:
+            _warn_if_undersampled(illuminant, ill_name, wl, e, obs)
         info.update(camera=cam.name, camera_labels=list(cam.labels))
         return _normalised(raw, f"camera {cam.name}"), info
     if space == "srgb" and obs != CMFS_NAME:
         raise GonioError(f"space srgb is defined on the CIE 1931 2 deg observer, not {obs}")
-    xyz_raw = _cmfs(wl, obs) * e[:, None]  # rectangle rule: equal d lambda cancels
+    cmfs_nm = colour.MSDS_CMFS[obs].wavelengths
+    cover = (float(cmfs_nm[0]), float(cmfs_nm[-1]))
+    xyz_raw, info["integration"] = _weights(wl, lambda nm: _cmfs(nm, obs), cover, illuminant)
+    if "E2022" not in info["integration"]:
+        _warn_if_undersampled(illuminant, ill_name, wl, e, obs)
     white = xyz_raw.sum(axis=0)
     white = white / white[1]
     info["camera"] = None
@@ -266,6 +291,32 @@ def channel_weights(
     w = (xyz_raw / xyz_raw[:, 1].sum()) @ m.T
     info["normalisation"] = "linear sRGB (Bradford to D65), per channel: white = 1/pi"
     return w / w.sum(axis=0), info
+
+
+RECTANGLE = "rectangle rule on the data's wavelengths"
+E308_END_NM = 780.0  #: the last wavelength of ASTM E308's weighting tables (360-780 nm)
+
+
+def _weights(
+    wl: Array,
+    curves: Callable[[Array], Array],
+    curves_cover: tuple[float, float],
+    illuminant: str | os.PathLike[str],
+) -> tuple[Array, str]:
+    """The weights ``(L, 3)`` of the data's wavelengths for three ``curves`` (an observer's
+    CMFs or a camera's sensitivities, defined on ``curves_cover`` nm) under ``illuminant``, and
+    how they were integrated: ASTM E308 on a uniform whole-nm grid (Eq. SP.2,
+    :func:`gonio.sources.spectral_e308.e308_weights`; the same quadrature for every curve, so
+    a camera whose curves are a mix of the CMFs stays that mix), else the rectangle rule (Eq.
+    SP.1)."""
+    from .spectral_e308 import e308_weights
+
+    at, (lo, hi), _, _ = _illuminant_spd(illuminant)
+    top = max(E308_END_NM, float(wl[-1]))  # E308's tables end at 780 nm (or the data's end)
+    coverage = (max(lo, curves_cover[0]), min(hi, curves_cover[1], top))
+    direct = curves(wl) * at(wl)[:, None]  # also checks that the curves cover the data
+    weighted = e308_weights(wl, curves, at, coverage)
+    return (direct, RECTANGLE) if weighted is None else weighted
 
 
 #: the white's X, Y, Z sampled at the data's wavelengths may differ this much (relative)
