@@ -619,6 +619,19 @@ def test_cxf3_refuses_a_white_it_cannot_name_before_writing(tmp_path: Path) -> N
     assert not out.exists()
 
 
+def test_cxf3_names_fl11_of_a_10_nm_spectral_export(tmp_path: Path) -> None:
+    """Integrated by the rectangle rule, a 10 nm export's FL11 white (Z 0.521) was no standard
+    white, so its CxF3 could not be written; by ASTM E308 (Eq. SP.2) it is FL11's."""
+    out = tmp_path / "fl11.cxf"
+    src = f"{EXAMPLES / 'byk.cxf'}#batch-1"
+    res = runner.invoke(
+        app, ["color", src, "--illuminant", "FL11", "--observer", "10", "-o", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    text = out.read_text()
+    assert "<cc:Illuminant>F11</cc:Illuminant>" in text and "10_Degree" in text
+
+
 def test_a_tables_colours_are_labelled_as_the_fit_classifies_their_reach(tmp_path: Path) -> None:
     """One classification (gonio.color.tables.geometry_coverage) for `gonio color TABLE` and
     the fit: a geometry with samples within the tolerance but outside their (θh, θd) hull is
