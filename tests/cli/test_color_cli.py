@@ -313,6 +313,7 @@ def test_gcms_xyz_says_xyz_and_takes_the_10_degree_observer(tmp_path: Path) -> N
     assert res.exit_code == 0, res.output
     assert "columns R, G, B hold X/Xn/pi, Y/Yn/pi, Z/Zn/pi" in res.stdout
     assert "CIE 1964 10 Degree" in res.stdout
+    assert "illuminant D65; ASTM E308 (E2022 weights at 10 nm)" in res.stdout
     t = read_table(out)
     assert t.channels == "xyz" and t.meta["observer"] == "CIE 1964 10 Degree Standard Observer"
     assert t.meta["columns"] == {"R": "X/Xn/pi", "G": "Y/Yn/pi", "B": "Z/Zn/pi"}
@@ -617,6 +618,13 @@ def test_cxf3_refuses_a_white_it_cannot_name_before_writing(tmp_path: Path) -> N
     res = runner.invoke(app, ["color", str(table), "-o", str(out)])
     assert res.exit_code == 2 and "not a CIE standard illuminant" in res.stderr
     assert not out.exists()
+
+
+def test_gcms_json_says_how_the_spectra_were_integrated(tmp_path: Path) -> None:
+    src = EXAMPLES.parent / "gcms_example.csv"
+    args = ["gcms", str(src), "-o", str(tmp_path / "t.csv"), "--json"]
+    doc = json.loads(runner.invoke(app, args).stdout)
+    assert doc["integration"] == "ASTM E308 (E2022 weights at 10 nm)"  # 390-730 nm at 10 nm
 
 
 def test_cxf3_names_fl11_of_a_10_nm_spectral_export(tmp_path: Path) -> None:

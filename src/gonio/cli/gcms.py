@@ -78,6 +78,7 @@ def gcms_command(
         "channels": table.channels,
         "camera": table.meta.get("camera"),
         "illuminant": table.meta.get("illuminant"),
+        "integration": table.meta.get("integration"),
         "observer": table.meta.get("observer") if table.channels == "xyz" else None,
         "columns": table.meta.get("columns"),
         "output": str(output),
@@ -89,7 +90,8 @@ def gcms_command(
         console.print(
             f"{file}: {len(spectral)} geometries x {spectral.wavelengths.size} wavelengths "
             f"({spectral.wavelengths[0]:g}-{spectral.wavelengths[-1]:g} nm) -> {output} "
-            f"({table.channels}, illuminant {table.meta.get('illuminant')})",
+            f"({table.channels}, illuminant {table.meta.get('illuminant')}; "
+            f"{table.meta.get('integration')})",
             highlight=False,
         )
         if table.channels == "xyz":
