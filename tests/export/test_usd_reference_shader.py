@@ -63,9 +63,16 @@ def _reference_section() -> str:
          "clearcoat": 0.0, "clearcoat_roughness": 0.1},
         {"diffuse_color": [0.9, 0.6, 0.2], "metallic": 0.7, "roughness": 0.25, "ior": 1.8,
          "clearcoat": 0.6, "clearcoat_roughness": 0.15},
+        # the specular workflow (useSpecularWorkflow = 1): the shader is given metallic 0.5,
+        # which it ignores there
+        {"diffuse_color": [0.2, 0.5, 0.7], "specular_color": [0.6, 0.3, 0.05], "roughness": 0.3,
+         "ior": 1.5, "clearcoat": 0.0, "clearcoat_roughness": 0.1},
+        {"diffuse_color": [0.05, 0.3, 0.6], "specular_color": [0.9, 0.8, 0.2], "roughness": 0.2,
+         "ior": 1.7, "clearcoat": 0.5, "clearcoat_roughness": 0.12},
     ],
 )  # fmt: skip
 def test_usd_preview_equals_pixars_reference_shader(tmp_path: Path, params: dict) -> None:
+    """Both workflows: ``usd_preview`` (metallic) and ``usd_preview_specular``."""
     rng = np.random.default_rng(11)
     d = rng.normal(size=(200, 2, 3))
     d /= np.linalg.norm(d, axis=2, keepdims=True)
@@ -76,7 +83,10 @@ def test_usd_preview_equals_pixars_reference_shader(tmp_path: Path, params: dict
         "{" + ", ".join(f"{c!r}f" for c in r) + "}" for r in d.reshape(-1, 6).tolist()
     )
     p = params
+    specular = "specular_color" in p
     dc = ", ".join(f"{c!r}f" for c in p["diffuse_color"])
+    sc = ", ".join(f"{c!r}f" for c in p.get("specular_color", [1.0, 1.0, 1.0]))
+    metallic = p.get("metallic", 0.5)
     main = f"""
 static const float D[{len(d)}][6] = {{
 {rows}
@@ -89,7 +99,7 @@ int main() {{
         vec3 H = Hs / n;
         float EdotH = V.x * H.x + V.y * H.y + V.z * H.z;
         LightingContributions c = evaluateLight(
-            vec3({dc}), false, {p["ior"]!r}f, {p["metallic"]!r}f, 1.0f, vec3(1.0f),
+            vec3({dc}), {str(specular).lower()}, {p["ior"]!r}f, {metallic!r}f, 1.0f, vec3({sc}),
             {p["roughness"]!r}f, {p["clearcoat"]!r}f, vec3(1.0f), {p["clearcoat_roughness"]!r}f,
             1.0f, L.z, V.z, H.z, EdotH, vec3(1.0f), vec3(1.0f));
         vec3 f = c.diffuse + c.specular;
@@ -106,7 +116,7 @@ int main() {{
     )
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
     got = np.array(out.split(), dtype=np.float64).reshape(len(d), 3)  # = fr (n.l)
-    model = TARGET_MODELS["usd_preview"]
+    model = TARGET_MODELS["usd_preview_specular" if specular else "usd_preview"]
     ref = model.evaluate(d[:, 0], d[:, 1], params) * d[:, 0, 2:3]
     assert ref.max() > 0.5  # the lobes are probed
     np.testing.assert_allclose(got, ref, rtol=1e-4, atol=1e-6 * ref.max())

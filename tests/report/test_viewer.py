@@ -48,6 +48,9 @@ def _directions(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 
 USD = {"diffuse_color": [0.9, 0.6, 0.2], "metallic": 0.4, "roughness": 0.25, "ior": 1.8,
        "clearcoat": 0.6, "clearcoat_roughness": 0.15}  # fmt: skip
+USD_SPECULAR = {"diffuse_color": [0.1, 0.4, 0.6], "specular_color": [0.8, 0.5, 0.1],
+                "roughness": 0.25, "ior": 1.6, "clearcoat": 0.5,
+                "clearcoat_roughness": 0.15}  # fmt: skip
 BLEND = {"kd": [0.1, 0.2, 0.3], "ks": [0.8, 0.6, 0.9], "alpha": 0.15, "eta": 1.3, "k": 2.1}
 
 
@@ -61,6 +64,8 @@ BLEND = {"kd": [0.1, 0.2, 0.3], "ks": [0.8, 0.6, 0.9], "alpha": 0.15, "eta": 1.3
         ("mitsuba_blend", {**BLEND, "k": 0.0}),
         ("usd_preview", USD),
         ("usd_preview", {**USD, "metallic": 0.0, "clearcoat": 0.0}),
+        ("usd_preview_specular", USD_SPECULAR),
+        ("usd_preview_specular", {**USD_SPECULAR, "clearcoat": 0.0}),
     ],
 )
 def test_target_glsl_equals_the_numpy_target_model(name: str, params: dict) -> None:

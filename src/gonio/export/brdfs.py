@@ -29,6 +29,7 @@ __all__ = [
     "TARGET_MODELS",
     "GltfPBR",
     "MitsubaBlend",
+    "UsdPreviewSpecular",
     "UsdPreviewSurface",
     "fresnel_conductor",
     "schlick_weight",
@@ -190,12 +191,13 @@ class UsdPreviewSurface(Model):
     With ``w = (1 - v.h)^5``, ``R = (1 - ior)/(1 + ior)``, ``c = diffuseColor``, ``m = metallic``::
 
         spec = 1 - m + m c            F0 = (1 - m) R^2 spec + m spec        F90 = spec
-        F    = F0 + (F90 - F0) w
-        fr   = (1 - m) (1 - F) c / pi + F L(roughness) + cc (R^2 + (1 - R^2) w) L(cc_rough)
+        F    = F0 + (F90 - F0) w      kd = (1 - m) c
+        fr   = kd (1 - F) / pi + F L(roughness) + cc (R^2 + (1 - R^2) w) L(cc_rough)
         L(r) = G D / (4 (n.l)(n.v) + 0.001),   a = r^2,   D = (a^2 + 0.001) / (pi ((n.h)^2
                (a^2 - 1) + 1)^2),   G = Schlick-GGX with k = a / 2 on each direction
 
     (``evaluateLight`` of the shader shipped in usd-core's ``usdShaders``; clearcoatColor 1.)
+    :class:`UsdPreviewSpecular` is the specular workflow: only :meth:`fresnel_terms` differs.
     """
 
     name = "usd_preview"
@@ -210,27 +212,63 @@ class UsdPreviewSurface(Model):
         Parameter("clearcoat", "1", False, 0.0, 1.0, False, "clearcoat"),
         Parameter("clearcoat_roughness", "1", False, 0.03, 1.0, False, "clearcoatRoughness"),
     )
+    use_specular_workflow: ClassVar[int] = 0  #: the shader's ``useSpecularWorkflow``
+
+    def fresnel_terms(self, q: Mapping[str, Any], c: int, r2: Any) -> tuple[Any, Any, Any]:
+        """``(F0, F90, kd)`` of channel ``c``: the metallic workflow's ``mix``es."""
+        m = q["metallic"]
+        base = q["diffuse_color"][c]
+        spec = 1.0 - m + m * base
+        return (1.0 - m) * r2 * spec + m * spec, spec, (1.0 - m) * base
 
     def rgb(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> tuple[Any, Any, Any]:
         w = schlick_weight(ops, g.cos_d)
         r = (1.0 - q["ior"]) / (1.0 + q["ior"])
         r2 = r * r
-        m = q["metallic"]
         lobe = _usd_lobe(ops, g, q["roughness"])
         coat = q["clearcoat"] * (r2 + (1.0 - r2) * w) * _usd_lobe(ops, g, q["clearcoat_roughness"])
         out = []
         for c in range(3):
-            base = q["diffuse_color"][c]
-            spec = 1.0 - m + m * base
-            f0 = (1.0 - m) * r2 * spec + m * spec
-            f = f0 + (spec - f0) * w
-            out.append((1.0 - m) * (1.0 - f) * base / ops.pi + f * lobe + coat)
+            f0, f90, kd = self.fresnel_terms(q, c, r2)
+            f = f0 + (f90 - f0) * w
+            out.append(kd * (1.0 - f) / ops.pi + f * lobe + coat)
         return tuple(out)  # type: ignore[return-value]
 
     def sampling_roughness(self, params: Mapping[str, Any]) -> float:
         return float(min(max(float(params["roughness"]) ** 2, 0.01), 1.0))
 
 
+class UsdPreviewSpecular(UsdPreviewSurface):
+    """UsdPreviewSurface in the specular workflow (``useSpecularWorkflow = 1``), same shader::
+
+        F0 = specularColor     F90 = 1     kd = c     (no metallic; ior only in the clear coat)
+
+    and otherwise :class:`UsdPreviewSurface`'s ``fr``: a coloured specular over an undarkened
+    diffuse, which the metallic workflow cannot hold.
+    """
+
+    name = "usd_preview_specular"
+    title = "UsdPreviewSurface (specular workflow, Pixar reference shader)"
+    equation = "(1-F) c/pi + F L(r) + cc F_cc L(r_cc), F = s + (1-s) w"
+    parameters = (
+        UsdPreviewSurface.parameters[0],
+        Parameter("specular_color", "1", True, 0.0, 1.0, False, "specularColor (F0, linear RGB)"),
+        *UsdPreviewSurface.parameters[2:],
+    )
+    use_specular_workflow = 1
+
+    def fresnel_terms(self, q: Mapping[str, Any], c: int, r2: Any) -> tuple[Any, Any, Any]:
+        """``(F0, F90, kd) = (specularColor, 1, diffuseColor)`` of channel ``c``."""
+        return q["specular_color"][c], 1.0, q["diffuse_color"][c]
+
+
 TARGET_MODELS: dict[str, Model] = {
-    m.name: m for m in (MitsubaBlend(), GltfPBR(), UsdPreviewSurface(), OpenPBRSurface())
+    m.name: m
+    for m in (
+        MitsubaBlend(),
+        GltfPBR(),
+        UsdPreviewSurface(),
+        UsdPreviewSpecular(),
+        OpenPBRSurface(),
+    )
 }

@@ -104,17 +104,29 @@ def to_openpbr_params(inputs: dict[str, Any]) -> dict[str, Any]:
 
 
 def from_usd_preview(params: dict[str, Any]) -> dict[str, Any]:
-    """OpenPBR inputs of a ``usd_preview`` parameter set (clearcoat -> coat, same ior)."""
-    return {
+    """OpenPBR inputs of a ``usd_preview`` parameter set (clearcoat -> coat, same ior).
+
+    A ``usd_preview_specular`` set (``specular_color`` = F0, no metallic) maps to a dielectric
+    whose ``specular_ior`` gives ``F0 = max(specular_color)`` (at most ior 3) and whose
+    ``specular_color`` tint is the rest: approximate, as OpenPBR's tint scales the whole
+    dielectric lobe (its F90 too), where UsdPreviewSurface's F90 is 1.
+    """
+    out = {
         "base_weight": 1.0,
         "base_color": list(params["diffuse_color"]),
-        "base_metalness": params["metallic"],
+        "base_metalness": params.get("metallic", 0.0),
         "specular_roughness": params["roughness"],
         "specular_ior": params["ior"],
         "coat_weight": params["clearcoat"],
         "coat_roughness": params["clearcoat_roughness"],
         "coat_ior": params["ior"],
     }
+    if "specular_color" in params:
+        sc = [float(c) for c in params["specular_color"]]
+        f0 = min(max(max(sc), 1e-6), 0.25)  # 0.25: ior 3
+        out["specular_ior"] = (1.0 + f0**0.5) / (1.0 - f0**0.5)
+        out["specular_color"] = [min(c / f0, 1.0) for c in sc]
+    return out
 
 
 def _f32(v: Any) -> str:

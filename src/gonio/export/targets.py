@@ -59,6 +59,9 @@ class Target:
     write: Callable[..., Path]  # (material, path, scene=, spp=, size=) -> path
     read: Callable[[Path], Material]
     cannot_hold: str
+    #: the BRDFs the file can hold, when more than ``model``: (model, name, what it holds);
+    #: each is fitted and the one closest to the source in ΔE00 written (:func:`_variant_fit`)
+    variants: tuple[tuple[Model, str, str], ...] = ()
 
 
 @dataclass
@@ -104,6 +107,7 @@ class TargetResult:
             "dE00_worst_geometry": g,
             "dE00": dict(self.de00),
             "cannot_hold": self.limitation(),
+            **({"variant": self.extra["variant"]} if "variant" in self.extra else {}),
             "parameters": self.material.params,
         }
 
@@ -305,9 +309,21 @@ TARGETS: dict[str, Target] = {
             TARGET_MODELS["usd_preview"],
             _write_usd,
             _read_usd,
-            "a GGX base lobe and a clear-coat lobe with Schlick Fresnel over Lambert, in the "
-            "metallic workflow (a coloured specular only as a metal's, with a metal's dark "
-            "diffuse), so no colour shift with angle",
+            "a GGX base lobe and a clear-coat lobe with Schlick Fresnel over Lambert, "
+            "so no colour shift with angle",
+            (
+                (
+                    TARGET_MODELS["usd_preview"],
+                    "metallic workflow",
+                    "useSpecularWorkflow = 0: a coloured specular only as a metal's, with a "
+                    "metal's dark diffuse",
+                ),
+                (
+                    TARGET_MODELS["usd_preview_specular"],
+                    "specular workflow",
+                    "useSpecularWorkflow = 1: specularColor is F0, F90 white, no metallic",
+                ),
+            ),
         ),
         Target(
             "mitsuba",
@@ -379,7 +395,7 @@ def export_to(
         fitted, extra = _best_fit(t, material, data, seed, fits, film)
         more = {}
         if t.name == "usd":  # its MaterialX network: the OpenPBR target's own fit
-            more["network"], held = _usd_network(material, data, seed, fits, film)
+            more["network"], held = _usd_network(material, data, seed, fits, film, extra)
             extra["cannot_hold"] = f"{extra.get('cannot_hold', t.cannot_hold)}; {held}"
         with outside_transaction():  # the file must be in place to be read back
             written = t.write(fitted, path, source=material, **more, **scene)
@@ -403,17 +419,24 @@ def export_to(
 
 
 def _usd_network(
-    source: Material, table: SampleTable, seed: int, fits: dict | None, film: str
+    source: Material,
+    table: SampleTable,
+    seed: int,
+    fits: dict | None,
+    film: str,
+    preview: dict[str, Any],
 ) -> tuple[Material, str]:
     """USD's OpenPBR MaterialX network: the OpenPBR target's own fit (its film too, chosen as
     for the ``.mtlx``), not the preview fit mapped; and the note's clause on it (its worst
-    ΔE00; :meth:`TargetResult.limitation` appends the preview's own after "UsdPreviewSurface")."""
+    ΔE00; :meth:`TargetResult.limitation` appends the preview's own after "UsdPreviewSurface",
+    named with its workflow from the preview's notes ``preview``)."""
     network, notes = _best_fit(TARGETS["openpbr"], source, table, seed, fits, film)
     g, v = max(_de00(source, network).items(), key=lambda kv: kv[1])
     held = notes.get("cannot_hold", TARGETS["openpbr"].cannot_hold)
+    workflow = f" ({preview['variant']})" if "variant" in preview else ""
     return network, (
         f"MaterialX network: the OpenPBR target's own fit ({held}), ΔE00 at {g} = {v:.1f}; "
-        "UsdPreviewSurface"
+        f"UsdPreviewSurface{workflow}"
     )
 
 
@@ -472,10 +495,10 @@ def _best_fit(
     from .thin_film import thin_film_of
 
     assert t.model is not None
-    plain = _fit(t.model, table, seed, name=source.name, cache=fits)
+    plain, notes = _variant_fit(t, source, table, seed, fits)
     film = thin_film_of(source.model.name, source.params) if t.name in FILM_TARGETS else None
     if film is None:
-        return plain, {}
+        return plain, notes
     to_params, lobe, how = FILM_TARGETS[t.name]
     model = _film_model(t)
     one = to_params(film)
@@ -509,6 +532,29 @@ def _best_fit(
         f"without it {plain_worst:.1f}{fitted}"
     )
     return plain, {"cannot_hold": note}
+
+
+def _variant_fit(
+    t: Target, source: Material, table: SampleTable, seed: int, fits: dict | None
+) -> tuple[Material, dict[str, Any]]:
+    """The target's fit; for a target with :attr:`Target.variants` (USD's two workflows) each
+    variant's fit, the one closest to the source in ΔE00 (worst E2194 geometry, as
+    :func:`_best_fit` chooses a film; a tie keeps the first) with notes that name it
+    (``variant``: its name) and give the others' figures."""
+    assert t.model is not None
+    if not t.variants:
+        return _fit(t.model, table, seed, name=source.name, cache=fits), {}
+    found = [_fit(m, table, seed, name=source.name, cache=fits) for m, _, _ in t.variants]
+    worst = [max(_de00(source, m).values()) for m in found]
+    best = int(np.argmin(worst))
+    others = "; ".join(
+        f"the {name}'s fit ΔE00 max {v:.1f}"
+        for k, ((_, name, _), v) in enumerate(zip(t.variants, worst, strict=True))
+        if k != best
+    )
+    _, name, what = t.variants[best]
+    note = f"{t.cannot_hold}; written in the {name} ({what}); {others}"
+    return found[best], {"cannot_hold": note, "variant": name}
 
 
 def _film_ranges(model: Model, one: dict[str, float]) -> dict[str, tuple[float, float]]:

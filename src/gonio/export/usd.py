@@ -2,8 +2,10 @@
 the same ``UsdShade.Material``, an OpenPBR MaterialX network (``outputs:mtlx:surface``).
 
 The UsdPreviewSurface inputs hold a :class:`~gonio.export.brdfs.UsdPreviewSurface` fit
-(metallic workflow, ``useSpecularWorkflow = 0``); USD stores them as 32-bit floats, so they
-survive a round trip to float32 precision. The MaterialX network is one
+(metallic workflow: ``useSpecularWorkflow = 0``, ``metallic``) or a
+:class:`~gonio.export.brdfs.UsdPreviewSpecular` fit (specular workflow: ``useSpecularWorkflow =
+1``, ``specularColor``); USD stores them as 32-bit floats, so they survive a round trip to
+float32 precision. The MaterialX network is one
 ``ND_open_pbr_surface_surfaceshader`` shader with the inputs it is given: ``gonio export`` gives
 the OpenPBR target's own fit, thin film included (:func:`gonio.export.targets.export_to`);
 :func:`gonio.export.openpbr.from_usd_preview` maps the preview fit instead (renderers that read
@@ -24,7 +26,9 @@ from .brdfs import TARGET_MODELS
 
 __all__ = ["read_usd", "write_usd"]
 
-PREVIEW_INPUTS = {  # gonio parameter -> UsdPreviewSurface input
+#: gonio parameter -> UsdPreviewSurface input (each model writes and reads those it has)
+COLOR_INPUTS = {"diffuse_color": "diffuseColor", "specular_color": "specularColor"}
+PREVIEW_INPUTS = {
     "metallic": "metallic",
     "roughness": "roughness",
     "ior": "ior",
@@ -32,6 +36,8 @@ PREVIEW_INPUTS = {  # gonio parameter -> UsdPreviewSurface input
     "clearcoat_roughness": "clearcoatRoughness",
 }
 OPENPBR_ID = "ND_open_pbr_surface_surfaceshader"
+#: ``useSpecularWorkflow`` -> the gonio model of that workflow
+WORKFLOWS = {0: "usd_preview", 1: "usd_preview_specular"}
 
 
 def _identifier(name: str) -> str:
@@ -55,12 +61,15 @@ def _stage_text(material: Material, openpbr: dict[str, Any] | None) -> str:
     shader = UsdShade.Shader.Define(stage, path + "/PreviewSurface")
     shader.CreateIdAttr("UsdPreviewSurface")
     p = material.params
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(
-        Gf.Vec3f(*(float(c) for c in p["diffuse_color"]))
-    )
-    shader.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(0)
+    workflow = material.model.use_specular_workflow  # type: ignore[attr-defined]
+    shader.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(int(workflow))
+    for key, name in COLOR_INPUTS.items():
+        if key in p:
+            value = Gf.Vec3f(*(float(c) for c in p[key]))
+            shader.CreateInput(name, Sdf.ValueTypeNames.Color3f).Set(value)
     for key, name in PREVIEW_INPUTS.items():
-        shader.CreateInput(name, Sdf.ValueTypeNames.Float).Set(float(p[key]))
+        if key in p:
+            shader.CreateInput(name, Sdf.ValueTypeNames.Float).Set(float(p[key]))
     mat.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
     if openpbr:
         mx = UsdShade.Shader.Define(stage, path + "/OpenPBR")
@@ -80,8 +89,11 @@ def write_usd(material: Material, path: str | Path, openpbr: dict[str, Any] | No
     path = Path(path)
     if path.suffix.lower() != ".usda":
         raise GonioError(f"{path}: the USD export writes .usda")
-    if material.model.name != "usd_preview":
-        raise GonioError(f"material {material.name!r}: USD export needs a usd_preview fit")
+    if material.model.name not in WORKFLOWS.values():
+        raise GonioError(
+            f"material {material.name!r}: USD export needs a usd_preview or "
+            f"usd_preview_specular fit, not {material.model.name}"
+        )
     if not path.parent.is_dir():
         raise GonioError(f"{path}: folder {path.parent} does not exist")
     text = _stage_text(material, openpbr)
@@ -91,7 +103,8 @@ def write_usd(material: Material, path: str | Path, openpbr: dict[str, Any] | No
 
 
 def read_usd(path: str | Path) -> tuple[Material, dict[str, Any]]:
-    """The UsdPreviewSurface of a stage as a ``usd_preview`` material, plus the OpenPBR inputs."""
+    """The UsdPreviewSurface of a stage as a ``usd_preview`` (``useSpecularWorkflow`` 0 or
+    unset) or ``usd_preview_specular`` (1) material, plus the OpenPBR inputs."""
     from pxr import Usd, UsdShade
 
     path = Path(path)
@@ -118,13 +131,23 @@ def read_usd(path: str | Path) -> tuple[Material, dict[str, Any]]:
             raise GonioError(f"{path}: the UsdPreviewSurface has no input {name!r}")
         return inp.Get()
 
-    if value(preview, "useSpecularWorkflow") not in (0, None):
-        raise GonioError(f"{path}: only the metallic workflow (useSpecularWorkflow = 0) is read")
-    params: dict[str, Any] = {"diffuse_color": [float(c) for c in value(preview, "diffuseColor")]}
-    params.update({k: float(value(preview, n)) for k, n in PREVIEW_INPUTS.items()})
+    inp = preview.GetInput("useSpecularWorkflow")
+    workflow = inp.Get() if inp else None
+    workflow = 0 if workflow is None else workflow
+    if workflow not in WORKFLOWS:
+        raise GonioError(
+            f"{path}: useSpecularWorkflow = {workflow!r}; UsdPreviewSurface has 0 or 1"
+        )
+    model = TARGET_MODELS[WORKFLOWS[workflow]]
+    params: dict[str, Any] = {}
+    for p in model.parameters:
+        if p.name in COLOR_INPUTS:
+            params[p.name] = [float(c) for c in value(preview, COLOR_INPUTS[p.name])]
+        else:
+            params[p.name] = float(value(preview, PREVIEW_INPUTS[p.name]))
     mx: dict[str, Any] = {}
     if openpbr is not None:
         for inp in openpbr.GetInputs():
             v = inp.Get()
             mx[inp.GetBaseName()] = [float(c) for c in v] if hasattr(v, "__len__") else float(v)
-    return Material(TARGET_MODELS["usd_preview"], params, name=name), mx
+    return Material(model, params, name=name), mx

@@ -77,7 +77,40 @@ def _usd_lobe(name: str, roughness: str) -> str:
 """
 
 
-# gonio.export.brdfs once more (MitsubaBlend, GltfPBR, UsdPreviewSurface), in the GLSL subset
+def _usd_preview_glsl(specular_workflow: bool) -> str:
+    """UsdPreviewSurface in either workflow: only F0, F90 and the diffuse weight differ."""
+    if specular_workflow:
+        fresnel = """\
+    vec3 f0 = vec3(specular_color_r, specular_color_g, specular_color_b);
+    vec3 F = f0 + (one - f0) * w;
+    vec3 diffuse = (one - F) * c * (1.0 / PI);
+"""
+    else:
+        fresnel = """\
+    vec3 spec = one * (1.0 - metallic) + c * metallic;
+    vec3 f0 = spec * ((1.0 - metallic) * R2 + metallic);
+    vec3 F = f0 + (spec - f0) * w;
+    vec3 diffuse = (one - F) * c * ((1.0 - metallic) / PI);
+"""
+    return (
+        _usd_lobe("b", "roughness")
+        + _usd_lobe("c", "clearcoat_roughness")
+        + """\
+    float w1 = 1.0 - vh;
+    float w = w1 * w1 * w1 * w1 * w1;
+    float R = (1.0 - ior) / (1.0 + ior);
+    float R2 = R * R;
+    float coat = clearcoat * (R2 + (1.0 - R2) * w) * Lc;
+    vec3 one = vec3(1.0, 1.0, 1.0);
+    vec3 c = vec3(diffuse_color_r, diffuse_color_g, diffuse_color_b);
+"""
+        + fresnel
+        + "    return upper * (diffuse + F * Lb + vec3(coat, coat, coat));\n"
+    )
+
+
+# gonio.export.brdfs once more (MitsubaBlend, GltfPBR, UsdPreviewSurface in both workflows), in
+# the GLSL subset
 TARGET_SHADERS: dict[str, str] = {
     "mitsuba_blend": "    float a2 = alpha * alpha;\n"
     + _SEPARABLE_GGX
@@ -97,22 +130,8 @@ TARGET_SHADERS: dict[str, str] = {
     float F = 0.5 * (rs + rp);
     return upper * (vec3(kd_r, kd_g, kd_b) / PI + vec3(ks_r, ks_g, ks_b) * (F * S));
 """,
-    "usd_preview": _usd_lobe("b", "roughness")
-    + _usd_lobe("c", "clearcoat_roughness")
-    + """\
-    float w1 = 1.0 - vh;
-    float w = w1 * w1 * w1 * w1 * w1;
-    float R = (1.0 - ior) / (1.0 + ior);
-    float R2 = R * R;
-    float coat = clearcoat * (R2 + (1.0 - R2) * w) * Lc;
-    vec3 one = vec3(1.0, 1.0, 1.0);
-    vec3 c = vec3(diffuse_color_r, diffuse_color_g, diffuse_color_b);
-    vec3 spec = one * (1.0 - metallic) + c * metallic;
-    vec3 f0 = spec * ((1.0 - metallic) * R2 + metallic);
-    vec3 F = f0 + (spec - f0) * w;
-    vec3 diffuse = (one - F) * c * ((1.0 - metallic) / PI);
-    return upper * (diffuse + F * Lb + vec3(coat, coat, coat));
-""",
+    "usd_preview": _usd_preview_glsl(specular_workflow=False),
+    "usd_preview_specular": _usd_preview_glsl(specular_workflow=True),
     "gltf_pbr": """\
     float a = roughness * roughness;
     float a2 = a * a;
