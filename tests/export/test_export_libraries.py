@@ -114,6 +114,46 @@ def test_usd_stage_opens_and_round_trips(tmp_path: Path) -> None:
     assert a.read_bytes() == b.read_bytes()
 
 
+def _bound_preview(path: Path) -> tuple:
+    """usd-core's own reading: the stage (which must outlive its prims), the sphere's bound
+    material and its surface shader."""
+    from pxr import Usd, UsdShade
+
+    stage = Usd.Stage.Open(str(path))
+    sphere = stage.GetPrimAtPath("/Root/Sphere")
+    bound, _ = UsdShade.MaterialBindingAPI(sphere).ComputeBoundMaterial()
+    return stage, bound, bound.ComputeSurfaceSource()[0]
+
+
+def test_usd_specular_workflow_stage_has_its_inputs_and_round_trips(tmp_path: Path) -> None:
+    """A ``usd_preview_specular`` fit is written with ``useSpecularWorkflow = 1`` and its
+    ``specularColor`` (no metallic), usd-core reads those inputs, and read_usd gives the same
+    model back (before, every stage was written and read in the metallic workflow)."""
+    spec = {**{k: v for k, v in USD.items() if k != "metallic"}, "specular_color": [0.6, 0.4, 0.1]}
+    m = Material(TARGET_MODELS["usd_preview_specular"], spec, name="pearl ink")
+    a = write_usd(m, tmp_path / "a.usda")
+    _stage, bound, shader = _bound_preview(a)
+    assert shader.GetIdAttr().Get() == "UsdPreviewSurface"
+    assert shader.GetInput("useSpecularWorkflow").Get() == 1
+    assert list(shader.GetInput("specularColor").Get()) == pytest.approx([0.6, 0.4, 0.1])
+    assert not shader.GetInput("metallic")  # the specular workflow has none
+    assert bound.GetPrim().GetCustomDataByKey("gonio:model") == "usd_preview_specular"
+    back, _ = read_usd(a)
+    assert back.model.name == "usd_preview_specular" and back.params == _f32(spec)
+    # the metallic workflow's stage says so too
+    metal = write_usd(Material(TARGET_MODELS["usd_preview"], USD), tmp_path / "m.usda")
+    _stage, _, s = _bound_preview(metal)
+    assert s.GetInput("useSpecularWorkflow").Get() == 0 and not s.GetInput("specularColor")
+    assert read_usd(metal)[0].model.name == "usd_preview"
+
+
+def test_usd_refuses_an_unknown_workflow(tmp_path: Path) -> None:
+    a = write_usd(Material(TARGET_MODELS["usd_preview"], USD), tmp_path / "a.usda")
+    a.write_text(a.read_text().replace("useSpecularWorkflow = 0", "useSpecularWorkflow = 2"))
+    with pytest.raises(GonioError, match="useSpecularWorkflow = 2"):
+        read_usd(a)
+
+
 def test_usd_refuses_other_files(tmp_path: Path) -> None:
     (tmp_path / "x.usda").write_text("#usda 1.0\n")
     with pytest.raises(GonioError, match="UsdPreviewSurface"):

@@ -282,3 +282,37 @@ def test_usd_materialx_network_is_the_openpbr_fit_with_its_film(
         g, v = mtlx.worst_geometry
         assert "MaterialX network: the OpenPBR target's own fit" in note
         assert f"ΔE00 at {g} = {v:.1f}; UsdPreviewSurface: ΔE00 at" in note
+
+
+@pytest.mark.parametrize(
+    ("params", "workflow"),
+    [  # a dielectric with a coloured specular (pearl-like) and a coloured metal (no diffuse)
+        ({"kd": [0.1, 0.3, 0.5], "ks": [1.0, 0.6, 0.2], "alpha": 0.2, "eta": 1.5}, "specular"),
+        ({"kd": [0.0, 0.0, 0.0], "ks": [1.0, 0.75, 0.35], "alpha": 0.2, "eta": 20.0}, "metallic"),
+    ],
+)
+def test_usd_writes_the_closer_workflow(tmp_path: Path, params: dict, workflow: str) -> None:
+    """USD fits UsdPreviewSurface in both workflows and writes the one closer to the source in
+    ΔE00 (worst E2194 geometry). Before, only the metallic workflow was written, where a
+    dielectric's coloured specular can only be a metal's, with a metal's dark diffuse."""
+    from pxr import Usd, UsdShade
+
+    src = Material(get_model("ggx"), params, name=f"{workflow}-case", channels="srgb_linear")
+    small = sample_material(src, theta_i=(10.0, 50.0), step=6.0)
+    r = export_to(src, "usd", tmp_path / "x.usda", table=small)
+    row = r.row()
+    other = "metallic" if workflow == "specular" else "specular"
+    assert row["variant"] == f"{workflow} workflow"
+    figures = row["variant_dE00_max"]
+    assert figures[f"{workflow} workflow"] == pytest.approx(row["dE00_max"], abs=0.05)
+    assert row["dE00_max"] < figures[f"{other} workflow"] - 0.5  # clearly closer
+    assert f"written in the {workflow} workflow" in r.limitation()
+    assert f"the {other} workflow's fit ΔE00 max" in r.limitation()
+    assert f"UsdPreviewSurface ({workflow} workflow): ΔE00 at" in r.limitation()
+    stage = Usd.Stage.Open(str(r.path))
+    (shader,) = (UsdShade.Shader(p) for p in stage.Traverse() if p.GetName() == "PreviewSurface")
+    assert shader.GetInput("useSpecularWorkflow").Get() == (workflow == "specular")
+    assert bool(shader.GetInput("specularColor")) == (workflow == "specular")
+    assert r.material.model.name == {"specular": "usd_preview_specular"}.get(
+        workflow, "usd_preview"
+    )

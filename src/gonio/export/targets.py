@@ -107,7 +107,7 @@ class TargetResult:
             "dE00_worst_geometry": g,
             "dE00": dict(self.de00),
             "cannot_hold": self.limitation(),
-            **({"variant": self.extra["variant"]} if "variant" in self.extra else {}),
+            **{k: self.extra[k] for k in ("variant", "variant_dE00_max") if k in self.extra},
             "parameters": self.material.params,
         }
 
@@ -540,7 +540,8 @@ def _variant_fit(
     """The target's fit; for a target with :attr:`Target.variants` (USD's two workflows) each
     variant's fit, the one closest to the source in ΔE00 (worst E2194 geometry, as
     :func:`_best_fit` chooses a film; a tie keeps the first) with notes that name it
-    (``variant``: its name) and give the others' figures."""
+    (``variant``: its name; ``variant_dE00_max``: each one's worst ΔE00) and give the others'
+    figures."""
     assert t.model is not None
     if not t.variants:
         return _fit(t.model, table, seed, name=source.name, cache=fits), {}
@@ -554,7 +555,8 @@ def _variant_fit(
     )
     _, name, what = t.variants[best]
     note = f"{t.cannot_hold}; written in the {name} ({what}); {others}"
-    return found[best], {"cannot_hold": note, "variant": name}
+    each = {v[1]: w for v, w in zip(t.variants, worst, strict=True)}
+    return found[best], {"cannot_hold": note, "variant": name, "variant_dE00_max": each}
 
 
 def _film_ranges(model: Model, one: dict[str, float]) -> dict[str, tuple[float, float]]:
