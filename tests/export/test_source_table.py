@@ -90,3 +90,16 @@ def test_changed_or_missing_data_is_said_and_not_used(
     with caplog.at_level(logging.WARNING, logger="gonio"):
         source_table(load_material(path))
     assert "its data table" in caplog.text and "is not found" in caplog.text
+
+
+def test_a_colour_table_fit_records_its_data_and_export_fits_to_it(tmp_path: Path) -> None:
+    """A colour-table fit (``abc_table*``: the base fit, then variable projection) wrote no
+    ``data``/``data_digest``, so ``gonio export`` of it fitted the targets to samples of the
+    fit instead of the measured table every other fit's export uses."""
+    _data(5).write(tmp_path / "gold.csv")
+    mat = fit(tmp_path / "gold.csv", "abc_table", seed=1, **QUICK).material
+    prov = mat.provenance
+    assert prov["data"] == str((tmp_path / "gold.csv").resolve())
+    assert prov["data_digest"] and prov["metric"] == "m2" and prov["optimizer"] == "varpro"
+    back = load_material(mat.save(tmp_path / "gold-table.json"))
+    assert _is_the_data(source_table(back), tmp_path / "gold.csv")

@@ -209,6 +209,11 @@ def _fit_color_table(
         mat.provenance["coverage"] = data_coverage(table, m, basis=proj.basis)
     t_record = time.perf_counter() - t_record
     m2 = float(score(mat, table)["M2"])
+    # where its data is and what it holds, as every fit records it (the base fit ran on the
+    # same table): gonio export fits the targets to that data, intervals find it
+    same = ("data", "data_digest", "seed", "subset_theta_l", "n_samples")
+    mat.provenance.update({k: base.material.provenance[k] for k in same})
+    mat.provenance.update({"metric": "m2", "optimizer": "varpro", "cost": m2})
     return ColorTableFit(
         mat,
         m2,
