@@ -281,7 +281,8 @@ def test_usd_materialx_network_is_the_openpbr_fit_with_its_film(
         note = usd.limitation()
         g, v = mtlx.worst_geometry
         assert "MaterialX network: the OpenPBR target's own fit" in note
-        assert f"ΔE00 at {g} = {v:.1f}; UsdPreviewSurface: ΔE00 at" in note
+        workflow = usd.row()["variant"]  # the preview's own figure, named with its workflow
+        assert f"ΔE00 at {g} = {v:.1f}; UsdPreviewSurface ({workflow}): ΔE00 at" in note
 
 
 @pytest.mark.parametrize(
