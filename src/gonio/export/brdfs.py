@@ -18,9 +18,12 @@ Terms (``wi`` = l toward the light, ``wo`` = v toward the viewer, h the half vec
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, ClassVar
 
 from ..backend import Ops
+from ..errors import GonioError
+from ..material import Material
 from ..models.base import Geometry, Model, Parameter
 from ..models.terms import ggx_distribution
 from .openpbr_brdf import OpenPBRSurface
@@ -31,6 +34,7 @@ __all__ = [
     "MitsubaBlend",
     "UsdPreviewSpecular",
     "UsdPreviewSurface",
+    "file_material",
     "fresnel_conductor",
     "schlick_weight",
     "smith_g1_separable",
@@ -260,6 +264,15 @@ class UsdPreviewSpecular(UsdPreviewSurface):
     def fresnel_terms(self, q: Mapping[str, Any], c: int, r2: Any) -> tuple[Any, Any, Any]:
         """``(F0, F90, kd) = (specularColor, 1, diffuseColor)`` of channel ``c``."""
         return q["specular_color"][c], 1.0, q["diffuse_color"][c]
+
+
+def file_material(path: str | Path, model: Model, params: Mapping[str, Any], name: str) -> Material:
+    """The material a target's file holds; a value its model refuses (NaN, a negative colour)
+    is one :class:`GonioError` that names the file (the readers of every target use this)."""
+    try:
+        return Material(model, dict(params), name=name)
+    except GonioError as exc:
+        raise GonioError(f"{path}: {exc}") from None
 
 
 TARGET_MODELS: dict[str, Model] = {

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from ..atomic import atomic_write
 from ..errors import GonioError
 from ..material import Material
-from .brdfs import TARGET_MODELS
+from .brdfs import TARGET_MODELS, file_material
 from .thin_film import ThinFilm, from_gltf, to_gltf
 
 __all__ = ["read_gltf", "sphere_mesh", "write_gltf"]
@@ -159,18 +159,23 @@ def read_gltf(path: str | Path, index: int = 0) -> tuple[Material, dict[str, Any
     pbr = m.pbrMetallicRoughness or g.PbrMetallicRoughness()
     ext = dict(m.extensions or {})
     spec = ext.get(SPECULAR, {})
-    params = {
-        "base_color": [float(c) for c in (pbr.baseColorFactor or [1, 1, 1, 1])[:3]],
-        "metallic": float(1.0 if pbr.metallicFactor is None else pbr.metallicFactor),
-        "roughness": float(1.0 if pbr.roughnessFactor is None else pbr.roughnessFactor),
-        "ior": float(ext.get(IOR, {}).get("ior", 1.5)),
-        "specular": float(spec.get("specularFactor", 1.0)),
-        "specular_color": [float(c) for c in spec.get("specularColorFactor", [1.0, 1.0, 1.0])],
-    }
-    film = ext.get(IRIDESCENCE)
-    if film and float(film.get("iridescenceFactor", 0.0)) > 0.0:
-        return _iridescent(path, params, film, m.name or path.stem), ext
-    return Material(TARGET_MODELS["gltf_pbr"], params, name=m.name or path.stem), ext
+    try:
+        params = {
+            "base_color": [float(c) for c in (pbr.baseColorFactor or [1, 1, 1, 1])[:3]],
+            "metallic": float(1.0 if pbr.metallicFactor is None else pbr.metallicFactor),
+            "roughness": float(1.0 if pbr.roughnessFactor is None else pbr.roughnessFactor),
+            "ior": float(ext.get(IOR, {}).get("ior", 1.5)),
+            "specular": float(spec.get("specularFactor", 1.0)),
+            "specular_color": [float(c) for c in spec.get("specularColorFactor", [1.0] * 3)],
+        }
+        film = ext.get(IRIDESCENCE)
+        if film and float(film.get("iridescenceFactor", 0.0)) > 0.0:
+            return _iridescent(path, params, film, m.name or path.stem), ext
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise GonioError(
+            f"{path}: material {index} has a value that is not a number ({exc})"
+        ) from None
+    return file_material(path, TARGET_MODELS["gltf_pbr"], params, m.name or path.stem), ext
 
 
 def _iridescent(path: Path, params: dict[str, Any], film: dict[str, Any], name: str) -> Material:
@@ -186,4 +191,4 @@ def _iridescent(path: Path, params: dict[str, Any], film: dict[str, Any], name: 
         )
     f = from_gltf(film)
     params = {**params, "iridescence_ior": f.ior, "iridescence_thickness": f.thickness_nm}
-    return Material(GltfIridescence(), params, name=name)
+    return file_material(path, GltfIridescence(), params, name)

@@ -25,7 +25,7 @@ import numpy as np
 from ..atomic import atomic_write
 from ..errors import GonioError
 from ..material import Material
-from .brdfs import TARGET_MODELS
+from .brdfs import TARGET_MODELS, file_material
 
 __all__ = ["native_bsdf", "native_scene", "read_native", "scene_xml", "write_native"]
 
@@ -129,8 +129,8 @@ def read_native(path: str | Path, name: str = "") -> Material:
     el = root.find(".//bsdf[@type='blendbsdf']")
     if el is None:
         raise GonioError(f"{path}: no blendbsdf in the scene")
-    d = _props(el)
     try:
+        d = _props(el)
         w = float(d["weight"])
         diffuse, conductor = d["bsdf_0"], d["bsdf_1"]
         params = {
@@ -142,4 +142,7 @@ def read_native(path: str | Path, name: str = "") -> Material:
         }
     except (KeyError, TypeError) as exc:
         raise GonioError(f"{path}: the blendbsdf lacks {exc}") from None
-    return Material(TARGET_MODELS["mitsuba_blend"], params, name=name or path.stem)
+    except ValueError as exc:
+        why = f"the blendbsdf has a value that is not a number ({exc})"
+        raise GonioError(f"{path}: {why}") from None
+    return file_material(path, TARGET_MODELS["mitsuba_blend"], params, name or path.stem)

@@ -27,7 +27,7 @@ import numpy as np
 from ..atomic import atomic_write
 from ..errors import GonioError
 from ..material import Material
-from .brdfs import TARGET_MODELS
+from .brdfs import TARGET_MODELS, file_material
 from .thin_film import OPENPBR_FILM_DEFAULTS
 
 __all__ = [
@@ -240,8 +240,8 @@ def read_openpbr(path: str | Path) -> Material:
 
         for key, default in OPENPBR_FILM_DEFAULTS.items():
             params[key] = float(inputs.get(key, default))
-        return Material(OpenPBRFilm(), params, name=name)
-    return Material(TARGET_MODELS["openpbr_surface"], params, name=name)
+        return file_material(path, OpenPBRFilm(), params, name)
+    return file_material(path, TARGET_MODELS["openpbr_surface"], params, name)
 
 
 def _from_openpbr_film(params: dict[str, Any]) -> dict[str, Any]:

@@ -22,7 +22,7 @@ from typing import Any
 from ..atomic import atomic_write
 from ..errors import GonioError
 from ..material import Material
-from .brdfs import TARGET_MODELS
+from .brdfs import TARGET_MODELS, file_material
 
 __all__ = ["read_usd", "write_usd"]
 
@@ -84,6 +84,14 @@ def _stage_text(material: Material, openpbr: dict[str, Any] | None) -> str:
     return stage.GetRootLayer().ExportToString()
 
 
+def _pxr_message(exc: BaseException) -> str:
+    """The first message of a pxr error, without its C++ function and source file."""
+    found = re.search(
+        r"Error in '[^']*' at line \d+ in file \S+ : '(.*?)'\s*(?:\n|$)", str(exc), re.S
+    )
+    return " ".join((found.group(1) if found else str(exc)).split())
+
+
 def write_usd(material: Material, path: str | Path, openpbr: dict[str, Any] | None = None) -> Path:
     """Write a ``.usda`` stage with the sphere and its material atomically; return the path."""
     path = Path(path)
@@ -108,7 +116,10 @@ def read_usd(path: str | Path) -> tuple[Material, dict[str, Any]]:
     from pxr import Usd, UsdShade
 
     path = Path(path)
-    stage = Usd.Stage.Open(str(path)) if path.is_file() else None
+    try:
+        stage = Usd.Stage.Open(str(path)) if path.is_file() else None
+    except Exception as exc:  # pxr's Tf.ErrorException: "Error in 'fn' at line N in file F : 'why'"
+        raise GonioError(f"{path}: USD cannot open the stage ({_pxr_message(exc)})") from None
     if stage is None:
         raise GonioError(f"{path}: USD cannot open the stage")
     preview = openpbr = None
@@ -150,4 +161,4 @@ def read_usd(path: str | Path) -> tuple[Material, dict[str, Any]]:
         for inp in openpbr.GetInputs():
             v = inp.Get()
             mx[inp.GetBaseName()] = [float(c) for c in v] if hasattr(v, "__len__") else float(v)
-    return Material(model, params, name=name), mx
+    return file_material(path, model, params, name), mx
