@@ -10,6 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from gonio.cli.main import app
+from gonio.errors import GonioError
 from gonio.export.targets import TARGETS, export_all, export_to, source_table
 from gonio.material import Material, load_material, sample_material
 from gonio.metrics import score
@@ -317,3 +318,12 @@ def test_usd_writes_the_closer_workflow(tmp_path: Path, params: dict, workflow: 
     assert r.material.model.name == {"specular": "usd_preview_specular"}.get(
         workflow, "usd_preview"
     )
+
+
+def test_export_all_refuses_a_stem_that_leaves_the_folder(tmp_path: Path) -> None:
+    """``stem="../x"`` wrote the exports beside the folder, outside the cleanup of a failure."""
+    (tmp_path / "out").mkdir()
+    for stem in ("../x", "a/b", "..", ""):
+        with pytest.raises(GonioError, match="without a folder"):
+            export_all(_ggx(), tmp_path / "out", stem=stem)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["out"]

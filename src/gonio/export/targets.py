@@ -607,6 +607,8 @@ def export_all(
     folder = Path(folder)
     if not folder.is_dir():
         raise GonioError(f"{folder}: not a folder")
+    if stem is not None and (Path(stem).name != stem or stem in ("", ".", "..")):
+        raise GonioError(f"stem {stem!r}: a file name's start, without a folder")
     stem = stem or "".join(c if c.isalnum() or c in "-_" else "_" for c in material.name)
     table = source_table(material)
     out = []
