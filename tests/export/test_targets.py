@@ -327,3 +327,20 @@ def test_export_all_refuses_a_stem_that_leaves_the_folder(tmp_path: Path) -> Non
         with pytest.raises(GonioError, match="without a folder"):
             export_all(_ggx(), tmp_path / "out", stem=stem)
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["out"]
+
+
+def test_export_all_of_a_long_name_writes_short_file_names(tmp_path: Path, monkeypatch) -> None:
+    """A 300-character material name (a CxF sample's description) made file names over the
+    file system's 255 bytes: ``--all`` failed with 'File name too long' and wrote nothing."""
+    from gonio.export import targets
+
+    name = "Perlglanz ✨ " * 25
+    src = Material(get_model("ggx"), GGX, name=name, channels="srgb_linear")
+    small = sample_material(src, theta_i=(10.0, 50.0), step=6.0)
+    monkeypatch.setattr(targets, "source_table", lambda m, t=small: t)
+    results = export_all(src, tmp_path)
+    assert all(len(r.path.name.encode()) < 255 for r in results)
+    gltf = next(r for r in results if r.target.name == "gltf")
+    assert gltf.material.name == name  # the full name is inside the file
+    stem = gltf.path.name.removesuffix("-gltf.gltf")
+    assert len(stem.encode()) <= targets.STEM_BYTES and stem.startswith("Perlglanz___")

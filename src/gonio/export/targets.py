@@ -589,6 +589,18 @@ def unsupported_targets(material: Material) -> dict[str, str]:
     return {}
 
 
+STEM_BYTES = 120  #: the longest default stem (UTF-8): file names end at 255 bytes
+
+
+def file_stem(name: str) -> str:
+    """``name`` as the start of a file name: letters, digits, ``-`` and ``_`` kept, the rest
+    ``_``, cut to :data:`STEM_BYTES` (the full name stays inside the files)."""
+    stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
+    while len(stem.encode()) > STEM_BYTES:
+        stem = stem[:-1]
+    return stem
+
+
 def export_all(
     material: Material,
     folder: str | Path,
@@ -609,7 +621,7 @@ def export_all(
         raise GonioError(f"{folder}: not a folder")
     if stem is not None and (Path(stem).name != stem or stem in ("", ".", "..")):
         raise GonioError(f"stem {stem!r}: a file name's start, without a folder")
-    stem = stem or "".join(c if c.isalnum() or c in "-_" else "_" for c in material.name)
+    stem = stem or file_stem(material.name)
     table = source_table(material)
     out = []
     fits: dict[str, Material] = {}
