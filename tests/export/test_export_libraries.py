@@ -194,3 +194,19 @@ def test_a_registered_thin_film_model_reaches_the_gltf_file(tmp_path: Path) -> N
     assert tf.thin_film_of("thin_film", {"d": 350.0, "eta_film": 1.45}) == tf.ThinFilm(
         1.0, 1.45, 350.0
     )
+
+
+def test_specular_workflow_maps_to_an_openpbr_dielectric() -> None:
+    """``from_usd_preview`` of a specular-workflow fit (no metallic): a dielectric whose
+    ``specular_ior`` gives F0 = max(specularColor) and whose tint is the rest."""
+    from gonio.export.openpbr import from_usd_preview
+
+    spec = {
+        **{k: v for k, v in USD.items() if k != "metallic"},
+        "specular_color": [0.08, 0.04, 0.02],
+    }
+    out = from_usd_preview(spec)
+    r = (out["specular_ior"] - 1.0) / (out["specular_ior"] + 1.0)
+    assert out["base_metalness"] == 0.0 and r * r == pytest.approx(0.08)
+    assert out["specular_color"] == pytest.approx([1.0, 0.5, 0.25])
+    assert from_usd_preview(USD)["base_metalness"] == USD["metallic"]
