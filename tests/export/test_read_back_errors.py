@@ -75,6 +75,11 @@ CASES = {
         read_usd,
         "USD cannot open the stage (Tuple dimensions error",
     ),
+    "USD input without a value": (
+        lambda t: _usd(t, "float inputs:roughness = 0.4", "float inputs:roughness"),
+        read_usd,
+        "input 'roughness' has no value",
+    ),
     "USD syntax": (
         lambda t: _usd(t, "#usda 1.0", "#usda 1.0\n(\n"),
         read_usd,

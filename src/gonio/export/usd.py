@@ -140,7 +140,9 @@ def read_usd(path: str | Path) -> tuple[Material, dict[str, Any]]:
         inp = shader.GetInput(name)
         if not inp:
             raise GonioError(f"{path}: the UsdPreviewSurface has no input {name!r}")
-        return inp.Get()
+        if (v := inp.Get()) is None:
+            raise GonioError(f"{path}: the UsdPreviewSurface input {name!r} has no value")
+        return v
 
     inp = preview.GetInput("useSpecularWorkflow")
     workflow = inp.Get() if inp else None
