@@ -10,6 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from gonio.cli.main import app
+from gonio.errors import GonioError
 from gonio.export.targets import TARGETS, export_all, export_to, source_table
 from gonio.material import Material, load_material, sample_material
 from gonio.metrics import score
@@ -281,4 +282,65 @@ def test_usd_materialx_network_is_the_openpbr_fit_with_its_film(
         note = usd.limitation()
         g, v = mtlx.worst_geometry
         assert "MaterialX network: the OpenPBR target's own fit" in note
-        assert f"ΔE00 at {g} = {v:.1f}; UsdPreviewSurface: ΔE00 at" in note
+        workflow = usd.row()["variant"]  # the preview's own figure, named with its workflow
+        assert f"ΔE00 at {g} = {v:.1f}; UsdPreviewSurface ({workflow}): ΔE00 at" in note
+
+
+@pytest.mark.parametrize(
+    ("params", "workflow"),
+    [  # a dielectric with a coloured specular (pearl-like) and a coloured metal (no diffuse)
+        ({"kd": [0.1, 0.3, 0.5], "ks": [1.0, 0.6, 0.2], "alpha": 0.2, "eta": 1.5}, "specular"),
+        ({"kd": [0.0, 0.0, 0.0], "ks": [1.0, 0.75, 0.35], "alpha": 0.2, "eta": 20.0}, "metallic"),
+    ],
+)
+def test_usd_writes_the_closer_workflow(tmp_path: Path, params: dict, workflow: str) -> None:
+    """USD fits UsdPreviewSurface in both workflows and writes the one closer to the source in
+    ΔE00 (worst E2194 geometry). Before, only the metallic workflow was written, where a
+    dielectric's coloured specular can only be a metal's, with a metal's dark diffuse."""
+    from pxr import Usd, UsdShade
+
+    src = Material(get_model("ggx"), params, name=f"{workflow}-case", channels="srgb_linear")
+    small = sample_material(src, theta_i=(10.0, 50.0), step=6.0)
+    r = export_to(src, "usd", tmp_path / "x.usda", table=small)
+    row = r.row()
+    other = "metallic" if workflow == "specular" else "specular"
+    assert row["variant"] == f"{workflow} workflow"
+    figures = row["variant_dE00_max"]
+    assert figures[f"{workflow} workflow"] == pytest.approx(row["dE00_max"], abs=0.05)
+    assert row["dE00_max"] < figures[f"{other} workflow"] - 0.5  # clearly closer
+    assert f"written in the {workflow} workflow" in r.limitation()
+    assert f"the {other} workflow's fit ΔE00 max" in r.limitation()
+    assert f"UsdPreviewSurface ({workflow} workflow): ΔE00 at" in r.limitation()
+    stage = Usd.Stage.Open(str(r.path))
+    (shader,) = (UsdShade.Shader(p) for p in stage.Traverse() if p.GetName() == "PreviewSurface")
+    assert shader.GetInput("useSpecularWorkflow").Get() == (workflow == "specular")
+    assert bool(shader.GetInput("specularColor")) == (workflow == "specular")
+    assert r.material.model.name == {"specular": "usd_preview_specular"}.get(
+        workflow, "usd_preview"
+    )
+
+
+def test_export_all_refuses_a_stem_that_leaves_the_folder(tmp_path: Path) -> None:
+    """``stem="../x"`` wrote the exports beside the folder, outside the cleanup of a failure."""
+    (tmp_path / "out").mkdir()
+    for stem in ("../x", "a/b", "..", ""):
+        with pytest.raises(GonioError, match="without a folder"):
+            export_all(_ggx(), tmp_path / "out", stem=stem)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["out"]
+
+
+def test_export_all_of_a_long_name_writes_short_file_names(tmp_path: Path, monkeypatch) -> None:
+    """A 300-character material name (a CxF sample's description) made file names over the
+    file system's 255 bytes: ``--all`` failed with 'File name too long' and wrote nothing."""
+    from gonio.export import targets
+
+    name = "Perlglanz ✨ " * 25
+    src = Material(get_model("ggx"), GGX, name=name, channels="srgb_linear")
+    small = sample_material(src, theta_i=(10.0, 50.0), step=6.0)
+    monkeypatch.setattr(targets, "source_table", lambda m, t=small: t)
+    results = export_all(src, tmp_path)
+    assert all(len(r.path.name.encode()) < 255 for r in results)
+    gltf = next(r for r in results if r.target.name == "gltf")
+    assert gltf.material.name == name  # the full name is inside the file
+    stem = gltf.path.name.removesuffix("-gltf.gltf")
+    assert len(stem.encode()) <= targets.STEM_BYTES and stem.startswith("Perlglanz___")
