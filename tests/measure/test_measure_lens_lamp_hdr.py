@@ -170,6 +170,58 @@ def test_bracket_frames_of_different_size_are_an_error() -> None:
         merge_bracket([a, b], [1.0, 4.0])
 
 
+def test_bracket_dark_frame_and_depths_must_match_the_frames() -> None:
+    """A dark frame of another size was a raw numpy broadcast error, and a dark frame or a
+    frame of another bit depth was merged silently (an 8-bit frame in a 16-bit bracket put
+    fr off by up to 100 %)."""
+    rng = np.random.default_rng(2)
+    x = np.full((30, 40, 3), 500.0)
+    a, b = _frame(x, 1.0, rng, "a.tiff"), _frame(x, 4.0, rng, "b.tiff")
+    a.data, b.data = a.data.astype(np.uint16), b.data.astype(np.uint16)
+    small = Image(Path("d.tiff"), np.zeros((30, 38, 3), np.uint16), 65535.0)
+    with pytest.raises(ImageError, match=r"d\.tiff: dark frame is 38x30 pixels but a\.tiff"):
+        merge_bracket([a, b], [1.0, 4.0], small)
+    dark8 = Image(Path("d8.tiff"), np.zeros((30, 40, 3), np.uint8), 255.0)
+    with pytest.raises(ImageError, match=r"d8\.tiff: dark frame depth uint8 differs"):
+        merge_bracket([a, b], [1.0, 4.0], dark8)
+    b8 = Image(Path("b8.tiff"), (b.data // 257).astype(np.uint8), 255.0)
+    with pytest.raises(ImageError, match=r"b8\.tiff: bracket frame depth uint8 differs"):
+        merge_bracket([a, b8], [1.0, 4.0])
+
+
+def test_a_merged_bracket_has_its_frames_depth() -> None:
+    """A sample bracket with a single white photograph (what the clipped-sample warning
+    advises) was refused: the merge's float32 'differs' from the white's uint16, although
+    the merge is in the first frame's counts."""
+    from gonio.measure.extract import _same_depth
+    from gonio.measure.images import bit_depth
+
+    rng = np.random.default_rng(3)
+    x = np.full((30, 40, 3), 500.0)
+    frames = [_frame(x, t, rng, f"{t}.tiff") for t in (1.0, 4.0)]
+    for f in frames:
+        f.data = f.data.astype(np.uint16)
+    merged = merge_bracket(frames, [1.0, 4.0])
+    assert bit_depth(merged) == "uint16"
+    white = Image(Path("w.tiff"), frames[0].data.copy(), 65535.0)
+    _same_depth(merged, white, None, None)  # no error
+
+
+def test_bracket_exposures_must_agree_with_the_pixels() -> None:
+    """Exposures in the wrong order, or wrong, were merged silently (stated 1, 4 for a x1/x16
+    bracket: fr up to 13 % off, exit 0)."""
+    rng = np.random.default_rng(4)
+    x = np.repeat(np.geomspace(50.0, 30000.0, 60)[None, :, None], 50, axis=0) * np.ones(3)
+    frames = [_frame(x, 1.0, rng, "x1.tiff"), _frame(x, 16.0, rng, "x16.tiff")]
+    merge_bracket(frames, [1.0, 16.0])  # right: no error
+    merge_bracket(frames, [1.0, 14.0])  # nominal vs real shutter times: within tolerance
+    brighter = r"x16\.tiff: bracket frame is 1[56][.\d]*x as bright as x1"
+    with pytest.raises(ImageError, match=brighter):
+        merge_bracket(frames, [1.0, 4.0])
+    with pytest.raises(ImageError, match=r"x16\.tiff: bracket frame is clipped in \d+ pixels"):
+        merge_bracket(frames, [16.0, 1.0])
+
+
 # ---------------------------------------------------------------------- bad input (CLI)
 def test_cli_bad_rigs_exit_2_one_line_nothing_written(tmp_path: Path, write_rig) -> None:
     from measure_helpers import capture_text
