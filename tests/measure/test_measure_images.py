@@ -32,6 +32,18 @@ def test_tiff16_round_trip(tmp_path: Path, counts: np.ndarray) -> None:
     assert img.saturation == 65535.0 and img.exposure is None
 
 
+def test_planar_tiff_is_read_as_rgb(tmp_path: Path, counts: np.ndarray) -> None:
+    """A TIFF with one plane per channel (PlanarConfiguration 2, as scientific cameras and
+    ImageJ write) was refused: 'image of shape (3, 7, 9) is not grey or RGB'."""
+    import tifffile
+
+    p = tmp_path / "planar.tiff"
+    tifffile.imwrite(p, np.moveaxis(counts, 2, 0), photometric="rgb", planarconfig="separate")
+    img = read_image(p)
+    assert img.data.shape == (7, 9, 3) and np.array_equal(img.data, counts)
+    assert img.meta["file_channels"] == 3
+
+
 def test_png16_keeps_16_bits(tmp_path: Path, counts: np.ndarray) -> None:
     p = tmp_path / "a.png"
     write_png16(p, counts)

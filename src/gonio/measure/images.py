@@ -6,8 +6,8 @@ three channels, ``meta["file_channels"]`` keeps the file's count, which ``gonio 
 checks) and ``saturation``, the value at which the sensor or file clips. A file that cannot
 be decoded is one :class:`ImageError` line naming it (and never a decoder's own advice).
 
-* TIFF (``.tif``, ``.tiff``): :mod:`tifffile`; EXIF exposure tags are read for
-  ``exposure_ratio = "exif"``.
+* TIFF (``.tif``, ``.tiff``): :mod:`tifffile`, interleaved or planar (one plane per
+  channel); EXIF exposure tags are read for ``exposure_ratio = "exif"``.
 * PNG: :mod:`imagecodecs` (Pillow, behind imageio, silently reduces 16-bit RGB PNG to 8 bit).
 * Camera RAW (``.nef``, ``.cr2``, ``.arw``, ``.dng``, ...): :mod:`rawpy` with the linear
   options of :func:`raw_options`: no gamma, no white balance, no automatic brightening, the
@@ -212,6 +212,8 @@ def _read_tiff(path: Path) -> Image:
         page = tf.pages[0]
         data = page.asarray()
         tags = {t.name: t.value for t in page.tags.values()}
+        if page.axes.startswith("S") and data.ndim == 3:  # planar (PlanarConfiguration 2)
+            data = np.moveaxis(data, 0, -1)
     bits = tags.get("BitsPerSample")
     sat = _int_saturation(data)
     if isinstance(bits, tuple):
