@@ -160,3 +160,21 @@ def test_other_rig_errors(tmp_path: Path, write_rig) -> None:
                 capture_text(0.0, 0.0, sample="s.tiff", white="w.tiff").replace("1000.0", "-1.0")
             )
         )
+
+
+@pytest.mark.parametrize(
+    ("distance", "extra", "gap"),
+    [("1.0", "", "1"), ("56.0", "", "56"), ("60.0", "lamp_diameter_mm = 10.0\n", "60")],
+)
+def test_a_lamp_inside_the_cylinder_is_refused(
+    tmp_path: Path, write_rig, distance: str, extra: str, gap: str
+) -> None:
+    """light_distance_mm = 1 (metres for millimetres) put the lamp inside the cylinder and
+    gonio measure said only 'cylinder not found ... (relative rms inf)'."""
+    _touch(tmp_path, "s.tiff", "w.tiff")
+    cap = capture_text(0.0, 0.0, sample="s.tiff", white="w.tiff").replace("1000.0", distance)
+    with pytest.raises(RigError) as exc:
+        load_rig(write_rig(cap + extra))
+    msg = str(exc.value)
+    assert f"[[capture]] #1 light_distance_mm = {distance[:-2]} puts the lamp inside" in msg
+    assert f"({gap} mm from its axis, radius 56 mm); lengths are in mm" in msg

@@ -242,6 +242,14 @@ def rig_from_dict(data: Mapping[str, Any], path: Path, *, check_files: bool = Tr
         )
     white = r.reflectance()
     captures = r.captures(check_files)
+    for cap in captures:  # the lamp (its nearest point) must be outside the cylinder
+        gap = cap.light_distance_mm * math.cos(math.radians(cap.phi_l_deg))
+        if gap - cap.lamp_diameter_mm / 2 <= max(semi_axes or (radius,)):
+            raise RigError(
+                f"{path}: [[capture]] #{cap.index + 1} light_distance_mm = "
+                f"{cap.light_distance_mm:g} puts the lamp inside the cylinder ({gap:g} mm from "
+                f"its axis, radius {max(semi_axes or (radius,)):g} mm); lengths are in mm"
+            )
     pp = r.pair("camera", "principal_point_px")
     offset = r.pair("camera", "offset_mm") or (0.0, 0.0)
     sat = r.number("camera", "saturation", required=False, positive=True)
