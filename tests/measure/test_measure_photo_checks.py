@@ -142,3 +142,20 @@ def test_cylinder_not_found_names_the_capture(tmp_path: Path, write_rig) -> None
     rig = load_rig(write_rig(caps))
     with pytest.raises(GonioError, match=r"^capture 2 \(theta_l -99\.96\): .*a\.tiff: cylinder"):
         measure_rig(rig)
+
+
+def test_a_dark_frame_brighter_than_the_photograph_is_refused(tmp_path: Path, write_rig) -> None:
+    """A dark frame 8x too bright (another exposure or ISO) was subtracted silently: fr was
+    biased by up to 25 % in the dim columns (exit 0). The right dark frame measures."""
+    rng = np.random.default_rng(7)
+    photo = np.round(_photo() + 64.0 + rng.normal(0.0, 3.0, (H, W, 3))).astype(np.uint16)
+    tifffile.imwrite(tmp_path / "p.tiff", photo, photometric="rgb")
+    dark = np.round(64.0 + rng.normal(0.0, 3.0, (H, W, 3))).clip(0).astype(np.uint16)
+    tifffile.imwrite(tmp_path / "d.tiff", dark, photometric="rgb")
+    rig = load_rig(write_rig(capture_text(-20.0, 0.0, sample="p.tiff", dark="d.tiff", **ROWS)))
+    fr = measure_rig(rig).table.rgb
+    lit = fr[:, 1] > 0.2 * fr[:, 1].max()
+    np.testing.assert_allclose(np.median(fr[lit], axis=0), 0.3 / np.pi, rtol=2e-3)
+    tifffile.imwrite(tmp_path / "d.tiff", dark * 8, photometric="rgb")
+    with pytest.raises(ImageError, match=r"d\.tiff: dark frame is brighter than .*p\.tiff in"):
+        measure_rig(rig)

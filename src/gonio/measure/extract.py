@@ -48,6 +48,7 @@ from .cylinder import ColumnGeometry, CylinderFit, fit_cylinder
 from .images import Image, ImageError, bit_depth, exif_exposure, read_image
 from .photo_checks import (
     WHITE_CLIP_LIMIT,
+    check_dark,
     check_photo,
     clip_level,
     warn_clipped,
@@ -190,6 +191,8 @@ def _read_frames(rig: Rig, capture: Capture, which: str, dark: Image | None) -> 
             for n in names
         ]
         check_photo(im, rig, capture, strips)
+        if dark is not None:
+            check_dark(im, dark, strips)
     if len(imgs) == 1:
         return imgs[0]
     from .hdr import merge_bracket

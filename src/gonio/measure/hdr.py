@@ -128,7 +128,8 @@ def _check_exposure_ratio(
         raise ImageError(
             f"{short.path}: bracket frame is clipped in {np.count_nonzero(long_ok & ~short_ok)} "
             f"pixels where {long.path}, stated {stated:.3g}x longer, is not; check the order of "
-            "the frames and their exposures (sample_exposures / white_exposures or EXIF)"
+            "the frames, their exposures (sample_exposures / white_exposures or EXIF) and the "
+            "dark frame"
         )
     both = short_ok & long_ok
     a, b = vs[..., 1][both], vl[..., 1][both]  # G, dark-subtracted
@@ -145,5 +146,6 @@ def _check_exposure_ratio(
         raise ImageError(
             f"{long.path}: bracket frame is {measured:.3g}x as bright as {short.path} where "
             f"neither is clipped, but their exposures say {stated:.3g}x; check the order of "
-            "the frames and their exposures (sample_exposures / white_exposures or EXIF)"
+            "the frames, their exposures (sample_exposures / white_exposures or EXIF) and the "
+            "dark frame"
         )

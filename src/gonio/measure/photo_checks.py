@@ -7,6 +7,10 @@
   strip on the cylinder (Eq. 7 divides every column by it), and named by the "cylinder not
   found" error when there is any. Fewer clipped white pixels, and every clipped sample pixel
   (a clipped specular peak), are dropped with a warning on the ``gonio`` logger.
+* A dark frame must not be brighter than the photograph it is subtracted from: more than
+  :data:`DARK_ABOVE_LIMIT` of the strips' pixels more than :data:`DARK_SIGMAS` times the dark
+  frame's own noise below it means a dark frame of another exposure, ISO or scene (a dark 8x
+  too bright biased fr by up to 25 % in the dim columns, with no warning).
 """
 
 from __future__ import annotations
@@ -16,11 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .images import Image, ImageError
+from .images import Image, ImageError, bit_depth
 from .rig import Capture, Rig
 
 __all__ = [
+    "DARK_ABOVE_LIMIT",
+    "DARK_SIGMAS",
     "WHITE_CLIP_LIMIT",
+    "check_dark",
     "check_photo",
     "clip_level",
     "warn_clipped",
@@ -29,6 +36,8 @@ __all__ = [
 
 log = logging.getLogger("gonio")
 WHITE_CLIP_LIMIT = 0.01  # fraction of the white strip's pixels on the cylinder
+DARK_SIGMAS = 5.0  # a pixel this many dark-frame noise sigmas below its dark frame ...
+DARK_ABOVE_LIMIT = 0.05  # ... in more than this fraction of the strips' pixels: refused
 
 
 def check_photo(
@@ -63,6 +72,31 @@ def check_photo(
         img.path,
         int(bad.sum()),
     )
+
+
+def check_dark(img: Image, dark: Image, strips: list[tuple[str, tuple[int, int]]]) -> None:
+    """Refuse a dark frame brighter than the photograph ``img`` in the ``strips`` ``(name,
+    rows)`` (see the module doc). The noise is the dark frame's G spread over those rows
+    (1.4826 MAD, at least 1 count for integer frames), the frames' sizes already agree."""
+    if img.shape != dark.shape or bit_depth(img) != bit_depth(dark):
+        return  # the size and depth checks name both files
+    rows = np.concatenate([np.arange(*r) for _, r in strips])
+    d = dark.data[rows, :, 1].astype(np.float64)
+    v = img.data[rows, :, 1].astype(np.float64)
+    ok = np.isfinite(d) & np.isfinite(v)
+    if not ok.any():
+        return
+    d, v = d[ok], v[ok]
+    sigma = 1.4826 * float(np.median(np.abs(d - np.median(d))))
+    if np.issubdtype(dark.data.dtype, np.integer):
+        sigma = max(sigma, 1.0)
+    below = v < d - DARK_SIGMAS * sigma
+    if sigma > 0 and below.mean() > DARK_ABOVE_LIMIT:
+        raise ImageError(
+            f"{dark.path}: dark frame is brighter than {img.path} in {below.mean():.0%} of "
+            f"the strips' pixels (median {np.median(d[below] - v[below]):.3g} above it, noise "
+            f"{sigma:.3g}): a dark frame of another exposure, ISO or scene?"
+        )
 
 
 def clip_level(img: Image, margin: float) -> str:
