@@ -97,6 +97,19 @@ def test_exif_exposure_time(tmp_path: Path, counts: np.ndarray) -> None:
         exif_exposure(read_image(q))
 
 
+def test_raw_exif_exposure_is_read(tmp_path: Path) -> None:
+    """A RAW file's EXIF ExposureTime was never read: a RAW bracket without stated exposures,
+    or exposure_ratio = "exif", failed with 'the file has no EXIF ExposureTime'."""
+    pytest.importorskip("rawpy")
+    from gonio.measure.images import write_dng16
+
+    p = tmp_path / "a.dng"
+    write_dng16(p, np.full((40, 60, 3), 1000, np.uint16), black_level=64, exposure_time=0.01)
+    assert exif_exposure(read_image(p)) == pytest.approx(0.01)
+    write_dng16(p, np.full((40, 60, 3), 1000, np.uint16), black_level=64)
+    assert read_image(p).exposure is None
+
+
 def test_raw_options_are_linear() -> None:
     """rawpy is driven for linear data; a real NEF is not available here, so the option
     mapping is what can be checked (and that rawpy accepts these options)."""

@@ -11,7 +11,8 @@ be decoded is one :class:`ImageError` line naming it (and never a decoder's own 
 * PNG: :mod:`imagecodecs` (Pillow, behind imageio, silently reduces 16-bit RGB PNG to 8 bit).
 * Camera RAW (``.nef``, ``.cr2``, ``.arw``, ``.dng``, ...): :mod:`rawpy` with the linear
   options of :func:`raw_options`: no gamma, no white balance, no automatic brightening, the
-  camera's own colour space, 16 bit.
+  camera's own colour space, 16 bit; the EXIF exposure of TIFF-based RAW files via
+  :mod:`tifffile`.
 * OpenEXR (``.exr``): the ``OpenEXR`` package; float data has no natural clipping level, so
   the rig's ``[camera] saturation`` is used when given (else nothing is treated as clipped).
 * Anything else imageio can read (8-bit PNG is not linear: avoid it).
@@ -279,7 +280,19 @@ def _read_raw(path: Path) -> Image:
         raise ImageError(f"{path}: not a camera RAW file rawpy can read ({exc})") from None
     # LibRaw subtracts the file's black level and scales its white level to 65535
     meta = {"format": "raw", "options": "linear", "black_level": black, "white_level": white}
-    return Image(path, data, 65535.0, meta=meta)
+    return Image(path, data, 65535.0, exposure=_raw_exposure(path), meta=meta)
+
+
+def _raw_exposure(path: Path) -> float | None:
+    """EXIF exposure of a TIFF-based RAW file (DNG, NEF, CR2, ARW, ...), read with tifffile;
+    None for the others (CR3, RAF) or when the tags are absent."""
+    import tifffile
+
+    try:
+        with tifffile.TiffFile(path) as tf:
+            return _exposure_from_tags({t.name: t.value for t in tf.pages[0].tags.values()})
+    except Exception:  # not a TIFF container: no EXIF exposure from here
+        return None
 
 
 def _read_exr(path: Path) -> Image:
