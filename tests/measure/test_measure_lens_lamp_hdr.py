@@ -222,6 +222,23 @@ def test_bracket_exposures_must_agree_with_the_pixels() -> None:
         merge_bracket(frames, [16.0, 1.0])
 
 
+def test_a_float_bracket_needs_a_clip_level() -> None:
+    """EXR frames have no clip level, so a clipped plateau of the long frame was merged as a
+    measurement (an EXR x1/x16 bracket: 'cylinder not where the rig says'); with the rig's
+    saturation the clipped pixels are dropped."""
+    rng = np.random.default_rng(6)
+    x = np.repeat(np.geomspace(200.0, 60000.0, 40)[None, :, None], 200, axis=0) / 16.0 * np.ones(3)
+    frames = [_frame(x, t, rng, f"x{t:g}.exr") for t in (1.0, 16.0)]
+    for f in frames:
+        f.data, f.saturation = f.data.astype(np.float32), None
+    with pytest.raises(ImageError, match=r"x1\.exr: a bracket frame with no clip level"):
+        merge_bracket(frames, [1.0, 16.0])
+    for f in frames:
+        f.saturation = 65535.0  # [camera] saturation
+    m = merge_bracket(frames, [1.0, 16.0]).data.mean(axis=(0, 2))
+    np.testing.assert_allclose(m, x[0, :, 0], rtol=0.02)
+
+
 # ---------------------------------------------------------------------- bad input (CLI)
 def test_cli_bad_rigs_exit_2_one_line_nothing_written(tmp_path: Path, write_rig) -> None:
     from measure_helpers import capture_text

@@ -13,7 +13,9 @@ are NaN. The merged image is float32 in first-frame counts with no saturation le
 ``meta["depth"]`` is the frames' own (:func:`.images.bit_depth`), so a merged bracket pairs
 with a single photograph (or a dark frame) of that depth.
 
-The frames must agree with each other before they are merged: same size and bit depth (the
+Float frames (EXR) need the rig's ``[camera] saturation``: without a clip level a clipped
+pixel would be merged as a measurement. The frames must agree with each other before they
+are merged: same size and bit depth (the
 dark frame too), and exposures that the pixels bear out. For each pair of frames adjacent in
 exposure, the median ratio of their values over the pixels unclipped in both and above
 :data:`BRIGHT` of the longer frame's full scale must be within a factor
@@ -62,6 +64,13 @@ def merge_bracket(
                 f"({bit_depth(first)}); give every frame of a bracket, and its dark frame, "
                 "at the same bit depth"
             )
+    if len(frames) > 1 and any(f.saturation is None for f in frames):
+        f = next(f for f in frames if f.saturation is None)
+        raise ImageError(
+            f"{f.path}: a bracket frame with no clip level (float data): the merge could not "
+            "drop its clipped pixels; give [camera] saturation, the value where the camera "
+            "clipped"
+        )
     t = np.asarray(exposures, dtype=np.float64)
     if t.size != len(frames) or not (np.isfinite(t).all() and (t > 0).all()):
         raise ImageError(f"{first.path}: bracket exposures {list(exposures)} must be > 0")
