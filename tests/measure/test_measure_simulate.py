@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import warnings
 from pathlib import Path
 
@@ -26,6 +27,7 @@ import pytest
 
 from gonio.errors import GonioError
 from gonio.measure.extract import measure_rig
+from gonio.measure.images import exif_exposure, read_image
 from gonio.measure.rig import Capture, Rig, load_rig
 from gonio.measure.simulate import (
     Band,
@@ -188,6 +190,14 @@ def test_separate_photographs_with_exposure_ratio(tmp_path: Path) -> None:
     assert cap.white != cap.sample and cap.exposure_ratio != 1.0
     errs = relative_errors(measure_rig(load_rig(path)).table, PLASTIC)
     assert passes(errs, SEPARATE), errs
+    # the photographs' EXIF says the same ratio (it said 1: every frame was 1/100 s) ...
+    exif = exif_exposure(read_image(cap.sample)) / exif_exposure(read_image(cap.white))
+    assert exif == pytest.approx(cap.exposure_ratio, rel=1e-6)
+    # ... and a rig that leaves the ratio out is refused (1 was used: fr off by the ratio)
+    text = path.read_text()
+    path.write_text(re.sub(r"exposure_ratio = .*\n", "", text))
+    with pytest.raises(GonioError, match=r"white_3\.tiff: its EXIF exposure differs from"):
+        measure_rig(load_rig(path))
 
 
 def test_gonio_material_through_the_plugin(tmp_path: Path) -> None:

@@ -70,6 +70,7 @@ CHUNK_ROWS = 96
 THREADS = min(2, os.cpu_count() or 1)
 WHITE_FLOOR = 0.01  # columns whose white is below 1 % of its peak are dropped
 FIT_RMS_LIMIT = 0.25
+EXIF_RATIO_TOLERANCE = 0.01  # unstated exposure_ratio: EXIF exposures this close count as equal
 
 
 @dataclass
@@ -138,9 +139,7 @@ def _measure_capture(rig: Rig, capture: Capture, check: bool) -> CaptureResult:
         if frame is not None and not np.isfinite(frame.data).all():
             bad = int((~np.isfinite(frame.data)).any(axis=2).sum())
             raise ImageError(f"{frame.path}: dark frame has {bad} NaN/inf pixel(s)")
-    ratio = capture.exposure_ratio
-    if ratio == "exif":
-        ratio = exif_exposure(sample) / exif_exposure(white)
+    ratio = _exposure_ratio(capture, sample, white)
     lens = rig.lens()
     if lens.is_ideal and rig.flat_field is None:
         return measure_images(
@@ -171,6 +170,24 @@ def _measure_capture(rig: Rig, capture: Capture, check: bool) -> CaptureResult:
     res = measure_images(rig, rect, s_img, w_img, None, None, float(ratio), check=check)
     res.report["rectified"] = {"roll_deg": lens.roll_deg, "distortion": list(lens.distortion)}
     return res
+
+
+def _exposure_ratio(capture: Capture, sample: Image, white: Image) -> float:
+    """The capture's exposure ratio (sample / white): as stated, from EXIF for ``"exif"``, 1
+    when not given, but an error when not given and the two photographs' EXIF exposures
+    differ by more than :data:`EXIF_RATIO_TOLERANCE` (fr would be off by their ratio)."""
+    stated = capture.exposure_ratio
+    if stated == "exif":
+        return exif_exposure(sample) / exif_exposure(white)
+    if stated is None and not capture.same_photo and sample.exposure and white.exposure:
+        exif = sample.exposure / white.exposure
+        if abs(exif - 1.0) > EXIF_RATIO_TOLERANCE:
+            raise ImageError(
+                f"{white.path}: its EXIF exposure differs from {sample.path}'s (sample / white "
+                f"= {exif:.4g}) but the rig gives no exposure_ratio, so 1 would be used; state "
+                'exposure_ratio = "exif" or the ratio'
+            )
+    return 1.0 if stated is None else float(stated)
 
 
 def _rectified_meta(img: Image, lin: np.ndarray, rows: tuple[int, int]) -> dict[str, Any]:

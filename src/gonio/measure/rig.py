@@ -100,7 +100,7 @@ class Capture:
     white_dark: Path | None = None
     sample_rows: tuple[int, int] | None = None
     white_rows: tuple[int, int] | None = None
-    exposure_ratio: float | str = 1.0  # sample exposure / white exposure, or "exif"
+    exposure_ratio: float | str | None = None  # sample / white exposure, "exif"; None: 1
     sample_frames: tuple[Path, ...] = ()  # HDR bracket (sample = the first frame)
     white_frames: tuple[Path, ...] = ()
     sample_exposures: tuple[float, ...] | None = None  # relative exposures; None: from EXIF
@@ -604,7 +604,7 @@ class _Reader:
                     f"{self.path}: {where}: sample_rows {list(srows)} and white_rows "
                     f"{list(wrows)} overlap in one photograph"
                 )
-            ratio: float | str = 1.0
+            ratio: float | str | None = None  # not given: 1, unless the EXIF disagrees
             if "exposure_ratio" in cap:
                 er = cap["exposure_ratio"]
                 ratio = "exif" if er == "exif" else num("exposure_ratio", True, True)

@@ -77,7 +77,7 @@ def rig_to_dict(rig: Rig, relative_to: Path) -> dict[str, Any]:
                 cap[key] = [int(rows[0]), int(rows[1])]
         if c.exposure_ratio == "exif":
             cap["exposure_ratio"] = "exif"
-        elif c.exposure_ratio != 1.0:
+        elif c.exposure_ratio is not None:
             cap["exposure_ratio"] = float(c.exposure_ratio)
         captures.append(cap)
     return {

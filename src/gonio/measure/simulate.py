@@ -354,8 +354,10 @@ def write_capture_set(
 
     The same radiance can be written several times with different exposure options. With
     ``opts.brackets`` each photograph becomes a bracket of frames at those exposure multiples
-    (EXIF ExposureTime ``multiple / 100`` s). ``stated`` is the rig the written file claims
-    (e.g. misstated distances, no roll); image rows and files are always the true ones.
+    (EXIF ExposureTime ``multiple / 100`` s; a separate white's times scaled by its gain over
+    the sample's, so ``exposure_ratio = "exif"`` gives the written ratio). ``stated`` is the
+    rig the written file claims (e.g. misstated distances, no roll); image rows and files are
+    always the true ones.
     """
     out = Path(out_dir).resolve()
     if out.exists() and not out.is_dir():
@@ -375,10 +377,16 @@ def write_capture_set(
     given = mults if raw and len(mults) > 1 else None  # RAW: the bracket's exposures in the rig
     stated_caps = (stated or rig).captures
 
-    def expose(rad: np.ndarray, stem: str) -> tuple[tuple[Path, ...], float, np.ndarray | None]:
+    def expose(
+        rad: np.ndarray, stem: str, ref: float | None = None
+    ) -> tuple[tuple[Path, ...], float, np.ndarray | None]:
+        """Write a photograph (or bracket); its EXIF ExposureTime is ``multiple / 100`` s
+        times ``gain / ref`` (``ref``: the capture's sample gain), so that the EXIF of a
+        separate white says its exposure relative to the sample's."""
         (img,), gain, dark = _expose([rad], opts, rng)
+        scale = 1.0 if ref is None else gain / ref
         if len(mults) == 1:
-            files[out / f"{stem}{ext}"] = (img, None)
+            files[out / f"{stem}{ext}"] = (img, scale / 100.0)
             return (out / f"{stem}{ext}",), gain, dark
         paths = []
         for m in mults:
@@ -386,7 +394,7 @@ def write_capture_set(
             if frame is None:
                 (frame,), _, _ = _expose([rad], replace(opts, exposure=gain * m / mults[0]), rng)
             p = out / f"{stem}_x{m:g}{ext}"
-            files[p] = (frame, m / 100.0)
+            files[p] = (frame, m * scale / 100.0)
             paths.append(p)
         return tuple(paths), gain, dark
 
@@ -399,7 +407,7 @@ def write_capture_set(
             w_rows = band_rows(rig, cap, white_band, opts.width, opts.height)
         else:  # separate photographs of sample and white over the same rows
             frames, gain, dark = expose(rad[0], f"sample_{i}")
-            w_frames, g_w, _ = expose(rad[1], f"white_{i}")
+            w_frames, g_w, _ = expose(rad[1], f"white_{i}", gain)
             ratio = gain / g_w
             s_rows = w_rows = (opts.height // 4, opts.height - opts.height // 4)
         new = replace(
