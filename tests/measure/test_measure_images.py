@@ -164,3 +164,64 @@ def test_an_unreadable_image_is_one_line(
     assert str(err.value).startswith(f"{p}: ") and needle in str(err.value)
     assert "\n" not in str(err.value) and "pip" not in str(err.value)
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING], caplog.text
+
+
+def _icc(trc: bytes) -> bytes:
+    """A minimal ICC profile: the header and one gTRC tag."""
+    import struct
+
+    table = struct.pack(">I", 1) + struct.pack(">4sII", b"gTRC", 144, len(trc))
+    return bytes(128) + table + trc
+
+
+def _png_with_chunk(data: np.ndarray, name: bytes, body: bytes) -> bytes:
+    import struct
+    import zlib
+
+    import imagecodecs
+
+    png = imagecodecs.png_encode(data)
+    at = png.index(b"IHDR") + 4 + 13 + 4  # after IHDR's data and CRC
+    chunk = struct.pack(">I", len(body)) + name + body
+    return png[:at] + chunk + struct.pack(">I", zlib.crc32(name + body)) + png[at:]
+
+
+def test_a_gamma_encoded_tiff_or_png_is_refused(tmp_path: Path, counts: np.ndarray) -> None:
+    """A raw converter's 16-bit TIFF export with an sRGB profile (or a PNG with an sRGB or
+    gAMA chunk) was measured as linear: 'cylinder not where the rig says ... check radius_mm'
+    on a simulated set, wrong fr with --no-check. Linear declarations are read."""
+    import struct
+
+    import tifffile
+
+    from gonio.measure.transfer import icc_gamma
+
+    para = b"para" + bytes(4) + struct.pack(">HH", 0, 0) + struct.pack(">i", round(2.4 * 65536))
+    gamma22 = b"curv" + bytes(4) + struct.pack(">IH", 1, round(2.2 * 256)) + bytes(2)
+    linear = b"curv" + bytes(4) + struct.pack(">I", 0)
+    ramp = np.round(np.linspace(0, 1, 256) ** 2.2 * 65535).astype(">u2").tobytes()
+    table = b"curv" + bytes(4) + struct.pack(">I", 256) + ramp
+    assert icc_gamma(_icc(para)) == pytest.approx(2.4, abs=1e-4)
+    assert icc_gamma(_icc(gamma22)) == pytest.approx(2.2, abs=0.01)
+    assert icc_gamma(_icc(table)) == pytest.approx(2.2, abs=0.01)
+    assert icc_gamma(_icc(linear)) == 1.0
+    p = tmp_path / "a.tiff"
+    for trc in (para, gamma22, table):
+        tifffile.imwrite(p, counts, photometric="rgb", iccprofile=_icc(trc))
+        with pytest.raises(ImageError, match=r"a\.tiff: the file declares an ICC profile with"):
+            read_image(p)
+        assert read_image(p, linear=False).data.shape == counts.shape  # a checkerboard
+    tifffile.imwrite(p, counts, photometric="rgb", iccprofile=_icc(linear))
+    assert np.array_equal(read_image(p).data, counts)
+    q = tmp_path / "a.png"
+    for name, body, bad in (
+        (b"sRGB", b"\0", True),
+        (b"gAMA", struct.pack(">I", 45455), True),
+        (b"gAMA", struct.pack(">I", 100000), False),
+    ):
+        q.write_bytes(_png_with_chunk(counts, name, body))
+        if bad:
+            with pytest.raises(ImageError, match=r"a\.png: the file declares .*gamma-encoded"):
+                read_image(q)
+        else:
+            assert np.array_equal(read_image(q).data, counts)

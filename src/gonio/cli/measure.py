@@ -388,7 +388,7 @@ def _plan_size(rig: object, size: str | None) -> tuple[int, int]:
 
     first = rig.captures[0].sample  # type: ignore[attr-defined]
     if first is not None and Path(first).is_file():
-        return read_image(first).shape[::-1]
+        return read_image(first, linear=False).shape[::-1]
     return 600, 400
 
 

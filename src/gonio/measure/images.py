@@ -20,7 +20,8 @@ be decoded is one :class:`ImageError` line naming it (and never a decoder's own 
 The format is taken from the file's first bytes, not its name (a 16-bit TIFF called
 ``photo`` or ``photo.png`` is read as a TIFF); only camera RAW files, which are TIFF
 containers, are recognised by their suffix. JPEG photographs are refused: they are lossy and
-gamma-encoded, so their values are not proportional to radiance.
+gamma-encoded, so their values are not proportional to radiance. So are TIFF and PNG files
+that declare a gamma-encoded tone curve (:mod:`.transfer`), unless ``linear=False``.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import GonioError
+from .transfer import declared_gamma
 
 __all__ = [
     "RAW_SUFFIXES",
@@ -95,8 +97,10 @@ def raw_options() -> dict[str, Any]:
     }
 
 
-def read_image(path: str | Path, saturation: float | None = None) -> Image:
-    """Read one photograph as linear values; ``saturation`` overrides the clipping level."""
+def read_image(path: str | Path, saturation: float | None = None, *, linear: bool = True) -> Image:
+    """Read one photograph as linear values; ``saturation`` overrides the clipping level.
+    With ``linear`` (the default) a file that declares a gamma-encoded tone curve (an ICC
+    profile, PNG sRGB/gAMA: :mod:`.transfer`) is refused; a checkerboard needs no linearity."""
     path = Path(path)
     if not path.is_file():
         raise ImageError(f"{path}: no such image file")
@@ -115,6 +119,12 @@ def read_image(path: str | Path, saturation: float | None = None) -> Image:
         raise
     except Exception as exc:  # corrupt or unsupported file: one line, no decoder's advice
         raise ImageError(f"{path}: {_unreadable(path, kind, exc)}") from None
+    curve = img.meta.get("tone_curve")
+    if linear and curve:
+        raise ImageError(
+            f"{path}: the file declares {curve}: its values are gamma-encoded, not linear "
+            "camera values; export it linear (gamma 1.0, no tone curve) or give the RAW file"
+        )
     img.meta["file_channels"] = 1 if img.data.ndim == 2 else int(img.data.shape[2])
     img.data = _as_rgb(img.data, path)
     img.meta["depth"] = bit_depth(img)
@@ -225,7 +235,8 @@ def _read_tiff(path: Path) -> Image:
         and bits < 8 * data.dtype.itemsize
     ):
         sat = float(2**bits - 1)
-    return Image(path, data, sat, exposure=_exposure_from_tags(tags), meta={"format": "tiff"})
+    meta = {"format": "tiff", "tone_curve": declared_gamma(path, "tiff", tags)}
+    return Image(path, data, sat, exposure=_exposure_from_tags(tags), meta=meta)
 
 
 def _exposure_from_tags(tags: dict[str, Any]) -> float | None:
@@ -265,7 +276,8 @@ def _read_png(path: Path) -> Image:
     import imagecodecs
 
     data = imagecodecs.png_decode(path.read_bytes())
-    return Image(path, data, _int_saturation(data), meta={"format": "png"})
+    meta = {"format": "png", "tone_curve": declared_gamma(path, "png")}
+    return Image(path, data, _int_saturation(data), meta=meta)
 
 
 def _read_raw(path: Path) -> Image:

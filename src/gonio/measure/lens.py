@@ -212,7 +212,7 @@ def calibrate_checkerboard(
     obj[:, :2] = np.mgrid[0 : pattern[0], 0 : pattern[1]].T.reshape(-1, 2) * square_mm
     obj_pts, img_pts, size = [], [], None
     for p in paths:
-        img = read_image(p)
+        img = read_image(p, linear=False)  # a board needs no linear values
         g = img.data.astype(np.float64).mean(axis=2)
         top = float(np.percentile(g, 99.5)) or 1.0
         g8 = np.clip(g / top * 255.0, 0, 255).astype(np.uint8)
