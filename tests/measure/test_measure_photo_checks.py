@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import tifffile
-from measure_helpers import capture_text, lambert_image
+from measure_helpers import RIG_TEXT, capture_text, lambert_image
 from typer.testing import CliRunner
 
 from gonio.cli.main import app
@@ -159,3 +159,23 @@ def test_a_dark_frame_brighter_than_the_photograph_is_refused(tmp_path: Path, wr
     tifffile.imwrite(tmp_path / "d.tiff", dark * 8, photometric="rgb")
     with pytest.raises(ImageError, match=r"d\.tiff: dark frame is brighter than .*p\.tiff in"):
         measure_rig(rig)
+
+
+def test_a_12_bit_camera_in_a_16_bit_file_is_told_its_clip_level(tmp_path: Path, write_rig) -> None:
+    """A 12-bit camera's 16-bit TIFF clips at 4095, but clipping was judged at 65535: the
+    clipped highlight was measured as data (exit 0, no warning). With [camera] saturation =
+    4095 the clipped pixels are dropped with the usual warning."""
+    data = _photo()
+    data *= 4000.0 / data.max()  # a 12-bit camera
+    data[40:110, 250:260] = 4095.0  # a clipped highlight in the sample strip
+    rig = _files(tmp_path, write_rig, np.round(data).astype(np.uint16))
+    with pytest.raises(ImageError, match=r"p\.tiff: 700 pixels of the strips sit at 4095 = 2\^12"):
+        measure_rig(rig)
+    rig = load_rig(
+        write_rig(
+            capture_text(-20.0, 0.0, sample="p.tiff", **ROWS),
+            RIG_TEXT.replace("fov_deg = 8.5", "fov_deg = 8.5\nsaturation = 4095"),
+        )
+    )
+    res = measure_rig(rig)
+    assert res.captures[0].report["clipped_sample_pixels"] == 700

@@ -7,6 +7,9 @@
   strip on the cylinder (Eq. 7 divides every column by it), and named by the "cylinder not
   found" error when there is any. Fewer clipped white pixels, and every clipped sample pixel
   (a clipped specular peak), are dropped with a warning on the ``gonio`` logger.
+* A 16-bit photograph whose strips top out at ``2^k - 1`` (a 12-bit camera in a 16-bit file)
+  in :data:`PLATEAU_PIXELS` or more pixels, with no ``[camera] saturation``, is refused: its
+  clipped pixels would be taken as measurements (clipping is judged at 65535).
 * A dark frame must not be brighter than the photograph it is subtracted from: more than
   :data:`DARK_ABOVE_LIMIT` of the strips' pixels more than :data:`DARK_SIGMAS` times the dark
   frame's own noise below it means a dark frame of another exposure, ISO or scene (a dark 8x
@@ -36,6 +39,7 @@ __all__ = [
 
 log = logging.getLogger("gonio")
 WHITE_CLIP_LIMIT = 0.01  # fraction of the white strip's pixels on the cylinder
+PLATEAU_PIXELS = 10  # pixels at 2^k - 1 that make a hidden clip level
 DARK_SIGMAS = 5.0  # a pixel this many dark-frame noise sigmas below its dark frame ...
 DARK_ABOVE_LIMIT = 0.05  # ... in more than this fraction of the strips' pixels: refused
 
@@ -52,6 +56,7 @@ def check_photo(
             "give the camera's colour (RGB or RAW) photograph"
         )
     if np.issubdtype(img.data.dtype, np.integer):
+        _check_bit_plateau(img, rig, strips)
         return
     bad = ~np.isfinite(img.data).all(axis=2)
     if not bad.any():
@@ -72,6 +77,26 @@ def check_photo(
         img.path,
         int(bad.sum()),
     )
+
+
+def _check_bit_plateau(img: Image, rig: Rig, strips: list[tuple[str, tuple[int, int]]]) -> None:
+    """Refuse a 16-bit photograph whose strips top out at ``2^k - 1`` (k = 8, 10, 12, 14) in
+    :data:`PLATEAU_PIXELS` or more pixels while clipping is judged at the file's full scale:
+    a camera of k bits in a 16-bit file clips there, unseen."""
+    if rig.saturation is not None or img.saturation != np.iinfo(img.data.dtype).max:
+        return
+    rows = np.concatenate([np.arange(*r) for _, r in strips])
+    data = img.data[rows]
+    top = int(data.max(initial=0))
+    bits = next((k for k in (8, 10, 12, 14) if top == 2**k - 1 < img.saturation), None)
+    n = int((data == top).any(axis=2).sum()) if bits else 0
+    if n >= PLATEAU_PIXELS:
+        raise ImageError(
+            f"{img.path}: {n} pixels of the strips sit at {top} = 2^{bits} - 1, the "
+            f"photograph's maximum, but clipping is judged at {img.saturation:g}: a "
+            f"{bits}-bit camera in a {8 * img.data.dtype.itemsize}-bit file clips there; set "
+            f"[camera] saturation = {top}"
+        )
 
 
 def check_dark(img: Image, dark: Image, strips: list[tuple[str, tuple[int, int]]]) -> None:
