@@ -179,3 +179,27 @@ def test_a_12_bit_camera_in_a_16_bit_file_is_told_its_clip_level(tmp_path: Path,
     )
     res = measure_rig(rig)
     assert res.captures[0].report["clipped_sample_pixels"] == 700
+
+
+def test_a_photograph_stored_upside_down_is_turned_by_its_orientation_tag(
+    tmp_path: Path, write_rig
+) -> None:
+    """A camera mounted upside down stores its pixels rotated by 180 degrees and says so with
+    Orientation = 3. The tag was ignored: sample and white strips swapped places, left and
+    right too: 'cylinder not where the rig says' here, and at theta_l = 0 (symmetric) fr 1.4x
+    to 5.8x too high with exit 0. Turned, it measures like the upright one."""
+    upright = np.round(_photo()).astype(np.uint16)
+    rig = _files(tmp_path, write_rig, upright)
+    want = measure_rig(rig).table.rgb
+    stored = np.ascontiguousarray(upright[::-1, ::-1])
+    tifffile.imwrite(tmp_path / "p.tiff", stored, photometric="rgb", extratags=[(274, "H", 1, 3)])
+    np.testing.assert_array_equal(measure_rig(rig).table.rgb, want)
+    # the other orientations, as EXIF defines them (row 0 / column 0 of the stored image)
+    from gonio.measure.images import read_image
+
+    a = np.arange(2 * 3 * 3, dtype=np.uint16).reshape(2, 3, 3)
+    turned = {2: a[:, ::-1], 4: a[::-1], 5: a.swapaxes(0, 1), 6: np.rot90(a, -1)}
+    turned |= {7: a.swapaxes(0, 1)[::-1, ::-1], 8: np.rot90(a, 1)}
+    for o, view in turned.items():
+        tifffile.imwrite(tmp_path / "o.tiff", a, photometric="rgb", extratags=[(274, "H", 1, o)])
+        np.testing.assert_array_equal(read_image(tmp_path / "o.tiff").data, view)

@@ -7,7 +7,8 @@ checks) and ``saturation``, the value at which the sensor or file clips. A file 
 be decoded is one :class:`ImageError` line naming it (and never a decoder's own advice).
 
 * TIFF (``.tif``, ``.tiff``): :mod:`tifffile`, interleaved or planar (one plane per
-  channel); EXIF exposure tags are read for ``exposure_ratio = "exif"``.
+  channel), turned as its ``Orientation`` tag says; EXIF exposure tags are read for
+  ``exposure_ratio = "exif"``.
 * PNG: :mod:`imagecodecs` (Pillow, behind imageio, silently reduces 16-bit RGB PNG to 8 bit).
 * Camera RAW (``.nef``, ``.cr2``, ``.arw``, ``.dng``, ...): :mod:`rawpy` with the linear
   options of :func:`raw_options`: no gamma, no white balance, no automatic brightening, the
@@ -225,6 +226,7 @@ def _read_tiff(path: Path) -> Image:
         tags = {t.name: t.value for t in page.tags.values()}
         if page.axes.startswith("S") and data.ndim == 3:  # planar (PlanarConfiguration 2)
             data = np.moveaxis(data, 0, -1)
+    data = _oriented(data, tags.get("Orientation"))
     bits = tags.get("BitsPerSample")
     sat = _int_saturation(data)
     if isinstance(bits, tuple):
@@ -237,6 +239,26 @@ def _read_tiff(path: Path) -> Image:
         sat = float(2**bits - 1)
     meta = {"format": "tiff", "tone_curve": declared_gamma(path, "tiff", tags)}
     return Image(path, data, sat, exposure=_exposure_from_tags(tags), meta=meta)
+
+
+def _oriented(data: np.ndarray, orientation: Any) -> np.ndarray:
+    """The stored pixels turned as the TIFF/EXIF ``Orientation`` tag says they are viewed
+    (a camera mounted upside down writes 3: rows bottom to top, columns right to left), so
+    that row 0 is the top of the scene, as the rig's geometry assumes."""
+    try:
+        o = int(orientation) if orientation is not None else 1
+    except (TypeError, ValueError):
+        return data
+    turns = {
+        2: lambda a: a[:, ::-1],
+        3: lambda a: a[::-1, ::-1],
+        4: lambda a: a[::-1],
+        5: lambda a: a.swapaxes(0, 1),
+        6: lambda a: np.rot90(a, -1),
+        7: lambda a: a.swapaxes(0, 1)[::-1, ::-1],
+        8: lambda a: np.rot90(a, 1),
+    }
+    return np.ascontiguousarray(turns[o](data)) if o in turns else data
 
 
 def _exposure_from_tags(tags: dict[str, Any]) -> float | None:
