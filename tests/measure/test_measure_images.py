@@ -110,6 +110,22 @@ def test_raw_exif_exposure_is_read(tmp_path: Path) -> None:
     assert read_image(p).exposure is None
 
 
+def test_raw_orientation_is_applied(tmp_path: Path) -> None:
+    """rawpy was told user_flip = 0: a RAW file from a camera mounted upside down
+    (Orientation 3) was read with its rows and columns reversed, as its TIFF was."""
+    pytest.importorskip("rawpy")
+    from gonio.measure.images import write_dng16
+
+    yy, xx = np.mgrid[0:40, 0:60]
+    d = np.stack([1000 + 20 * xx, 2000 + 10 * yy, 3000 + 5 * xx + 5 * yy], -1).astype(np.uint16)
+    write_dng16(tmp_path / "up.dng", d)
+    write_dng16(tmp_path / "down.dng", np.ascontiguousarray(d[::-1, ::-1]), orientation=3)
+    up, down = (read_image(tmp_path / f"{n}.dng").data for n in ("up", "down"))
+    inner = (slice(2, -2), slice(2, -2))  # the demosaic's border depends on the CFA phase
+    np.testing.assert_array_equal(down[inner], up[inner])
+    assert np.abs(up.astype(float) - up[::-1, ::-1]).max() > 500
+
+
 def test_raw_options_are_linear() -> None:
     """rawpy is driven for linear data; a real NEF is not available here, so the option
     mapping is what can be checked (and that rawpy accepts these options)."""

@@ -12,8 +12,8 @@ be decoded is one :class:`ImageError` line naming it (and never a decoder's own 
 * PNG: :mod:`imagecodecs` (Pillow, behind imageio, silently reduces 16-bit RGB PNG to 8 bit).
 * Camera RAW (``.nef``, ``.cr2``, ``.arw``, ``.dng``, ...): :mod:`rawpy` with the linear
   options of :func:`raw_options`: no gamma, no white balance, no automatic brightening, the
-  camera's own colour space, 16 bit; the EXIF exposure of TIFF-based RAW files via
-  :mod:`tifffile`.
+  camera's own colour space, 16 bit, turned by the file's orientation; the EXIF exposure
+  of TIFF-based RAW files via :mod:`tifffile`.
 * OpenEXR (``.exr``): the ``OpenEXR`` package; float data has no natural clipping level, so
   the rig's ``[camera] saturation`` is used when given (else nothing is treated as clipped).
 * Anything else imageio can read (8-bit PNG is not linear: avoid it).
@@ -79,7 +79,8 @@ class Image:
 
 
 def raw_options() -> dict[str, Any]:
-    """rawpy ``postprocess`` keywords for linear camera values (no gamma, WB, brightening)."""
+    """rawpy ``postprocess`` keywords for linear camera values (no gamma, WB, brightening);
+    the file's own orientation is applied, as for a TIFF's ``Orientation`` tag."""
     import rawpy
 
     return {
@@ -90,7 +91,6 @@ def raw_options() -> dict[str, Any]:
         "user_wb": [1.0, 1.0, 1.0, 1.0],
         "output_color": rawpy.ColorSpace.raw,
         "output_bps": 16,
-        "user_flip": 0,
         "bright": 1.0,
         "adjust_maximum_thr": 0.0,
         "highlight_mode": rawpy.HighlightMode.Clip,
@@ -387,10 +387,12 @@ def write_dng16(
     black_level: float = 0.0,
     white_level: float = 65535.0,
     exposure_time: float | None = None,
+    orientation: int = 1,
 ) -> None:
     """Write counts ``data`` (H, W, 3) as a minimal RGGB Bayer DNG 1.4 that LibRaw reads:
     each pixel keeps the channel of its filter; ``BlackLevel`` and ``WhiteLevel`` tags as
-    given (``data`` already holds the black level), identity ``ColorMatrix1``."""
+    given (``data`` already holds the black level), identity ``ColorMatrix1``; ``orientation``
+    the EXIF Orientation tag of the stored pixels (1: as they are)."""
     import tifffile
 
     from ..atomic import atomic_write
@@ -415,6 +417,8 @@ def write_dng16(
     ]
     if exposure_time is not None:
         tags.append((33434, "2I", 1, _rational(exposure_time), True))
+    if orientation != 1:
+        tags.append((274, "H", 1, (orientation,), True))  # as stored: the viewer turns it
     buf = io.BytesIO()
     tifffile.imwrite(buf, cfa, photometric=32803, extratags=tags, subfiletype=0)
     with atomic_write(path, "wb") as fh:
