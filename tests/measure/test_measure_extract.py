@@ -15,7 +15,7 @@ from measure_helpers import capture_text, lambert_image
 
 from gonio.errors import GonioError
 from gonio.measure.extract import measure_images, measure_rig
-from gonio.measure.images import Image, write_tiff16
+from gonio.measure.images import Image, ImageError, write_tiff16
 from gonio.measure.rig import Capture, Rig, load_rig
 from gonio.samples import read_table
 
@@ -231,3 +231,21 @@ def test_float_exr_photographs(tmp_path: Path, write_rig) -> None:
     OpenEXR.File(header, {"RGB": sample}).write(str(tmp_path / "s.exr"))
     with pytest.raises(GonioError, match=r"s\.exr: 100 NaN/inf pixel\(s\), 100 in the sample"):
         measure_rig(rig)
+
+
+def test_a_bracket_without_exposures_or_exif_names_the_missing_key(
+    tmp_path: Path, write_rig
+) -> None:
+    """A bracket of PNGs (no EXIF) without sample_exposures said 'exposure_ratio = "exif" but
+    the file has no EXIF ExposureTime', a key the rig did not have."""
+    from gonio.measure.images import write_png16
+
+    img = _image(lambert_image(_rig(), -20.0, 0.0, W, H, [(0, H, RHO_W)])).data
+    for name in ("a.png", "b.png", "w.png"):
+        write_png16(tmp_path / name, img)
+    rig = load_rig(write_rig(capture_text(-20.0, 0.0, sample=["a.png", "b.png"], white="w.png")))
+    with pytest.raises(ImageError) as exc:
+        measure_rig(rig)
+    msg = str(exc.value)
+    assert "a.png: sample_exposures is not given, so the bracket's exposures come from EXIF" in msg
+    assert "exposure_ratio" not in msg

@@ -216,7 +216,8 @@ def _read_frames(rig: Rig, capture: Capture, which: str, dark: Image | None) -> 
 
     exposures = getattr(capture, f"{which}_exposures")
     if exposures is None:
-        exposures = [exif_exposure(im) for im in imgs]
+        why = f"{which}_exposures is not given, so the bracket's exposures come from EXIF,"
+        exposures = [exif_exposure(im, why) for im in imgs]
     return merge_bracket(
         imgs,
         exposures,

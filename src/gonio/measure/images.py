@@ -285,12 +285,11 @@ def _exposure_from_tags(tags: dict[str, Any]) -> float | None:
     return t * iso / 100.0 / (n * n)
 
 
-def exif_exposure(img: Image) -> float:
-    """The EXIF exposure of an image or an :class:`ImageError` naming the file."""
+def exif_exposure(img: Image, needed_by: str = 'exposure_ratio = "exif"') -> float:
+    """The EXIF exposure of an image or an :class:`ImageError` naming the file and what
+    asked for it (``needed_by``)."""
     if img.exposure is None or not math.isfinite(img.exposure):
-        raise ImageError(
-            f'{img.path}: exposure_ratio = "exif" but the file has no EXIF ExposureTime'
-        )
+        raise ImageError(f"{img.path}: {needed_by} but the file has no EXIF ExposureTime")
     return img.exposure
 
 
