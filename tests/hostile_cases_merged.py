@@ -10,12 +10,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from hostile_cases import (
     CAPTURE,
     OVERWRITE,
     RIG_HEAD,
     Case,
     _folder,
+    _image,
     _multi,
     _rig,
     _symlink,
@@ -145,6 +148,15 @@ MERGED_CASES: list[Case] = [
         ("calibrate", "bad.toml"),
         ("bad.toml", "nope.tiff"),
         _rig("bad.toml", capture=CAPTURE.replace('"s.tiff"', '"nope.tiff"')),
+    ),
+    Case(
+        "calibrate-dark-depth",  # not checked: calibrated on 8-bit dark values under 16-bit ones
+        ("calibrate", "bad.toml", "-o", "c.toml"),
+        ("capture 1 (theta_l -20)", "d8.tiff", "depth uint8 differs"),
+        _multi(
+            _image("d8.tiff", lambda a: (a // 257).astype(np.uint8)),
+            _rig("bad.toml", capture=CAPTURE + 'dark = "d8.tiff"\n'),
+        ),
     ),
     Case("calibrate-out-suffix", ("calibrate", "rig.toml", "-o", "c.txt"), ("c.txt", ".toml")),
     Case(

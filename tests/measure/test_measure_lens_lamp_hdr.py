@@ -193,8 +193,8 @@ def test_a_merged_bracket_has_its_frames_depth() -> None:
     """A sample bracket with a single white photograph (what the clipped-sample warning
     advises) was refused: the merge's float32 'differs' from the white's uint16, although
     the merge is in the first frame's counts."""
-    from gonio.measure.extract import _same_depth
     from gonio.measure.images import bit_depth
+    from gonio.measure.photo_checks import same_depth
 
     rng = np.random.default_rng(3)
     x = np.full((30, 40, 3), 500.0)
@@ -204,7 +204,7 @@ def test_a_merged_bracket_has_its_frames_depth() -> None:
     merged = merge_bracket(frames, [1.0, 4.0])
     assert bit_depth(merged) == "uint16"
     white = Image(Path("w.tiff"), frames[0].data.copy(), 65535.0)
-    _same_depth(merged, white, None, None)  # no error
+    same_depth(merged, white, None, None)  # no error
 
 
 def test_bracket_exposures_must_agree_with_the_pixels() -> None:

@@ -33,7 +33,9 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -51,6 +53,8 @@ from .photo_checks import (
     check_dark,
     check_photo,
     clip_level,
+    same_depth,
+    same_size,
     warn_clipped,
     white_clip_text,
 )
@@ -114,8 +118,15 @@ def measure_capture(rig: Rig, capture: Capture, *, check: bool = True) -> Captur
     clipped, so the rest is the same as for a single ideal photograph. Errors start with
     the capture's label (number and theta_l) and name the file.
     """
-    try:
+    with _labelled(capture):
         return _measure_capture(rig, capture, check)
+
+
+@contextmanager
+def _labelled(capture: Capture) -> Iterator[None]:
+    """Errors about a capture's photographs start with its label (number and theta_l)."""
+    try:
+        yield
     except GonioError as exc:
         msg = str(exc)
         if capture.label() in msg or type(exc) not in (GonioError, ImageError):
@@ -133,8 +144,8 @@ def _measure_capture(rig: Rig, capture: Capture, check: bool) -> CaptureResult:
         dark = None
     if white.meta.get("format") == "hdr-merge":
         white_dark = None
-    _same_size(sample, white, dark, white_dark)
-    _same_depth(sample, white, dark, white_dark)
+    same_size(sample, white, dark, white_dark)
+    same_depth(sample, white, dark, white_dark)
     for frame in (dark, white_dark):
         if frame is not None and not np.isfinite(frame.data).all():
             bad = int((~np.isfinite(frame.data)).any(axis=2).sum())
@@ -152,7 +163,7 @@ def _measure_capture(rig: Rig, capture: Capture, check: bool) -> CaptureResult:
     flat = None
     if rig.flat_field is not None:
         flat_img = read_image(rig.flat_field)
-        _same_size(sample, flat_img)
+        same_size(sample, flat_img)
         flat = normalise_flat(flat_img.data, cam)
     srows = _rows(capture.sample_rows, h, capture, "sample_rows", sample.path)
     wrows = _rows(capture.white_rows, h, capture, "white_rows", white.path)
@@ -230,14 +241,17 @@ def _read_frames(rig: Rig, capture: Capture, which: str, dark: Image | None) -> 
 
 def linear_photo(rig: Rig, capture: Capture, which: str) -> tuple[np.ndarray, Image]:
     """The ``"sample"`` or ``"white"`` photograph of a capture as dark-subtracted float32
-    values, NaN where clipped (brackets merged), and the :class:`Image` it came from."""
-    dark_path = capture.dark if which == "sample" else (capture.white_dark or capture.dark)
-    dark = read_image(dark_path) if dark_path else None
-    img = _read_frames(rig, capture, which, dark)
-    if img.meta.get("format") == "hdr-merge":
-        dark = None
-    _same_size(img, dark)
-    return _linear(img, dark, rig.clip_margin), img
+    values, NaN where clipped (brackets merged), and the :class:`Image` it came from; checked
+    as :func:`measure_capture` checks them, errors labelled with the capture."""
+    with _labelled(capture):
+        dark_path = capture.dark if which == "sample" else (capture.white_dark or capture.dark)
+        dark = read_image(dark_path) if dark_path else None
+        img = _read_frames(rig, capture, which, dark)
+        if img.meta.get("format") == "hdr-merge":
+            dark = None
+        same_size(img, dark)
+        same_depth(img, img, dark, None)
+        return _linear(img, dark, rig.clip_margin), img
 
 
 def _linear(img: Image, dark: Image | None, margin: float) -> np.ndarray:
@@ -548,29 +562,6 @@ def _lamp_correction(
 
 
 # ---------------------------------------------------------------------- checks
-def _same_size(*imgs: Image | None) -> None:
-    first = imgs[0]
-    assert first is not None
-    for im in imgs[1:]:
-        if im is not None and im.shape != first.shape:
-            raise ImageError(
-                f"{im.path}: image is {im.shape[1]}x{im.shape[0]} pixels but "
-                f"{first.path} is {first.shape[1]}x{first.shape[0]}"
-            )
-
-
-def _same_depth(sample: Image, white: Image, dark: Image | None, white_dark: Image | None) -> None:
-    """Refuse images of one capture with different full scales (8 vs 16 bit, int vs float):
-    Eq. 7 divides their counts, so a mix would be off by 257x or 65535x."""
-    pairs = [(sample, white), (sample, dark), (white, white_dark)]
-    for a, b in pairs:
-        if b is not None and bit_depth(a) != bit_depth(b):
-            raise ImageError(
-                f"{b.path}: image depth {bit_depth(b)} differs from {a.path} ({bit_depth(a)}); "
-                "give every photograph of a capture at the same bit depth"
-            )
-
-
 def _rows(
     rows: tuple[int, int] | None, h: int, capture: Capture, key: str, path: Path
 ) -> tuple[int, int]:

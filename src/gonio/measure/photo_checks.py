@@ -1,5 +1,6 @@
 """Checks of a capture's photographs before and after Eq. 7 (used by :mod:`.extract`).
 
+* The photographs of a capture (and their dark frames) must have one size and one bit depth.
 * A sample or white photograph must be colour (the rig's channels are R, G, B: gonio has no
   monochrome mode) and finite in the strips it is measured on: a NaN or infinite pixel there
   is a broken file, not a clipped one.
@@ -33,6 +34,8 @@ __all__ = [
     "check_dark",
     "check_photo",
     "clip_level",
+    "same_depth",
+    "same_size",
     "warn_clipped",
     "white_clip_text",
 ]
@@ -179,3 +182,27 @@ def warn_clipped(
         partly,
         effect,
     )
+
+
+def same_size(*imgs: Image | None) -> None:
+    """Refuse images of another size than the first (naming both)."""
+    first = imgs[0]
+    assert first is not None
+    for im in imgs[1:]:
+        if im is not None and im.shape != first.shape:
+            raise ImageError(
+                f"{im.path}: image is {im.shape[1]}x{im.shape[0]} pixels but "
+                f"{first.path} is {first.shape[1]}x{first.shape[0]}"
+            )
+
+
+def same_depth(sample: Image, white: Image, dark: Image | None, white_dark: Image | None) -> None:
+    """Refuse images of one capture with different full scales (8 vs 16 bit, int vs float):
+    Eq. 7 divides their counts, so a mix would be off by 257x or 65535x."""
+    pairs = [(sample, white), (sample, dark), (white, white_dark)]
+    for a, b in pairs:
+        if b is not None and bit_depth(a) != bit_depth(b):
+            raise ImageError(
+                f"{b.path}: image depth {bit_depth(b)} differs from {a.path} ({bit_depth(a)}); "
+                "give every photograph of a capture at the same bit depth"
+            )
