@@ -203,3 +203,27 @@ def test_a_photograph_stored_upside_down_is_turned_by_its_orientation_tag(
     for o, view in turned.items():
         tifffile.imwrite(tmp_path / "o.tiff", a, photometric="rgb", extratags=[(274, "H", 1, o)])
         np.testing.assert_array_equal(read_image(tmp_path / "o.tiff").data, view)
+
+
+def test_captures_that_disagree_at_the_same_half_angle_warn(
+    tmp_path: Path, write_rig, caplog
+) -> None:
+    """A photograph flipped upside down in an editor (no Orientation tag) swaps the sample
+    and white strips: at theta_l = 0 nothing else shows it, and fr came out 1.4x to 5.8x too
+    high with exit 0. Neighbouring captures then disagree at the same theta_h (here 0.145x)."""
+    caps = ""
+    for i, theta in enumerate((-20.0, -30.0)):
+        photo = np.round(_photo(theta)).astype(np.uint16)
+        tifffile.imwrite(tmp_path / f"p{i}.tiff", photo, photometric="rgb")
+        caps += capture_text(theta, 0.0, sample=f"p{i}.tiff", **ROWS)
+    rig = load_rig(write_rig(caps))
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        measure_rig(rig)
+    assert not caplog.records
+    flipped = np.ascontiguousarray(tifffile.imread(tmp_path / "p1.tiff")[::-1])
+    tifffile.imwrite(tmp_path / "p1.tiff", flipped, photometric="rgb")
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        measure_rig(rig)
+    (msg,) = [r.getMessage() for r in caplog.records]
+    assert msg.startswith("capture 2 (theta_l -30) and capture 1 (theta_l -20) disagree")
+    assert "fr_G of the second is 0.145x the first's" in msg and "a photograph flipped" in msg

@@ -15,12 +15,19 @@
   :data:`DARK_ABOVE_LIMIT` of the strips' pixels more than :data:`DARK_SIGMAS` times the dark
   frame's own noise below it means a dark frame of another exposure, ISO or scene (a dark 8x
   too bright biased fr by up to 25 % in the dim columns, with no warning).
+* Across captures (a warning): at the same half-angle theta_h, neighbouring captures (in
+  theta_l) must agree on fr_G within a factor :data:`AGREE_FACTOR` (median over 2-degree
+  theta_h bins), which leaves room for their few degrees of theta_d; a photograph flipped
+  upside down (sample and white strips swapped), swapped with another, or a wrong
+  ``exposure_ratio`` is off by more.
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +35,7 @@ from .images import Image, ImageError, bit_depth
 from .rig import Capture, Rig
 
 __all__ = [
+    "AGREE_FACTOR",
     "DARK_ABOVE_LIMIT",
     "DARK_SIGMAS",
     "WHITE_CLIP_LIMIT",
@@ -37,11 +45,13 @@ __all__ = [
     "same_depth",
     "same_size",
     "warn_clipped",
+    "warn_disagreeing_captures",
     "white_clip_text",
 ]
 
 log = logging.getLogger("gonio")
 WHITE_CLIP_LIMIT = 0.01  # fraction of the white strip's pixels on the cylinder
+AGREE_FACTOR = 2.0  # neighbouring captures' fr_G at the same theta_h (median ratio)
 PLATEAU_PIXELS = 10  # pixels at 2^k - 1 that make a hidden clip level
 DARK_SIGMAS = 5.0  # a pixel this many dark-frame noise sigmas below its dark frame ...
 DARK_ABOVE_LIMIT = 0.05  # ... in more than this fraction of the strips' pixels: refused
@@ -205,4 +215,35 @@ def same_depth(sample: Image, white: Image, dark: Image | None, white_dark: Imag
             raise ImageError(
                 f"{b.path}: image depth {bit_depth(b)} differs from {a.path} ({bit_depth(a)}); "
                 "give every photograph of a capture at the same bit depth"
+            )
+
+
+def warn_disagreeing_captures(tables: list[tuple[Capture, Any]]) -> None:
+    """Warn where neighbouring captures (``(capture, SampleTable)``, sorted by theta_l)
+    disagree at the same half-angle (see the module doc); bins whose median fr_G is below 1 %
+    of the largest are left out (noise), and pairs sharing fewer than 3 bins are not compared."""
+    rows = []
+    for cap, t in sorted(tables, key=lambda ct: ct[0].theta_l_deg):
+        h = t.wi + t.wo
+        th = np.degrees(np.arccos(np.clip(h[:, 2] / np.linalg.norm(h, axis=1), -1.0, 1.0)))
+        rows.append((cap, np.floor(th / 2.0), t.rgb[:, 1]))
+    top = max((float(np.max(g, initial=0.0)) for _, _, g in rows), default=0.0)
+    for (ca, ba, ga), (cb, bb, gb) in itertools.pairwise(rows):
+        ratios = []
+        for b in np.intersect1d(ba, bb):
+            ma, mb = float(np.median(ga[ba == b])), float(np.median(gb[bb == b]))
+            if min(ma, mb) > 0.01 * top:
+                ratios.append(mb / ma)
+        if len(ratios) < 3:
+            continue
+        r = float(np.median(ratios))
+        if not 1.0 / AGREE_FACTOR < r < AGREE_FACTOR:
+            log.warning(
+                "%s and %s disagree: at the same half-angle theta_h, fr_G of the second is "
+                "%.3gx the first's (median over %d bins of 2 deg); a photograph flipped, "
+                "swapped with another capture's, or a wrong exposure_ratio?",
+                ca.label(),
+                cb.label(),
+                r,
+                len(ratios),
             )
