@@ -178,3 +178,11 @@ def test_a_lamp_inside_the_cylinder_is_refused(
     msg = str(exc.value)
     assert f"[[capture]] #1 light_distance_mm = {distance[:-2]} puts the lamp inside" in msg
     assert f"({gap} mm from its axis, radius 56 mm); lengths are in mm" in msg
+
+
+def test_a_folder_given_as_a_photograph_is_called_a_folder(tmp_path: Path, write_rig) -> None:
+    """It was 'image file ... does not exist', though it does, as a folder."""
+    _touch(tmp_path, "w.tiff")
+    (tmp_path / "s.tiff").mkdir()
+    with pytest.raises(RigError, match=r"sample: image file .*s\.tiff is a folder, not an image"):
+        load_rig(write_rig(capture_text(0.0, 0.0, sample="s.tiff", white="w.tiff")))

@@ -538,7 +538,8 @@ class _Reader:
         except (OSError, RuntimeError) as exc:  # symlink loop
             raise RigError(f"{self.path}: {where} {key} = {v!r}: {exc}") from None
         if check and not p.is_file():
-            raise RigError(f"{self.path}: {where} {key}: image file {p} does not exist")
+            why = "is a folder, not an image file" if p.is_dir() else "does not exist"
+            raise RigError(f"{self.path}: {where} {key}: image file {p} {why}")
         return p
 
     def rows(self, cap: Mapping[str, Any], key: str, where: str) -> tuple[int, int] | None:
