@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import tomllib
 from pathlib import Path
 
@@ -24,7 +25,7 @@ POSES = [
 ]
 
 
-def test_checkerboard_distortion_reaches_the_calibrated_rig(tmp_path: Path) -> None:
+def test_checkerboard_distortion_reaches_the_calibrated_rig(tmp_path: Path, caplog) -> None:
     measure_files(tmp_path)
     k = np.array([[700.0, 0, 239.5], [0, 700.0, 179.5], [0, 0, 1]])
     dist = np.array([-0.05, 0.0, 0.0, 0.0, 0.0])
@@ -33,14 +34,23 @@ def test_checkerboard_distortion_reaches_the_calibrated_rig(tmp_path: Path) -> N
         p = tmp_path / f"board_{i}.tiff"
         write_tiff16(p, _board_photo(k, dist, r, t))
         args += ["--checkerboard", str(p)]
-    res = CliRunner().invoke(app, args)
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
     report = json.loads(res.stdout)
-    assert report["checkerboard"]["images"] == 4 and report["checkerboard"]["rms_px"] < 0.2
-    written = tomllib.loads((tmp_path / "c.toml").read_text())
-    k1 = written["camera"]["distortion"][0]
-    assert k1 == pytest.approx(-0.05, abs=0.01)
-    assert report["checkerboard"]["distortion"][0] == pytest.approx(k1, rel=1e-9)
+    board = report["checkerboard"]
+    assert board["images"] == 4 and board["rms_px"] < 0.2
+    assert board["distortion"][0] == pytest.approx(-0.05, abs=0.01)  # the board camera's
+    # the boards (480 px wide, f 700 px: 292 px at the photos' 200 px) are not the rig's
+    # camera (fov 8.5 deg: 1346 px): the same pixel displacement needs k1 s^2. It was written
+    # unconverted, about 20x too weak a correction in the rig's pixels
+    s = board["focal_scale"]
+    assert s == pytest.approx(1346.0 / (700.0 * 200 / 480), rel=0.02)
+    written = tomllib.loads((tmp_path / "c.toml").read_text())["camera"]["distortion"]
+    np.testing.assert_allclose(written, board["rig_distortion"], rtol=1e-9)
+    k1, k2, p1, p2 = board["distortion"]
+    np.testing.assert_allclose(written, [k1 * s**2, k2 * s**4, p1 * s, p2 * s], rtol=1e-9)
+    assert "the checkerboard photos' focal length (291.3 px at the rig" in caplog.text
 
 
 def test_without_checkerboard_the_rig_keeps_no_distortion(tmp_path: Path) -> None:

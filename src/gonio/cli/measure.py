@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import typer
 from rich.table import Table
@@ -195,7 +195,7 @@ def calibrate_command(
         from ..measure.lens import calibrate_checkerboard
 
         lens = calibrate_checkerboard(checkerboard, _pattern(pattern))
-        rig_obj = rig_obj.with_changes(distortion=lens["distortion"])
+        rig_obj = rig_obj.with_changes(distortion=_board_distortion(rig_obj, lens))
     cal = calibrate_rig(rig_obj, names)
     text = rig_to_toml(cal.rig, out.parent.resolve())
     with atomic_write(out, "w") as fh:
@@ -206,14 +206,40 @@ def calibrate_command(
         )
         return
     if lens:
-        k1, k2, p1, p2 = lens["distortion"]
+        k1, k2, p1, p2 = lens["rig_distortion"]
         console.print(
-            f"lens distortion from {lens['images']} checkerboard photo(s): k1 {k1:+.4g}, "
+            f"lens distortion from {lens['images']} checkerboard photo(s), in the rig camera's "
+            f"coordinates: k1 {k1:+.4g}, "
             f"k2 {k2:+.4g}, p1 {p1:+.3g}, p2 {p2:+.3g} (reprojection rms {lens['rms_px']:.3g} px)",
             highlight=False,
         )
     _print_calibration(cal)
     console.print(f"wrote {out}", highlight=False)
+
+
+def _board_distortion(rig: Any, lens: dict[str, Any]) -> tuple[float, ...]:
+    """The checkerboard fit's distortion in the rig camera's normalised coordinates (stored
+    in ``lens`` as ``rig_distortion`` and ``focal_scale``), warning when the boards' focal
+    length, at the rig photographs' size, is not the rig's."""
+    import logging
+
+    from ..measure.images import read_image
+    from ..measure.lens import distortion_for_camera
+
+    h, w = read_image(rig.captures[0].frames("sample")[0], linear=False).shape
+    dist, scale = distortion_for_camera(lens, rig.camera(w, h).f_px, w)
+    lens["rig_distortion"], lens["focal_scale"] = list(dist), scale
+    if abs(scale - 1.0) > 0.05:
+        logging.getLogger("gonio").warning(
+            "the checkerboard photos' focal length (%.4g px at the rig photographs' %d px "
+            "width) is %.3gx the rig's (%.4g px): the distortion is converted to the rig's "
+            "pixels, but another zoom, focus or camera has a distortion of its own",
+            rig.camera(w, h).f_px / scale,
+            w,
+            1.0 / scale,
+            rig.camera(w, h).f_px,
+        )
+    return dist
 
 
 def _pattern(text: str) -> tuple[int, int]:

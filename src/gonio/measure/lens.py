@@ -32,6 +32,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -199,8 +200,10 @@ def calibrate_checkerboard(
     """Lens distortion from checkerboard photographs with OpenCV's ``calibrateCamera``.
 
     ``pattern`` is the number of inner corners ``(columns, rows)``. Returns ``distortion``
-    ``(k1, k2, p1, p2)``, ``f_px``, ``principal_point_px``, the rms reprojection error (px)
-    and the number of images used. Every photograph must show the whole board.
+    ``(k1, k2, p1, p2)``, ``f_px``, ``principal_point_px``, the rms reprojection error (px),
+    the number of images used and their ``image_size`` ``[w, h]``. The coefficients are in
+    the fit's own normalised coordinates: :func:`distortion_for_camera` converts them. Every
+    photograph must show the whole board.
     """
     import cv2
 
@@ -240,4 +243,20 @@ def calibrate_checkerboard(
         "principal_point_px": (float(k[0, 2]) + 0.5, float(k[1, 2]) + 0.5),
         "rms_px": float(rms),
         "images": len(obj_pts),
+        "image_size": [int(size[0]), int(size[1])],
     }
+
+
+def distortion_for_camera(
+    board: dict[str, Any], f_px: float, width: int
+) -> tuple[tuple[float, float, float, float], float]:
+    """The board's ``(k1, k2, p1, p2)`` for a camera of focal length ``f_px`` at image width
+    ``width``, and the scale ``s`` = ``f_px`` over the board's focal length at that width.
+
+    OpenCV's coefficients act on coordinates normalised by the board fit's own focal length;
+    the rig normalises by its own (``fov_deg`` or ``focal_length_mm``), at its photographs'
+    size. The same displacement in pixels needs ``k1 s^2``, ``k2 s^4``, ``p1 s``, ``p2 s``
+    (``x_board = s x_rig``; Brown-Conrady, OpenCV's convention)."""
+    k1, k2, p1, p2 = board["distortion"]
+    s = f_px / (float(board["f_px"]) * width / float(board["image_size"][0]))
+    return (k1 * s**2, k2 * s**4, p1 * s, p2 * s), s
