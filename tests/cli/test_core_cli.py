@@ -30,6 +30,17 @@ def test_version_and_help() -> None:
     assert runner.invoke(app, ["--help"]).exit_code == 0
 
 
+def test_python_dash_m_gonio() -> None:
+    """``python -m gonio`` said 'No module named gonio.__main__'."""
+    import subprocess
+    import sys
+
+    res = subprocess.run(
+        [sys.executable, "-m", "gonio", "--version"], capture_output=True, text=True, check=False
+    )
+    assert res.returncode == 0 and res.stdout.strip() == f"gonio {__version__}", res.stderr
+
+
 def test_info_reports_the_engines() -> None:
     res = runner.invoke(app, ["info", "--json"])
     assert res.exit_code == 0, res.output
