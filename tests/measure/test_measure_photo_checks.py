@@ -227,3 +227,25 @@ def test_captures_that_disagree_at_the_same_half_angle_warn(
     (msg,) = [r.getMessage() for r in caplog.records]
     assert msg.startswith("capture 2 (theta_l -30) and capture 1 (theta_l -20) disagree")
     assert "fr_G of the second is 0.145x the first's" in msg and "a photograph flipped" in msg
+
+
+def test_a_sample_photograph_of_another_capture_warns(tmp_path: Path, write_rig, caplog) -> None:
+    """Separate photographs: the sample of theta_l -30 given for the capture at -20. The
+    white is right, so the cylinder is found, and the median fr_G at the same theta_h moves
+    little; the columns near the terminator are off by far more than the factor 2."""
+    caps = ""
+    for i, theta in enumerate((-20.0, -30.0, -40.0)):
+        for name, rho in (("s", 0.3), ("w", RHO_W)):
+            photo = lambert_image(_rig(), theta, 0.0, W, H, [(0, H, rho)])
+            tifffile.imwrite(tmp_path / f"{name}{i}.tiff", _image(photo).data, photometric="rgb")
+        caps += capture_text(theta, 0.0, sample=f"s{i}.tiff", white=f"w{i}.tiff")
+    rig = load_rig(write_rig(caps))
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        measure_rig(rig)
+    assert not caplog.records
+    (tmp_path / "s0.tiff").write_bytes((tmp_path / "s1.tiff").read_bytes())
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        measure_rig(rig)
+    (msg,) = [r.getMessage() for r in caplog.records]
+    assert msg.startswith("capture 2 (theta_l -30) and capture 1 (theta_l -20) disagree")
+    assert "is 0.793x the first's (median over 35 bins of 2 deg; 14% of the bins off" in msg

@@ -17,9 +17,10 @@
   too bright biased fr by up to 25 % in the dim columns, with no warning).
 * Across captures (a warning): at the same half-angle theta_h, neighbouring captures (in
   theta_l) must agree on fr_G within a factor :data:`AGREE_FACTOR` (median over 2-degree
-  theta_h bins), which leaves room for their few degrees of theta_d; a photograph flipped
-  upside down (sample and white strips swapped), swapped with another, or a wrong
-  ``exposure_ratio`` is off by more.
+  theta_h bins), and no more than :data:`AGREE_OFF_BINS` of the bins may be off by more,
+  which leaves room for their few degrees of theta_d; a photograph flipped upside down
+  (sample and white strips swapped) or a wrong ``exposure_ratio`` moves the median, a sample
+  photograph swapped with a neighbouring capture's the bins near the terminator.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from .rig import Capture, Rig
 
 __all__ = [
     "AGREE_FACTOR",
+    "AGREE_OFF_BINS",
     "DARK_ABOVE_LIMIT",
     "DARK_SIGMAS",
     "WHITE_CLIP_LIMIT",
@@ -51,7 +53,8 @@ __all__ = [
 
 log = logging.getLogger("gonio")
 WHITE_CLIP_LIMIT = 0.01  # fraction of the white strip's pixels on the cylinder
-AGREE_FACTOR = 2.0  # neighbouring captures' fr_G at the same theta_h (median ratio)
+AGREE_FACTOR = 2.0  # neighbouring captures' fr_G at the same theta_h (median ratio) ...
+AGREE_OFF_BINS = 0.1  # ... or the fraction of theta_h bins off by more than that
 PLATEAU_PIXELS = 10  # pixels at 2^k - 1 that make a hidden clip level
 DARK_SIGMAS = 5.0  # a pixel this many dark-frame noise sigmas below its dark frame ...
 DARK_ABOVE_LIMIT = 0.05  # ... in more than this fraction of the strips' pixels: refused
@@ -236,14 +239,19 @@ def warn_disagreeing_captures(tables: list[tuple[Capture, Any]]) -> None:
                 ratios.append(mb / ma)
         if len(ratios) < 3:
             continue
-        r = float(np.median(ratios))
-        if not 1.0 / AGREE_FACTOR < r < AGREE_FACTOR:
+        q = np.asarray(ratios)
+        r = float(np.median(q))
+        off = float(np.mean((q > AGREE_FACTOR) | (q < 1.0 / AGREE_FACTOR)))
+        if not 1.0 / AGREE_FACTOR < r < AGREE_FACTOR or off > AGREE_OFF_BINS:
             log.warning(
                 "%s and %s disagree: at the same half-angle theta_h, fr_G of the second is "
-                "%.3gx the first's (median over %d bins of 2 deg); a photograph flipped, "
-                "swapped with another capture's, or a wrong exposure_ratio?",
+                "%.3gx the first's (median over %d bins of 2 deg; %.0f%% of the bins off by "
+                "more than %gx); a photograph flipped, swapped with another capture's, or a "
+                "wrong exposure_ratio?",
                 ca.label(),
                 cb.label(),
                 r,
                 len(ratios),
+                100 * off,
+                AGREE_FACTOR,
             )
