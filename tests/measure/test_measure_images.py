@@ -32,6 +32,18 @@ def test_tiff16_round_trip(tmp_path: Path, counts: np.ndarray) -> None:
     assert img.saturation == 65535.0 and img.exposure is None
 
 
+def test_planar_tiff_is_read_as_rgb(tmp_path: Path, counts: np.ndarray) -> None:
+    """A TIFF with one plane per channel (PlanarConfiguration 2, as scientific cameras and
+    ImageJ write) was refused: 'image of shape (3, 7, 9) is not grey or RGB'."""
+    import tifffile
+
+    p = tmp_path / "planar.tiff"
+    tifffile.imwrite(p, np.moveaxis(counts, 2, 0), photometric="rgb", planarconfig="separate")
+    img = read_image(p)
+    assert img.data.shape == (7, 9, 3) and np.array_equal(img.data, counts)
+    assert img.meta["file_channels"] == 3
+
+
 def test_png16_keeps_16_bits(tmp_path: Path, counts: np.ndarray) -> None:
     p = tmp_path / "a.png"
     write_png16(p, counts)
@@ -83,6 +95,35 @@ def test_exif_exposure_time(tmp_path: Path, counts: np.ndarray) -> None:
     write_tiff16(q, counts)
     with pytest.raises(ImageError, match="no EXIF ExposureTime"):
         exif_exposure(read_image(q))
+
+
+def test_raw_exif_exposure_is_read(tmp_path: Path) -> None:
+    """A RAW file's EXIF ExposureTime was never read: a RAW bracket without stated exposures,
+    or exposure_ratio = "exif", failed with 'the file has no EXIF ExposureTime'."""
+    pytest.importorskip("rawpy")
+    from gonio.measure.images import write_dng16
+
+    p = tmp_path / "a.dng"
+    write_dng16(p, np.full((40, 60, 3), 1000, np.uint16), black_level=64, exposure_time=0.01)
+    assert exif_exposure(read_image(p)) == pytest.approx(0.01)
+    write_dng16(p, np.full((40, 60, 3), 1000, np.uint16), black_level=64)
+    assert read_image(p).exposure is None
+
+
+def test_raw_orientation_is_applied(tmp_path: Path) -> None:
+    """rawpy was told user_flip = 0: a RAW file from a camera mounted upside down
+    (Orientation 3) was read with its rows and columns reversed, as its TIFF was."""
+    pytest.importorskip("rawpy")
+    from gonio.measure.images import write_dng16
+
+    yy, xx = np.mgrid[0:40, 0:60]
+    d = np.stack([1000 + 20 * xx, 2000 + 10 * yy, 3000 + 5 * xx + 5 * yy], -1).astype(np.uint16)
+    write_dng16(tmp_path / "up.dng", d)
+    write_dng16(tmp_path / "down.dng", np.ascontiguousarray(d[::-1, ::-1]), orientation=3)
+    up, down = (read_image(tmp_path / f"{n}.dng").data for n in ("up", "down"))
+    inner = (slice(2, -2), slice(2, -2))  # the demosaic's border depends on the CFA phase
+    np.testing.assert_array_equal(down[inner], up[inner])
+    assert np.abs(up.astype(float) - up[::-1, ::-1]).max() > 500
 
 
 def test_raw_options_are_linear() -> None:
@@ -139,3 +180,64 @@ def test_an_unreadable_image_is_one_line(
     assert str(err.value).startswith(f"{p}: ") and needle in str(err.value)
     assert "\n" not in str(err.value) and "pip" not in str(err.value)
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING], caplog.text
+
+
+def _icc(trc: bytes) -> bytes:
+    """A minimal ICC profile: the header and one gTRC tag."""
+    import struct
+
+    table = struct.pack(">I", 1) + struct.pack(">4sII", b"gTRC", 144, len(trc))
+    return bytes(128) + table + trc
+
+
+def _png_with_chunk(data: np.ndarray, name: bytes, body: bytes) -> bytes:
+    import struct
+    import zlib
+
+    import imagecodecs
+
+    png = imagecodecs.png_encode(data)
+    at = png.index(b"IHDR") + 4 + 13 + 4  # after IHDR's data and CRC
+    chunk = struct.pack(">I", len(body)) + name + body
+    return png[:at] + chunk + struct.pack(">I", zlib.crc32(name + body)) + png[at:]
+
+
+def test_a_gamma_encoded_tiff_or_png_is_refused(tmp_path: Path, counts: np.ndarray) -> None:
+    """A raw converter's 16-bit TIFF export with an sRGB profile (or a PNG with an sRGB or
+    gAMA chunk) was measured as linear: 'cylinder not where the rig says ... check radius_mm'
+    on a simulated set, wrong fr with --no-check. Linear declarations are read."""
+    import struct
+
+    import tifffile
+
+    from gonio.measure.transfer import icc_gamma
+
+    para = b"para" + bytes(4) + struct.pack(">HH", 0, 0) + struct.pack(">i", round(2.4 * 65536))
+    gamma22 = b"curv" + bytes(4) + struct.pack(">IH", 1, round(2.2 * 256)) + bytes(2)
+    linear = b"curv" + bytes(4) + struct.pack(">I", 0)
+    ramp = np.round(np.linspace(0, 1, 256) ** 2.2 * 65535).astype(">u2").tobytes()
+    table = b"curv" + bytes(4) + struct.pack(">I", 256) + ramp
+    assert icc_gamma(_icc(para)) == pytest.approx(2.4, abs=1e-4)
+    assert icc_gamma(_icc(gamma22)) == pytest.approx(2.2, abs=0.01)
+    assert icc_gamma(_icc(table)) == pytest.approx(2.2, abs=0.01)
+    assert icc_gamma(_icc(linear)) == 1.0
+    p = tmp_path / "a.tiff"
+    for trc in (para, gamma22, table):
+        tifffile.imwrite(p, counts, photometric="rgb", iccprofile=_icc(trc))
+        with pytest.raises(ImageError, match=r"a\.tiff: the file declares an ICC profile with"):
+            read_image(p)
+        assert read_image(p, linear=False).data.shape == counts.shape  # a checkerboard
+    tifffile.imwrite(p, counts, photometric="rgb", iccprofile=_icc(linear))
+    assert np.array_equal(read_image(p).data, counts)
+    q = tmp_path / "a.png"
+    for name, body, bad in (
+        (b"sRGB", b"\0", True),
+        (b"gAMA", struct.pack(">I", 45455), True),
+        (b"gAMA", struct.pack(">I", 100000), False),
+    ):
+        q.write_bytes(_png_with_chunk(counts, name, body))
+        if bad:
+            with pytest.raises(ImageError, match=r"a\.png: the file declares .*gamma-encoded"):
+                read_image(q)
+        else:
+            assert np.array_equal(read_image(q).data, counts)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import tifffile
-from measure_helpers import capture_text, lambert_image
+from measure_helpers import RIG_TEXT, capture_text, lambert_image
 from typer.testing import CliRunner
 
 from gonio.cli.main import app
@@ -142,3 +142,110 @@ def test_cylinder_not_found_names_the_capture(tmp_path: Path, write_rig) -> None
     rig = load_rig(write_rig(caps))
     with pytest.raises(GonioError, match=r"^capture 2 \(theta_l -99\.96\): .*a\.tiff: cylinder"):
         measure_rig(rig)
+
+
+def test_a_dark_frame_brighter_than_the_photograph_is_refused(tmp_path: Path, write_rig) -> None:
+    """A dark frame 8x too bright (another exposure or ISO) was subtracted silently: fr was
+    biased by up to 25 % in the dim columns (exit 0). The right dark frame measures."""
+    rng = np.random.default_rng(7)
+    photo = np.round(_photo() + 64.0 + rng.normal(0.0, 3.0, (H, W, 3))).astype(np.uint16)
+    tifffile.imwrite(tmp_path / "p.tiff", photo, photometric="rgb")
+    dark = np.round(64.0 + rng.normal(0.0, 3.0, (H, W, 3))).clip(0).astype(np.uint16)
+    tifffile.imwrite(tmp_path / "d.tiff", dark, photometric="rgb")
+    rig = load_rig(write_rig(capture_text(-20.0, 0.0, sample="p.tiff", dark="d.tiff", **ROWS)))
+    fr = measure_rig(rig).table.rgb
+    lit = fr[:, 1] > 0.2 * fr[:, 1].max()
+    np.testing.assert_allclose(np.median(fr[lit], axis=0), 0.3 / np.pi, rtol=2e-3)
+    tifffile.imwrite(tmp_path / "d.tiff", dark * 8, photometric="rgb")
+    with pytest.raises(ImageError, match=r"d\.tiff: dark frame is brighter than .*p\.tiff in"):
+        measure_rig(rig)
+
+
+def test_a_12_bit_camera_in_a_16_bit_file_is_told_its_clip_level(tmp_path: Path, write_rig) -> None:
+    """A 12-bit camera's 16-bit TIFF clips at 4095, but clipping was judged at 65535: the
+    clipped highlight was measured as data (exit 0, no warning). With [camera] saturation =
+    4095 the clipped pixels are dropped with the usual warning."""
+    data = _photo()
+    data *= 4000.0 / data.max()  # a 12-bit camera
+    data[40:110, 250:260] = 4095.0  # a clipped highlight in the sample strip
+    rig = _files(tmp_path, write_rig, np.round(data).astype(np.uint16))
+    with pytest.raises(ImageError, match=r"p\.tiff: 700 pixels of the strips sit at 4095 = 2\^12"):
+        measure_rig(rig)
+    rig = load_rig(
+        write_rig(
+            capture_text(-20.0, 0.0, sample="p.tiff", **ROWS),
+            RIG_TEXT.replace("fov_deg = 8.5", "fov_deg = 8.5\nsaturation = 4095"),
+        )
+    )
+    res = measure_rig(rig)
+    assert res.captures[0].report["clipped_sample_pixels"] == 700
+
+
+def test_a_photograph_stored_upside_down_is_turned_by_its_orientation_tag(
+    tmp_path: Path, write_rig
+) -> None:
+    """A camera mounted upside down stores its pixels rotated by 180 degrees and says so with
+    Orientation = 3. The tag was ignored: sample and white strips swapped places, left and
+    right too: 'cylinder not where the rig says' here, and at theta_l = 0 (symmetric) fr 1.4x
+    to 5.8x too high with exit 0. Turned, it measures like the upright one."""
+    upright = np.round(_photo()).astype(np.uint16)
+    rig = _files(tmp_path, write_rig, upright)
+    want = measure_rig(rig).table.rgb
+    stored = np.ascontiguousarray(upright[::-1, ::-1])
+    tifffile.imwrite(tmp_path / "p.tiff", stored, photometric="rgb", extratags=[(274, "H", 1, 3)])
+    np.testing.assert_array_equal(measure_rig(rig).table.rgb, want)
+    # the other orientations, as EXIF defines them (row 0 / column 0 of the stored image)
+    from gonio.measure.images import read_image
+
+    a = np.arange(2 * 3 * 3, dtype=np.uint16).reshape(2, 3, 3)
+    turned = {2: a[:, ::-1], 4: a[::-1], 5: a.swapaxes(0, 1), 6: np.rot90(a, -1)}
+    turned |= {7: a.swapaxes(0, 1)[::-1, ::-1], 8: np.rot90(a, 1)}
+    for o, view in turned.items():
+        tifffile.imwrite(tmp_path / "o.tiff", a, photometric="rgb", extratags=[(274, "H", 1, o)])
+        np.testing.assert_array_equal(read_image(tmp_path / "o.tiff").data, view)
+
+
+def test_captures_that_disagree_at_the_same_half_angle_warn(
+    tmp_path: Path, write_rig, caplog
+) -> None:
+    """A photograph flipped upside down in an editor (no Orientation tag) swaps the sample
+    and white strips: at theta_l = 0 nothing else shows it, and fr came out 1.4x to 5.8x too
+    high with exit 0. Neighbouring captures then disagree at the same theta_h (here 0.145x)."""
+    caps = ""
+    for i, theta in enumerate((-20.0, -30.0)):
+        photo = np.round(_photo(theta)).astype(np.uint16)
+        tifffile.imwrite(tmp_path / f"p{i}.tiff", photo, photometric="rgb")
+        caps += capture_text(theta, 0.0, sample=f"p{i}.tiff", **ROWS)
+    rig = load_rig(write_rig(caps))
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        measure_rig(rig)
+    assert not caplog.records
+    flipped = np.ascontiguousarray(tifffile.imread(tmp_path / "p1.tiff")[::-1])
+    tifffile.imwrite(tmp_path / "p1.tiff", flipped, photometric="rgb")
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        measure_rig(rig)
+    (msg,) = [r.getMessage() for r in caplog.records]
+    assert msg.startswith("capture 2 (theta_l -30) and capture 1 (theta_l -20) disagree")
+    assert "fr_G of the second is 0.145x the first's" in msg and "a photograph flipped" in msg
+
+
+def test_a_sample_photograph_of_another_capture_warns(tmp_path: Path, write_rig, caplog) -> None:
+    """Separate photographs: the sample of theta_l -30 given for the capture at -20. The
+    white is right, so the cylinder is found, and the median fr_G at the same theta_h moves
+    little; the columns near the terminator are off by far more than the factor 2."""
+    caps = ""
+    for i, theta in enumerate((-20.0, -30.0, -40.0)):
+        for name, rho in (("s", 0.3), ("w", RHO_W)):
+            photo = lambert_image(_rig(), theta, 0.0, W, H, [(0, H, rho)])
+            tifffile.imwrite(tmp_path / f"{name}{i}.tiff", _image(photo).data, photometric="rgb")
+        caps += capture_text(theta, 0.0, sample=f"s{i}.tiff", white=f"w{i}.tiff")
+    rig = load_rig(write_rig(caps))
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        measure_rig(rig)
+    assert not caplog.records
+    (tmp_path / "s0.tiff").write_bytes((tmp_path / "s1.tiff").read_bytes())
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        measure_rig(rig)
+    (msg,) = [r.getMessage() for r in caplog.records]
+    assert msg.startswith("capture 2 (theta_l -30) and capture 1 (theta_l -20) disagree")
+    assert "is 0.793x the first's (median over 35 bins of 2 deg; 14% of the bins off" in msg

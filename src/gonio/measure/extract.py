@@ -33,7 +33,9 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -48,9 +50,13 @@ from .cylinder import ColumnGeometry, CylinderFit, fit_cylinder
 from .images import Image, ImageError, bit_depth, exif_exposure, read_image
 from .photo_checks import (
     WHITE_CLIP_LIMIT,
+    check_dark,
     check_photo,
     clip_level,
+    same_depth,
+    same_size,
     warn_clipped,
+    warn_disagreeing_captures,
     white_clip_text,
 )
 from .rig import Capture, Rig
@@ -69,6 +75,7 @@ CHUNK_ROWS = 96
 THREADS = min(2, os.cpu_count() or 1)
 WHITE_FLOOR = 0.01  # columns whose white is below 1 % of its peak are dropped
 FIT_RMS_LIMIT = 0.25
+EXIF_RATIO_TOLERANCE = 0.01  # unstated exposure_ratio: EXIF exposures this close count as equal
 
 
 @dataclass
@@ -98,6 +105,7 @@ def measure_rig(rig: Rig, *, check: bool = True) -> MeasureResult:
     """Measure every capture of a rig; ``check`` fails when the cylinder is not where the
     rig says (see :func:`gonio.measure.cylinder.fit_cylinder`)."""
     results = [measure_capture(rig, cap, check=check) for cap in rig.captures]
+    warn_disagreeing_captures([(r.capture, r.table.valid_only()) for r in results])
     table = SampleTable.concat([r.table for r in results])
     table.meta = _table_meta(rig, results)
     return MeasureResult(table=table, captures=results)
@@ -112,8 +120,15 @@ def measure_capture(rig: Rig, capture: Capture, *, check: bool = True) -> Captur
     clipped, so the rest is the same as for a single ideal photograph. Errors start with
     the capture's label (number and theta_l) and name the file.
     """
-    try:
+    with _labelled(capture):
         return _measure_capture(rig, capture, check)
+
+
+@contextmanager
+def _labelled(capture: Capture) -> Iterator[None]:
+    """Errors about a capture's photographs start with its label (number and theta_l)."""
+    try:
+        yield
     except GonioError as exc:
         msg = str(exc)
         if capture.label() in msg or type(exc) not in (GonioError, ImageError):
@@ -131,15 +146,13 @@ def _measure_capture(rig: Rig, capture: Capture, check: bool) -> CaptureResult:
         dark = None
     if white.meta.get("format") == "hdr-merge":
         white_dark = None
-    _same_size(sample, white, dark, white_dark)
-    _same_depth(sample, white, dark, white_dark)
+    same_size(sample, white, dark, white_dark)
+    same_depth(sample, white, dark, white_dark)
     for frame in (dark, white_dark):
         if frame is not None and not np.isfinite(frame.data).all():
             bad = int((~np.isfinite(frame.data)).any(axis=2).sum())
             raise ImageError(f"{frame.path}: dark frame has {bad} NaN/inf pixel(s)")
-    ratio = capture.exposure_ratio
-    if ratio == "exif":
-        ratio = exif_exposure(sample) / exif_exposure(white)
+    ratio = _exposure_ratio(capture, sample, white)
     lens = rig.lens()
     if lens.is_ideal and rig.flat_field is None:
         return measure_images(
@@ -152,7 +165,7 @@ def _measure_capture(rig: Rig, capture: Capture, check: bool) -> CaptureResult:
     flat = None
     if rig.flat_field is not None:
         flat_img = read_image(rig.flat_field)
-        _same_size(sample, flat_img)
+        same_size(sample, flat_img)
         flat = normalise_flat(flat_img.data, cam)
     srows = _rows(capture.sample_rows, h, capture, "sample_rows", sample.path)
     wrows = _rows(capture.white_rows, h, capture, "white_rows", white.path)
@@ -170,6 +183,24 @@ def _measure_capture(rig: Rig, capture: Capture, check: bool) -> CaptureResult:
     res = measure_images(rig, rect, s_img, w_img, None, None, float(ratio), check=check)
     res.report["rectified"] = {"roll_deg": lens.roll_deg, "distortion": list(lens.distortion)}
     return res
+
+
+def _exposure_ratio(capture: Capture, sample: Image, white: Image) -> float:
+    """The capture's exposure ratio (sample / white): as stated, from EXIF for ``"exif"``, 1
+    when not given, but an error when not given and the two photographs' EXIF exposures
+    differ by more than :data:`EXIF_RATIO_TOLERANCE` (fr would be off by their ratio)."""
+    stated = capture.exposure_ratio
+    if stated == "exif":
+        return exif_exposure(sample) / exif_exposure(white)
+    if stated is None and not capture.same_photo and sample.exposure and white.exposure:
+        exif = sample.exposure / white.exposure
+        if abs(exif - 1.0) > EXIF_RATIO_TOLERANCE:
+            raise ImageError(
+                f"{white.path}: its EXIF exposure differs from {sample.path}'s (sample / white "
+                f"= {exif:.4g}) but the rig gives no exposure_ratio, so 1 would be used; state "
+                'exposure_ratio = "exif" or the ratio'
+            )
+    return 1.0 if stated is None else float(stated)
 
 
 def _rectified_meta(img: Image, lin: np.ndarray, rows: tuple[int, int]) -> dict[str, Any]:
@@ -190,13 +221,16 @@ def _read_frames(rig: Rig, capture: Capture, which: str, dark: Image | None) -> 
             for n in names
         ]
         check_photo(im, rig, capture, strips)
+        if dark is not None:
+            check_dark(im, dark, strips)
     if len(imgs) == 1:
         return imgs[0]
     from .hdr import merge_bracket
 
     exposures = getattr(capture, f"{which}_exposures")
     if exposures is None:
-        exposures = [exif_exposure(im) for im in imgs]
+        why = f"{which}_exposures is not given, so the bracket's exposures come from EXIF,"
+        exposures = [exif_exposure(im, why) for im in imgs]
     return merge_bracket(
         imgs,
         exposures,
@@ -209,14 +243,17 @@ def _read_frames(rig: Rig, capture: Capture, which: str, dark: Image | None) -> 
 
 def linear_photo(rig: Rig, capture: Capture, which: str) -> tuple[np.ndarray, Image]:
     """The ``"sample"`` or ``"white"`` photograph of a capture as dark-subtracted float32
-    values, NaN where clipped (brackets merged), and the :class:`Image` it came from."""
-    dark_path = capture.dark if which == "sample" else (capture.white_dark or capture.dark)
-    dark = read_image(dark_path) if dark_path else None
-    img = _read_frames(rig, capture, which, dark)
-    if img.meta.get("format") == "hdr-merge":
-        dark = None
-    _same_size(img, dark)
-    return _linear(img, dark, rig.clip_margin), img
+    values, NaN where clipped (brackets merged), and the :class:`Image` it came from; checked
+    as :func:`measure_capture` checks them, errors labelled with the capture."""
+    with _labelled(capture):
+        dark_path = capture.dark if which == "sample" else (capture.white_dark or capture.dark)
+        dark = read_image(dark_path) if dark_path else None
+        img = _read_frames(rig, capture, which, dark)
+        if img.meta.get("format") == "hdr-merge":
+            dark = None
+        same_size(img, dark)
+        same_depth(img, img, dark, None)
+        return _linear(img, dark, rig.clip_margin), img
 
 
 def _linear(img: Image, dark: Image | None, margin: float) -> np.ndarray:
@@ -527,29 +564,6 @@ def _lamp_correction(
 
 
 # ---------------------------------------------------------------------- checks
-def _same_size(*imgs: Image | None) -> None:
-    first = imgs[0]
-    assert first is not None
-    for im in imgs[1:]:
-        if im is not None and im.shape != first.shape:
-            raise ImageError(
-                f"{im.path}: image is {im.shape[1]}x{im.shape[0]} pixels but "
-                f"{first.path} is {first.shape[1]}x{first.shape[0]}"
-            )
-
-
-def _same_depth(sample: Image, white: Image, dark: Image | None, white_dark: Image | None) -> None:
-    """Refuse images of one capture with different full scales (8 vs 16 bit, int vs float):
-    Eq. 7 divides their counts, so a mix would be off by 257x or 65535x."""
-    pairs = [(sample, white), (sample, dark), (white, white_dark)]
-    for a, b in pairs:
-        if b is not None and bit_depth(a) != bit_depth(b):
-            raise ImageError(
-                f"{b.path}: image depth {bit_depth(b)} differs from {a.path} ({bit_depth(a)}); "
-                "give every photograph of a capture at the same bit depth"
-            )
-
-
 def _rows(
     rows: tuple[int, int] | None, h: int, capture: Capture, key: str, path: Path
 ) -> tuple[int, int]:

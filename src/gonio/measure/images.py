@@ -6,12 +6,14 @@ three channels, ``meta["file_channels"]`` keeps the file's count, which ``gonio 
 checks) and ``saturation``, the value at which the sensor or file clips. A file that cannot
 be decoded is one :class:`ImageError` line naming it (and never a decoder's own advice).
 
-* TIFF (``.tif``, ``.tiff``): :mod:`tifffile`; EXIF exposure tags are read for
+* TIFF (``.tif``, ``.tiff``): :mod:`tifffile`, interleaved or planar (one plane per
+  channel), turned as its ``Orientation`` tag says; EXIF exposure tags are read for
   ``exposure_ratio = "exif"``.
 * PNG: :mod:`imagecodecs` (Pillow, behind imageio, silently reduces 16-bit RGB PNG to 8 bit).
 * Camera RAW (``.nef``, ``.cr2``, ``.arw``, ``.dng``, ...): :mod:`rawpy` with the linear
   options of :func:`raw_options`: no gamma, no white balance, no automatic brightening, the
-  camera's own colour space, 16 bit.
+  camera's own colour space, 16 bit, turned by the file's orientation; the EXIF exposure
+  of TIFF-based RAW files via :mod:`tifffile`.
 * OpenEXR (``.exr``): the ``OpenEXR`` package; float data has no natural clipping level, so
   the rig's ``[camera] saturation`` is used when given (else nothing is treated as clipped).
 * Anything else imageio can read (8-bit PNG is not linear: avoid it).
@@ -19,7 +21,8 @@ be decoded is one :class:`ImageError` line naming it (and never a decoder's own 
 The format is taken from the file's first bytes, not its name (a 16-bit TIFF called
 ``photo`` or ``photo.png`` is read as a TIFF); only camera RAW files, which are TIFF
 containers, are recognised by their suffix. JPEG photographs are refused: they are lossy and
-gamma-encoded, so their values are not proportional to radiance.
+gamma-encoded, so their values are not proportional to radiance. So are TIFF and PNG files
+that declare a gamma-encoded tone curve (:mod:`.transfer`), unless ``linear=False``.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import GonioError
+from .transfer import declared_gamma
 
 __all__ = [
     "RAW_SUFFIXES",
@@ -75,7 +79,8 @@ class Image:
 
 
 def raw_options() -> dict[str, Any]:
-    """rawpy ``postprocess`` keywords for linear camera values (no gamma, WB, brightening)."""
+    """rawpy ``postprocess`` keywords for linear camera values (no gamma, WB, brightening);
+    the file's own orientation is applied, as for a TIFF's ``Orientation`` tag."""
     import rawpy
 
     return {
@@ -86,7 +91,6 @@ def raw_options() -> dict[str, Any]:
         "user_wb": [1.0, 1.0, 1.0, 1.0],
         "output_color": rawpy.ColorSpace.raw,
         "output_bps": 16,
-        "user_flip": 0,
         "bright": 1.0,
         "adjust_maximum_thr": 0.0,
         "highlight_mode": rawpy.HighlightMode.Clip,
@@ -94,8 +98,10 @@ def raw_options() -> dict[str, Any]:
     }
 
 
-def read_image(path: str | Path, saturation: float | None = None) -> Image:
-    """Read one photograph as linear values; ``saturation`` overrides the clipping level."""
+def read_image(path: str | Path, saturation: float | None = None, *, linear: bool = True) -> Image:
+    """Read one photograph as linear values; ``saturation`` overrides the clipping level.
+    With ``linear`` (the default) a file that declares a gamma-encoded tone curve (an ICC
+    profile, PNG sRGB/gAMA: :mod:`.transfer`) is refused; a checkerboard needs no linearity."""
     path = Path(path)
     if not path.is_file():
         raise ImageError(f"{path}: no such image file")
@@ -114,6 +120,12 @@ def read_image(path: str | Path, saturation: float | None = None) -> Image:
         raise
     except Exception as exc:  # corrupt or unsupported file: one line, no decoder's advice
         raise ImageError(f"{path}: {_unreadable(path, kind, exc)}") from None
+    curve = img.meta.get("tone_curve")
+    if linear and curve:
+        raise ImageError(
+            f"{path}: the file declares {curve}: its values are gamma-encoded, not linear "
+            "camera values; export it linear (gamma 1.0, no tone curve) or give the RAW file"
+        )
     img.meta["file_channels"] = 1 if img.data.ndim == 2 else int(img.data.shape[2])
     img.data = _as_rgb(img.data, path)
     img.meta["depth"] = bit_depth(img)
@@ -212,6 +224,9 @@ def _read_tiff(path: Path) -> Image:
         page = tf.pages[0]
         data = page.asarray()
         tags = {t.name: t.value for t in page.tags.values()}
+        if page.axes.startswith("S") and data.ndim == 3:  # planar (PlanarConfiguration 2)
+            data = np.moveaxis(data, 0, -1)
+    data = _oriented(data, tags.get("Orientation"))
     bits = tags.get("BitsPerSample")
     sat = _int_saturation(data)
     if isinstance(bits, tuple):
@@ -222,7 +237,28 @@ def _read_tiff(path: Path) -> Image:
         and bits < 8 * data.dtype.itemsize
     ):
         sat = float(2**bits - 1)
-    return Image(path, data, sat, exposure=_exposure_from_tags(tags), meta={"format": "tiff"})
+    meta = {"format": "tiff", "tone_curve": declared_gamma(path, "tiff", tags)}
+    return Image(path, data, sat, exposure=_exposure_from_tags(tags), meta=meta)
+
+
+def _oriented(data: np.ndarray, orientation: Any) -> np.ndarray:
+    """The stored pixels turned as the TIFF/EXIF ``Orientation`` tag says they are viewed
+    (a camera mounted upside down writes 3: rows bottom to top, columns right to left), so
+    that row 0 is the top of the scene, as the rig's geometry assumes."""
+    try:
+        o = int(orientation) if orientation is not None else 1
+    except (TypeError, ValueError):
+        return data
+    turns = {
+        2: lambda a: a[:, ::-1],
+        3: lambda a: a[::-1, ::-1],
+        4: lambda a: a[::-1],
+        5: lambda a: a.swapaxes(0, 1),
+        6: lambda a: np.rot90(a, -1),
+        7: lambda a: a.swapaxes(0, 1)[::-1, ::-1],
+        8: lambda a: np.rot90(a, 1),
+    }
+    return np.ascontiguousarray(turns[o](data)) if o in turns else data
 
 
 def _exposure_from_tags(tags: dict[str, Any]) -> float | None:
@@ -249,12 +285,11 @@ def _exposure_from_tags(tags: dict[str, Any]) -> float | None:
     return t * iso / 100.0 / (n * n)
 
 
-def exif_exposure(img: Image) -> float:
-    """The EXIF exposure of an image or an :class:`ImageError` naming the file."""
+def exif_exposure(img: Image, needed_by: str = 'exposure_ratio = "exif"') -> float:
+    """The EXIF exposure of an image or an :class:`ImageError` naming the file and what
+    asked for it (``needed_by``)."""
     if img.exposure is None or not math.isfinite(img.exposure):
-        raise ImageError(
-            f'{img.path}: exposure_ratio = "exif" but the file has no EXIF ExposureTime'
-        )
+        raise ImageError(f"{img.path}: {needed_by} but the file has no EXIF ExposureTime")
     return img.exposure
 
 
@@ -262,7 +297,8 @@ def _read_png(path: Path) -> Image:
     import imagecodecs
 
     data = imagecodecs.png_decode(path.read_bytes())
-    return Image(path, data, _int_saturation(data), meta={"format": "png"})
+    meta = {"format": "png", "tone_curve": declared_gamma(path, "png")}
+    return Image(path, data, _int_saturation(data), meta=meta)
 
 
 def _read_raw(path: Path) -> Image:
@@ -277,7 +313,19 @@ def _read_raw(path: Path) -> Image:
         raise ImageError(f"{path}: not a camera RAW file rawpy can read ({exc})") from None
     # LibRaw subtracts the file's black level and scales its white level to 65535
     meta = {"format": "raw", "options": "linear", "black_level": black, "white_level": white}
-    return Image(path, data, 65535.0, meta=meta)
+    return Image(path, data, 65535.0, exposure=_raw_exposure(path), meta=meta)
+
+
+def _raw_exposure(path: Path) -> float | None:
+    """EXIF exposure of a TIFF-based RAW file (DNG, NEF, CR2, ARW, ...), read with tifffile;
+    None for the others (CR3, RAF) or when the tags are absent."""
+    import tifffile
+
+    try:
+        with tifffile.TiffFile(path) as tf:
+            return _exposure_from_tags({t.name: t.value for t in tf.pages[0].tags.values()})
+    except Exception:  # not a TIFF container: no EXIF exposure from here
+        return None
 
 
 def _read_exr(path: Path) -> Image:
@@ -338,10 +386,12 @@ def write_dng16(
     black_level: float = 0.0,
     white_level: float = 65535.0,
     exposure_time: float | None = None,
+    orientation: int = 1,
 ) -> None:
     """Write counts ``data`` (H, W, 3) as a minimal RGGB Bayer DNG 1.4 that LibRaw reads:
     each pixel keeps the channel of its filter; ``BlackLevel`` and ``WhiteLevel`` tags as
-    given (``data`` already holds the black level), identity ``ColorMatrix1``."""
+    given (``data`` already holds the black level), identity ``ColorMatrix1``; ``orientation``
+    the EXIF Orientation tag of the stored pixels (1: as they are)."""
     import tifffile
 
     from ..atomic import atomic_write
@@ -366,6 +416,8 @@ def write_dng16(
     ]
     if exposure_time is not None:
         tags.append((33434, "2I", 1, _rational(exposure_time), True))
+    if orientation != 1:
+        tags.append((274, "H", 1, (orientation,), True))  # as stored: the viewer turns it
     buf = io.BytesIO()
     tifffile.imwrite(buf, cfa, photometric=32803, extratags=tags, subfiletype=0)
     with atomic_write(path, "wb") as fh:

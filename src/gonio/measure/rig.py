@@ -100,7 +100,7 @@ class Capture:
     white_dark: Path | None = None
     sample_rows: tuple[int, int] | None = None
     white_rows: tuple[int, int] | None = None
-    exposure_ratio: float | str = 1.0  # sample exposure / white exposure, or "exif"
+    exposure_ratio: float | str | None = None  # sample / white exposure, "exif"; None: 1
     sample_frames: tuple[Path, ...] = ()  # HDR bracket (sample = the first frame)
     white_frames: tuple[Path, ...] = ()
     sample_exposures: tuple[float, ...] | None = None  # relative exposures; None: from EXIF
@@ -242,6 +242,14 @@ def rig_from_dict(data: Mapping[str, Any], path: Path, *, check_files: bool = Tr
         )
     white = r.reflectance()
     captures = r.captures(check_files)
+    for cap in captures:  # the lamp (its nearest point) must be outside the cylinder
+        gap = cap.light_distance_mm * math.cos(math.radians(cap.phi_l_deg))
+        if gap - cap.lamp_diameter_mm / 2 <= max(semi_axes or (radius,)):
+            raise RigError(
+                f"{path}: [[capture]] #{cap.index + 1} light_distance_mm = "
+                f"{cap.light_distance_mm:g} puts the lamp inside the cylinder ({gap:g} mm from "
+                f"its axis, radius {max(semi_axes or (radius,)):g} mm); lengths are in mm"
+            )
     pp = r.pair("camera", "principal_point_px")
     offset = r.pair("camera", "offset_mm") or (0.0, 0.0)
     sat = r.number("camera", "saturation", required=False, positive=True)
@@ -530,7 +538,8 @@ class _Reader:
         except (OSError, RuntimeError) as exc:  # symlink loop
             raise RigError(f"{self.path}: {where} {key} = {v!r}: {exc}") from None
         if check and not p.is_file():
-            raise RigError(f"{self.path}: {where} {key}: image file {p} does not exist")
+            why = "is a folder, not an image file" if p.is_dir() else "does not exist"
+            raise RigError(f"{self.path}: {where} {key}: image file {p} {why}")
         return p
 
     def rows(self, cap: Mapping[str, Any], key: str, where: str) -> tuple[int, int] | None:
@@ -596,7 +605,7 @@ class _Reader:
                     f"{self.path}: {where}: sample_rows {list(srows)} and white_rows "
                     f"{list(wrows)} overlap in one photograph"
                 )
-            ratio: float | str = 1.0
+            ratio: float | str | None = None  # not given: 1, unless the EXIF disagrees
             if "exposure_ratio" in cap:
                 er = cap["exposure_ratio"]
                 ratio = "exif" if er == "exif" else num("exposure_ratio", True, True)
