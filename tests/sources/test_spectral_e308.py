@@ -1,7 +1,10 @@
-"""ASTM E308 weights (Eq. SP.2): against the 1 nm sum of analytic spectra (independent of
-colour-science's weights) and against colour-science's own ``sd_to_XYZ(method="ASTM E308")``."""
+"""ASTM E308 weights (Eq. SP.2): against the published tables (E308-90 Tables 5.19 and 5.1,
+``data/``), against the 1 nm sum of analytic spectra (independent of colour-science's weights)
+and against colour-science's own ``sd_to_XYZ(method="ASTM E308")``."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import colour
 import numpy as np
@@ -94,3 +97,55 @@ def test_which_grids_e308_weights(wl: np.ndarray, step: int | None) -> None:
     assert e308_step(wl) == step
     _, info = channel_weights(wl, illuminant="D65", space="xyz")
     assert info["integration"].startswith("ASTM E308" if step else "rectangle rule")
+
+
+DATA = Path(__file__).parent / "data"  # published tables; provenance in data/PROVENANCE.md
+HALF_DIGIT = 5e-4  #: the tables print 3 decimals: a correct weight is within half a unit
+
+
+def published_table(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(nm, W (L, 3))`` of a fixture CSV (``#`` comment lines, then ``nm,X,Y,Z``)."""
+    rows = [r for r in (DATA / name).read_text().splitlines() if not r.startswith("#")]
+    assert rows[0] == "nm,X,Y,Z"
+    t = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
+    return t[:, 0], t[:, 1:]
+
+
+def table_weights(nm: np.ndarray, illuminant: str, observer: str) -> np.ndarray:
+    """gonio's weights on ``nm`` scaled like E308's tables (the Y column sums to 100)."""
+    w, info = channel_weights(nm, illuminant=illuminant, space="xyz", observer=observer)
+    assert info["integration"] == "ASTM E308 (E2022 weights at 10 nm)"
+    return w * np.asarray(info["white_xyz"]) * 100.0
+
+
+def test_e308_weights_are_the_published_table_5_19_d65_10_deg() -> None:
+    """ASTM E308-90 Table 5.19 (D65, CIE 1964 10°, 10 nm, 360-780 nm): every one of the 129
+    weights within half a unit of its third decimal, once the copy's one transcription slip
+    (630 nm Y printed 2.072; the column sums to 100.030 with it, 100.000 with 2.042) is
+    corrected. D65 is interpolated linearly from colour-science's 5 nm table; the CIE 1 nm D65
+    table (ISO/CIE 10526) moves these weights by at most 2e-5, so this bound holds either way."""
+    nm, table = published_table("astm_e308_table5_19_d65_10.csv")
+    np.testing.assert_array_equal(nm, np.arange(360.0, 781.0, 10.0))
+    assert table[:, 1].sum() == pytest.approx(100.030, abs=1e-9)
+    table[nm == 630.0, 1] = 2.042
+    assert table[:, 1].sum() == pytest.approx(100.000, abs=1e-9)
+    got = table_weights(nm, "D65", "10")
+    np.testing.assert_allclose(got, table, rtol=0, atol=HALF_DIGIT)
+    # the white (1 nm sum) is 94.8109, 100, 107.3048: Z 0.0008 (7 ppm) over E308's printed
+    # 107.304, which neither the illuminant's interpolation (2e-5) nor 830 nm ends (1e-4) explain
+    np.testing.assert_allclose(got.sum(axis=0), [94.811, 100.0, 107.304], rtol=0, atol=1e-3)
+
+
+def test_e308_weights_are_the_published_table_5_1_a_2_deg_but_two_entries() -> None:
+    """ASTM E308-90 Table 5.1 (A, CIE 1931 2°, 10 nm): 127 of the 129 weights within half a
+    unit of the third decimal; X at 650 nm (printed 4.343) and at 780 nm (0.001) are off by
+    the amounts pinned here, which neither A's formula vs table, nor folding 785-830 nm into
+    780 nm (it gives 0.0018 there), explains (data/PROVENANCE.md, errata)."""
+    nm, table = published_table("astm_e308_table5_1_a_2.csv")
+    got = table_weights(nm, "A", "2")
+    off = np.abs(got - table)
+    odd = np.zeros_like(off, dtype=bool)
+    odd[nm == 650.0, 0] = odd[nm == 780.0, 0] = True
+    assert np.all(off[~odd] <= HALF_DIGIT)
+    np.testing.assert_allclose((got - table)[odd], [0.0022, -0.0006], atol=1e-4)
+    np.testing.assert_allclose(got.sum(axis=0), [109.850, 100.0, 35.585], rtol=0, atol=HALF_DIGIT)

@@ -19,7 +19,8 @@ feet, and gonio warns about that (:func:`gonio.sources.spectral_rgb.channel_weig
 colour-science computes the E2022 weights (``tristimulus_weighting_factors_ASTME2022``,
 ``adjust_tristimulus_weighting_factors_ASTME308``); gonio gives them the illuminant at 1 nm
 interpolated linearly from its table and the curves on the same range.
-``tests/sources/test_spectral_e308.py`` checks them against the 1 nm sum of analytic spectra
+``tests/sources/test_spectral_e308.py`` checks them against the published E308-90 Tables 5.19
+(D65, 10 deg) and 5.1 (A, 2 deg) at 10 nm, against the 1 nm sum of analytic spectra
 (independent of colour-science's weights) and against colour's ``sd_to_XYZ(method="ASTM
 E308")``.
 """
