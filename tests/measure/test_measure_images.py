@@ -44,6 +44,31 @@ def test_planar_tiff_is_read_as_rgb(tmp_path: Path, counts: np.ndarray) -> None:
     assert img.meta["file_channels"] == 3
 
 
+def test_a_tiff_stack_says_only_its_first_photograph_is_read(
+    tmp_path: Path, counts: np.ndarray, caplog: pytest.LogCaptureFixture
+) -> None:
+    """A bracket saved as one multi-page TIFF was read as its first page, without a word; a
+    smaller second page (a preview) is no second photograph."""
+    import logging
+
+    import tifffile
+
+    p, q = tmp_path / "stack.tiff", tmp_path / "preview.tiff"
+    with tifffile.TiffWriter(p) as tw:
+        for k in range(3):
+            tw.write(counts * (k + 1), photometric="rgb")
+    with tifffile.TiffWriter(q) as tw:
+        tw.write(counts, photometric="rgb")
+        tw.write(counts[:3, :4], photometric="rgb")
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        img = read_image(p)
+        assert np.array_equal(img.data, counts)
+        assert "stack.tiff: holds 2 more image(s) of the first one's size" in caplog.text
+        caplog.clear()
+        read_image(q)
+    assert "holds" not in caplog.text
+
+
 def test_png16_keeps_16_bits(tmp_path: Path, counts: np.ndarray) -> None:
     p = tmp_path / "a.png"
     write_png16(p, counts)

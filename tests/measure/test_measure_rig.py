@@ -186,3 +186,16 @@ def test_a_folder_given_as_a_photograph_is_called_a_folder(tmp_path: Path, write
     (tmp_path / "s.tiff").mkdir()
     with pytest.raises(RigError, match=r"sample: image file .*s\.tiff is a folder, not an image"):
         load_rig(write_rig(capture_text(0.0, 0.0, sample="s.tiff", white="w.tiff")))
+
+
+def test_a_photograph_under_the_home_folder_is_found(
+    tmp_path: Path, write_rig, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``sample = "~/s.tiff"`` was read as a folder named ``~`` beside the rig file."""
+    home = tmp_path / "home"
+    home.mkdir()
+    monkeypatch.setenv("HOME", str(home))
+    _touch(home, "s.tiff")
+    _touch(tmp_path, "w.tiff")
+    rig = load_rig(write_rig(capture_text(0.0, 0.0, sample="~/s.tiff", white="w.tiff")))
+    assert rig.captures[0].sample == (home / "s.tiff").resolve()

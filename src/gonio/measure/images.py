@@ -41,6 +41,8 @@ import numpy as np
 from ..errors import GonioError
 from .transfer import declared_gamma
 
+_log = logging.getLogger("gonio")
+
 __all__ = [
     "RAW_SUFFIXES",
     "Image",
@@ -226,6 +228,7 @@ def _read_tiff(path: Path) -> Image:
         tags = {t.name: t.value for t in page.tags.values()}
         if page.axes.startswith("S") and data.ndim == 3:  # planar (PlanarConfiguration 2)
             data = np.moveaxis(data, 0, -1)
+        _warn_if_stack(path, tf.pages, page.shape)
     data = _oriented(data, tags.get("Orientation"))
     bits = tags.get("BitsPerSample")
     sat = _int_saturation(data)
@@ -239,6 +242,21 @@ def _read_tiff(path: Path) -> Image:
         sat = float(2**bits - 1)
     meta = {"format": "tiff", "tone_curve": declared_gamma(path, "tiff", tags)}
     return Image(path, data, sat, exposure=_exposure_from_tags(tags), meta=meta)
+
+
+def _warn_if_stack(path: Path, pages: Any, shape: tuple[int, ...]) -> None:
+    """Warn when a TIFF holds more photographs of its first page's size (a bracket or a
+    series saved as one file): only the first is read (a smaller page, a preview, is not
+    counted; at most the first 16 pages are looked at)."""
+    same = sum(1 for k in range(1, min(len(pages), 16)) if pages[k].shape == shape)
+    if same:
+        _log.warning(
+            "%s: holds %d more image(s) of the first one's size; only the first is read (save "
+            "each photograph as its own file; a bracket's frames go in sample_frames / "
+            "white_frames)",
+            path,
+            same,
+        )
 
 
 def _oriented(data: np.ndarray, orientation: Any) -> np.ndarray:

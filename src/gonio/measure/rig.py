@@ -534,8 +534,8 @@ class _Reader:
         if not isinstance(v, str) or not v:
             raise RigError(f"{self.path}: {where} {key} = {v!r} must be a file name")
         try:
-            p = (self.base / v).resolve()
-        except (OSError, RuntimeError) as exc:  # symlink loop
+            p = (self.base / Path(v).expanduser()).resolve()  # ~/photos as a shell reads it
+        except (OSError, RuntimeError) as exc:  # symlink loop, ~user unknown
             raise RigError(f"{self.path}: {where} {key} = {v!r}: {exc}") from None
         if check and not p.is_file():
             why = "is a folder, not an image file" if p.is_dir() else "does not exist"
