@@ -249,3 +249,21 @@ def test_a_sample_photograph_of_another_capture_warns(tmp_path: Path, write_rig,
     (msg,) = [r.getMessage() for r in caplog.records]
     assert msg.startswith("capture 2 (theta_l -30) and capture 1 (theta_l -20) disagree")
     assert "is 0.793x the first's (median over 35 bins of 2 deg; 14% of the bins off" in msg
+
+
+@pytest.mark.parametrize(("rho", "warns"), [(0.0005, True), (0.01, False)])
+def test_a_sample_strip_off_the_sample_warns(
+    tmp_path: Path, write_rig, caplog, rho: float, warns: bool
+) -> None:
+    """Sample rows on the background or the gap between the bands measured fr ~ 0 with
+    exit 0 and no word; a black ink (1 %) is still a sample and does not warn."""
+    for name, r in (("s", rho), ("w", RHO_W)):
+        photo = lambert_image(_rig(), -20.0, 0.0, W, H, [(0, H, r)])
+        tifffile.imwrite(tmp_path / f"{name}.tiff", _image(photo).data, photometric="rgb")
+    rig = load_rig(write_rig(capture_text(-20.0, 0.0, sample="s.tiff", white="w.tiff")))
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        measure_rig(rig)
+    found = [r.getMessage() for r in caplog.records if "darker than any print" in r.getMessage()]
+    assert bool(found) == warns, caplog.text
+    if warns:
+        assert found[0].startswith("capture 1 (theta_l -20): the sample strip measures beta")

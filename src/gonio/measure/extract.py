@@ -55,6 +55,7 @@ from .photo_checks import (
     clip_level,
     same_depth,
     same_size,
+    warn_black_samples,
     warn_clipped,
     warn_disagreeing_captures,
     white_clip_text,
@@ -105,7 +106,9 @@ def measure_rig(rig: Rig, *, check: bool = True) -> MeasureResult:
     """Measure every capture of a rig; ``check`` fails when the cylinder is not where the
     rig says (see :func:`gonio.measure.cylinder.fit_cylinder`)."""
     results = [measure_capture(rig, cap, check=check) for cap in rig.captures]
-    warn_disagreeing_captures([(r.capture, r.table.valid_only()) for r in results])
+    valid = [(r.capture, r.table.valid_only()) for r in results]
+    warn_black_samples(valid)
+    warn_disagreeing_captures(valid)
     table = SampleTable.concat([r.table for r in results])
     table.meta = _table_meta(rig, results)
     return MeasureResult(table=table, captures=results)

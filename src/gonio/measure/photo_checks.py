@@ -15,6 +15,8 @@
   :data:`DARK_ABOVE_LIMIT` of the strips' pixels more than :data:`DARK_SIGMAS` times the dark
   frame's own noise below it means a dark frame of another exposure, ISO or scene (a dark 8x
   too bright biased fr by up to 25 % in the dim columns, with no warning).
+* A sample strip whose median ``beta = pi fr`` is below :data:`BLACK_BETA` in every channel
+  (darker than any print) warns: its rows are on the background, not on the sample.
 * Across captures (a warning): at the same half-angle theta_h, neighbouring captures (in
   theta_l) must agree on fr_G within a factor :data:`AGREE_FACTOR` (median over 2-degree
   theta_h bins), and no more than :data:`AGREE_OFF_BINS` of the bins may be off by more,
@@ -38,6 +40,7 @@ from .rig import Capture, Rig
 __all__ = [
     "AGREE_FACTOR",
     "AGREE_OFF_BINS",
+    "BLACK_BETA",
     "DARK_ABOVE_LIMIT",
     "DARK_SIGMAS",
     "WHITE_CLIP_LIMIT",
@@ -46,6 +49,7 @@ __all__ = [
     "clip_level",
     "same_depth",
     "same_size",
+    "warn_black_samples",
     "warn_clipped",
     "warn_disagreeing_captures",
     "white_clip_text",
@@ -58,6 +62,7 @@ AGREE_OFF_BINS = 0.1  # ... or the fraction of theta_h bins off by more than tha
 PLATEAU_PIXELS = 10  # pixels at 2^k - 1 that make a hidden clip level
 DARK_SIGMAS = 5.0  # a pixel this many dark-frame noise sigmas below its dark frame ...
 DARK_ABOVE_LIMIT = 0.05  # ... in more than this fraction of the strips' pixels: refused
+BLACK_BETA = 0.002  # a sample strip's median radiance factor below this: not on the sample
 
 
 def check_photo(
@@ -218,6 +223,25 @@ def same_depth(sample: Image, white: Image, dark: Image | None, white_dark: Imag
             raise ImageError(
                 f"{b.path}: image depth {bit_depth(b)} differs from {a.path} ({bit_depth(a)}); "
                 "give every photograph of a capture at the same bit depth"
+            )
+
+
+def warn_black_samples(tables: list[tuple[Capture, Any]]) -> None:
+    """Warn for each capture (``(capture, SampleTable)``) whose sample strip measures a median
+    radiance factor ``beta = pi fr`` below :data:`BLACK_BETA` in every channel: darker than
+    any print (a black ink reflects about 1 %), i.e. the strip's rows on the background or
+    the gap between the bands rather than on the sample."""
+    for cap, t in tables:
+        if len(t) == 0:
+            continue
+        beta = np.pi * np.median(t.rgb, axis=0)
+        if float(np.max(beta)) < BLACK_BETA:
+            log.warning(
+                "%s: the sample strip measures beta %.2g %% (median, largest channel), darker "
+                "than any print: are sample_rows on the sample, not on the background or the "
+                "gap between the bands?",
+                cap.label(),
+                100 * float(np.max(beta)),
             )
 
 
