@@ -266,3 +266,26 @@ def test_a_gamma_encoded_tiff_or_png_is_refused(tmp_path: Path, counts: np.ndarr
                 read_image(q)
         else:
             assert np.array_equal(read_image(q).data, counts)
+
+
+def test_8_bit_photographs_warn_once_that_they_are_read_as_linear(
+    tmp_path: Path, counts: np.ndarray, caplog: pytest.LogCaptureFixture
+) -> None:
+    """An 8-bit PNG or TIFF without a tone curve (most software writes them sRGB-encoded
+    without saying so) was read as linear without a word; one warning per command."""
+    import tifffile
+
+    from gonio.backend import _WARNED
+
+    _WARNED.discard("8-bit photograph")
+    eight = (counts % 256).astype(np.uint8)
+    for name in ("a.tiff", "b.tiff"):
+        tifffile.imwrite(tmp_path / name, eight, photometric="rgb")
+    write_png16(tmp_path / "c.png", counts)
+    with caplog.at_level(logging.WARNING, logger="gonio"):
+        read_image(tmp_path / "c.png")
+        assert not caplog.records  # 16 bit: no warning
+        read_image(tmp_path / "a.tiff")
+        read_image(tmp_path / "b.tiff")
+    (msg,) = [r.getMessage() for r in caplog.records]
+    assert "a.tiff: an 8-bit photograph (and any others), read as linear" in msg

@@ -128,6 +128,15 @@ def read_image(path: str | Path, saturation: float | None = None, *, linear: boo
             f"{path}: the file declares {curve}: its values are gamma-encoded, not linear "
             "camera values; export it linear (gamma 1.0, no tone curve) or give the RAW file"
         )
+    if linear and img.data.dtype == np.uint8:
+        from ..backend import warn_once
+
+        warn_once(  # once per command: a rig's photographs are usually all of one kind
+            "8-bit photograph",
+            f"{path}: an 8-bit photograph (and any others), read as linear: 256 levels, and "
+            "most software writes 8-bit files gamma-encoded (sRGB) without saying so; give "
+            "16-bit linear TIFF or PNG files, or the camera's RAW files",
+        )
     img.meta["file_channels"] = 1 if img.data.ndim == 2 else int(img.data.shape[2])
     img.data = _as_rgb(img.data, path)
     img.meta["depth"] = bit_depth(img)
