@@ -66,7 +66,8 @@ def test_simulate_then_measure_round_trip(tmp_path: Path, write_rig) -> None:
     assert len(t) > 100 and np.all(t.theta_l == -30.0)
     assert t.meta["captures"][0]["cylinder"]["radius_error"] == pytest.approx(0, abs=0.01)
     pngs = sorted(p.name for p in plots.glob("*.png"))
-    assert pngs == ["curves_capture_0_theta_l_-30.png", "pixels_capture_0.png"]
+    # numbered as messages number the capture ("capture 1 (theta_l -30)"), not 0-based
+    assert pngs == ["curves_capture_1_theta_l_-30.png", "pixels_capture_1.png"]
     assert all((plots / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
     r = _run("measure", out / "rig.toml", "-o", tmp_path / "t.npz", "--json")
     assert r.exit_code == 0

@@ -26,9 +26,10 @@ def write_plots(result: MeasureResult, out_dir: str | Path) -> list[Path]:
 
     ``curves_theta_l_<t>.png``: fr_G against theta_r, signed once per capture as ``gonio plot``
     signs it (:func:`gonio.directions.capture_theta_r`; the "measured" curves of the paper's
-    Figs. 6 and 10) with theta_i on a second panel; ``pixels_capture_<i>.png``: the
+    Figs. 6 and 10) with theta_i on a second panel; ``pixels_capture_<n>.png``: the
     photograph (G channel, scaled) with the sample pixels used in blue, the white pixels in
-    green and clipped pixels in red. Written atomically; returns the paths.
+    green and clipped pixels in red. ``<n>`` is the capture's number in messages (1-based, the
+    rig file's order). Written atomically; returns the paths.
     """
     import matplotlib
 
@@ -73,11 +74,11 @@ def plot_files(rig: Rig, out_dir: str | Path) -> list[Path]:
 
 
 def _curves_name(out: Path, cap: Capture) -> Path:
-    return out / f"curves_capture_{cap.index}_theta_l_{cap.theta_l_deg:g}.png"
+    return out / f"curves_capture_{cap.index + 1}_theta_l_{cap.theta_l_deg:g}.png"
 
 
 def _pixels_name(out: Path, cap: Capture) -> Path:
-    return out / f"pixels_capture_{cap.index}.png"
+    return out / f"pixels_capture_{cap.index + 1}.png"
 
 
 def _save(fig: Any, path: Path, atomic_write: Any) -> None:
