@@ -151,8 +151,10 @@ def test_plan_output_says_what_to_photograph_and_measure_names_the_capture(
     text = out.read_text()
     assert (
         "# proposed by gonio plan for 45as-15: to be photographed at theta_l_deg = -99.96 into "
-        "capture_4.tiff (not taken yet)\n[[capture]]\ntheta_l_deg = -99.96\n"
-    ) in text
+        "capture_4.tiff (not taken yet)\n# its rows, exposures and dark frames are capture "
+        "1's: check them at this lamp angle (a brighter highlight may need shorter exposures)"
+        "\n[[capture]]\ntheta_l_deg = -99.96\n"
+    ) in text  # what it copied is said, not left for the user to find
     assert text.count("# proposed by gonio plan") == 5
     more = load_rig(out, check_files=False)
     assert [c.sample.name for c in more.captures] == [f"capture_{i}.tiff" for i in range(9)]

@@ -341,6 +341,8 @@ def proposals_toml(rig: Rig, plan: RigPlan, relative_to: Path) -> str:
             note = (
                 f"# proposed by gonio plan for {names}: to be photographed at theta_l_deg = "
                 f"{c.theta_l_deg:g} into {files} (not taken yet)\n"
+                "# its rows, exposures and dark frames are capture 1's: check them at this "
+                "lamp angle (a brighter highlight may need shorter exposures)\n"
             )
         out += "\n" + note + "[[capture]]\n" + block
     return out
