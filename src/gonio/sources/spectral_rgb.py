@@ -265,19 +265,19 @@ def channel_weights(
     info: dict[str, Any] = {"channels": SPACES[space], "illuminant": ill_name}
     if space == "camera":
         cam = load_camera(camera)
-        cover = (float(cam.wavelengths[0]), float(cam.wavelengths[-1]))
-        raw, info["integration"] = _weights(wl, cam.at, cover, illuminant)
-        if "E2022" not in info["integration"]:
-            _warn_if_undersampled(illuminant, ill_name, wl, e, obs)
+        curves, nm = cam.at, cam.wavelengths
+    elif space == "srgb" and obs != CMFS_NAME:
+        raise GonioError(f"space srgb is defined on the CIE 1931 2 deg observer, not {obs}")
+    else:
+        curves, nm = (lambda x: _cmfs(x, obs)), colour.MSDS_CMFS[obs].wavelengths
+    cover = (float(nm[0]), float(nm[-1]))
+    raw, info["integration"] = _weights(wl, curves, cover, illuminant)
+    if "E2022" not in info["integration"]:  # the products at the data's wavelengths only
+        _warn_if_undersampled(illuminant, ill_name, wl, e, obs)
+    if space == "camera":
         info.update(camera=cam.name, camera_labels=list(cam.labels))
         return _normalised(raw, f"camera {cam.name}"), info
-    if space == "srgb" and obs != CMFS_NAME:
-        raise GonioError(f"space srgb is defined on the CIE 1931 2 deg observer, not {obs}")
-    cmfs_nm = colour.MSDS_CMFS[obs].wavelengths
-    cover = (float(cmfs_nm[0]), float(cmfs_nm[-1]))
-    xyz_raw, info["integration"] = _weights(wl, lambda nm: _cmfs(nm, obs), cover, illuminant)
-    if "E2022" not in info["integration"]:
-        _warn_if_undersampled(illuminant, ill_name, wl, e, obs)
+    xyz_raw = raw
     white = xyz_raw.sum(axis=0)
     white = white / white[1]
     info["camera"] = None
