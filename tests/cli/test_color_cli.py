@@ -238,7 +238,10 @@ def _instrument(tmp_path: Path, text: str) -> Path:
     [
         ("sample,45as15_L,45as15_a\ns1,50,1\n", "missing column(s) 45as15_b"),
         ("sample,45as15_L,45as15_a,45as15_b\ns1,50,x,2\n", "column 45as15_a: 'x' is not"),
-        ("sample,45as15_400,45as15_410,45as25_400\ns1,0.1,0.2,0.3\n", "different wavelengths"),
+        (
+            "sample,45as15_400,45as15_410,45as25_400\ns1,0.1,0.2,0.3\n",
+            "geometry 45as25 lacks the wavelength column(s) 45as25_410",
+        ),
         ("sample,45as15_L,45as15_a,45as15_b\ns1,50,1\n", "line 2: 3 fields, the header has 4"),
     ],
 )

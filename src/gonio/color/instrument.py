@@ -71,6 +71,10 @@ class InstrumentFile:
     spectra: Array | None = None
     header: dict[str, str] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        if self.spectra is not None and self.wavelengths is not None:
+            _check_fraction(self)
+
     @property
     def spectral(self) -> bool:
         return self.spectra is not None
@@ -283,11 +287,40 @@ def read_instrument_csv(path: str | os.PathLike[str]) -> InstrumentFile:
             )
             raise GonioError(f"{path}: geometry {g}: {what}")
     if len(kinds) != 1:
-        raise GonioError(f"{path}: geometry {first} and others have different wavelengths")
+        raise GonioError(f"{path}: {_wavelength_mismatch(groups)}")
     wl_keys = sorted(groups[first], key=float)
     wl = np.array([float(k) for k in wl_keys])
     spectra = np.stack([values[:, [groups[g][k] for k in wl_keys]] for g in groups], axis=1)
     return InstrumentFile(wavelengths=wl, spectra=spectra * scale, **common)
+
+
+#: a reflectance factor above this (L* ~ 250) is a percentage read as a fraction: the bright
+#: near-specular geometries of metallic and pearlescent paints reach ~5 (L* ~ 170)
+MAX_REFLECTANCE_FACTOR = 10.0
+
+
+def _check_fraction(f: InstrumentFile) -> None:
+    """Refuse spectra whose largest value (> :data:`MAX_REFLECTANCE_FACTOR`) is a percentage."""
+    r = np.asarray(f.spectra, dtype=np.float64)
+    s, g, w = np.unravel_index(int(np.argmax(r)), r.shape)
+    if r[s, g, w] > MAX_REFLECTANCE_FACTOR:
+        raise GonioError(
+            f"{f.path}: sample {f.samples[s]!r}, geometry {f.geometries[g].name}, "
+            f"{float(np.asarray(f.wavelengths)[w]):g} nm: reflectance factor {r[s, g, w]:g} > "
+            f"{MAX_REFLECTANCE_FACTOR:g} is a percentage, not a 0-1 fraction "
+            "(CSV: add a '# units: percent' line)"
+        )
+
+
+def _wavelength_mismatch(groups: dict[str, dict[str, int]]) -> str:
+    """Which geometry lacks which wavelength columns (nm) the other geometries have."""
+    every = set().union(*(set(q) for q in groups.values()))
+    for g, q in groups.items():
+        if lacking := sorted(every - set(q), key=float):
+            cols = ", ".join(f"{g}_{w}" for w in lacking[:5])
+            more = f" and {len(lacking) - 5} more" if len(lacking) > 5 else ""
+            return f"geometry {g} lacks the wavelength column(s) {cols}{more} the others have"
+    return "the geometries have different wavelengths"  # unreachable: some group lacks one
 
 
 def _column_groups(path: Path, cols: list[str]) -> dict[str, dict[str, int]]:

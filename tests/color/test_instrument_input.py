@@ -1,0 +1,84 @@
+"""Hostile spectral instrument exports: the error names the fault and where, exit 2, no output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from gonio.cli.main import app
+from gonio.color.cxf import read_cxf
+from gonio.color.instrument import read_instrument_csv
+from gonio.errors import GonioError
+
+runner = CliRunner()
+GEOS = ("45as15", "45as45", "45as110")
+WL = np.arange(400, 701, 10)
+
+
+def _spectral_csv(path: Path, scale: float = 1.0, drop: str = "", header: str = "") -> Path:
+    """One sample, three geometries, 400-700 nm at 10 nm; ``drop``: a column left out."""
+    cols, vals = [], []
+    for k, g in enumerate(GEOS):
+        for w in WL:
+            if f"{g}_{w}" != drop:
+                cols.append(f"{g}_{w}")
+                vals.append(scale * (0.3 + 0.2 * np.sin(w / 40.0 + k)))
+    path.write_text(
+        header + "sample," + ",".join(cols) + "\ns1," + ",".join(f"{v:.5f}" for v in vals) + "\n"
+    )
+    return path
+
+
+def _fails(tmp_path: Path, src: Path, message: str) -> None:
+    out = tmp_path / "out.csv"
+    res = runner.invoke(app, ["color", str(src), "--geometry", ",".join(GEOS), "-o", str(out)])
+    assert res.exit_code == 2, res.output
+    assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert not out.exists()
+
+
+def test_missing_wavelength_column_names_the_geometry_that_lacks_it(tmp_path: Path) -> None:
+    # the first geometry is complete: the message used to blame it ("geometry 45as15 and others")
+    src = _spectral_csv(tmp_path / "m.csv", drop="45as45_550")
+    _fails(tmp_path, src, "geometry 45as45 lacks the wavelength column(s) 45as45_550")
+
+
+def test_percent_reflectance_without_units_header_is_refused(tmp_path: Path) -> None:
+    # used to print L* ~ 380 and exit 0
+    src = _spectral_csv(tmp_path / "p.csv", scale=100.0)
+    _fails(tmp_path, src, "is a percentage, not a 0-1 fraction (CSV: add a '# units: percent'")
+
+
+def test_percent_with_units_header_equals_fraction(tmp_path: Path) -> None:
+    frac = read_instrument_csv(_spectral_csv(tmp_path / "f.csv"))
+    pct = read_instrument_csv(
+        _spectral_csv(tmp_path / "p.csv", scale=100.0, header="# units: percent\n")
+    )
+    np.testing.assert_allclose(pct.colors().lab, frac.colors().lab, atol=2e-3)  # 5 decimals
+
+
+def test_bright_metallic_near_specular_is_not_mistaken_for_percent(tmp_path: Path) -> None:
+    # a metallic's 15 deg aspecular reaches reflectance factors of a few (L* ~ 140)
+    f = read_instrument_csv(_spectral_csv(tmp_path / "b.csv", scale=6.0))
+    assert f.colors().lab[:, 0].max() > 130
+
+
+def test_percent_cxf_spectrum_is_refused(tmp_path: Path) -> None:
+    import re
+
+    shipped = Path(__file__).resolve().parents[2] / "examples" / "instrument" / "byk.cxf"
+    assert read_cxf(shipped).spectral
+
+    def percent(m: re.Match[str]) -> str:
+        return m.group(1) + " ".join(f"{100 * float(v):g}" for v in m.group(2).split()) + "<"
+
+    text = re.sub(r"(<cc:ReflectanceSpectrum[^>]*>)([^<]*)<", percent, shipped.read_text())
+    src = tmp_path / "pct.cxf"
+    src.write_text(text)
+    with pytest.raises(
+        GonioError, match=r"pct.cxf: sample 'batch-1', geometry 45as-15, 540 nm: .* is a percentage"
+    ):
+        read_cxf(src)
