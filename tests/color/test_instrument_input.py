@@ -82,3 +82,48 @@ def test_percent_cxf_spectrum_is_refused(tmp_path: Path) -> None:
         GonioError, match=r"pct.cxf: sample 'batch-1', geometry 45as-15, 540 nm: .* is a percentage"
     ):
         read_cxf(src)
+
+
+def _wide_csv(path: Path, wl: np.ndarray) -> Path:
+    cols = [f"{g}_{w}" for g in GEOS for w in wl]
+    vals = [0.3 + 0.2 * np.sin(w / 40.0 + k) for k, _ in enumerate(GEOS) for w in wl]
+    path.write_text("sample," + ",".join(cols) + "\ns1," + ",".join(f"{v:.6f}" for v in vals))
+    return path
+
+
+@pytest.mark.parametrize(("illuminant", "observer"), [("D65", "10"), ("D50", "2")])
+def test_360_830_nm_export_is_integrated_like_colour_science(
+    tmp_path: Path, illuminant: str, observer: str
+) -> None:
+    # colour's D65/D50 tables stop at 780 nm: a 360-830 nm export used to be refused
+    # ("the spectrum covers 300-780 nm but the data span 360-830 nm"); E308's tables and
+    # colour's sd_to_XYZ give the wavelengths past 780 nm no weight
+    import colour
+
+    wl = np.arange(360, 831, 10)
+    f = read_instrument_csv(_wide_csv(tmp_path / "w.csv", wl))
+    lab = f.colors(illuminant=illuminant, observer=observer).lab
+    cmfs = colour.MSDS_CMFS[
+        {"2": "CIE 1931 2 Degree Standard Observer", "10": "CIE 1964 10 Degree Standard Observer"}[
+            observer
+        ]
+    ]
+    light = colour.SDS_ILLUMINANTS[illuminant]
+    white = colour.sd_to_XYZ(
+        colour.SpectralDistribution(np.ones(wl.size), wl), cmfs, light, method="ASTM E308"
+    )
+    for g in range(len(GEOS)):
+        sd = colour.SpectralDistribution(np.asarray(f.spectra)[0, g], wl)
+        xyz = colour.sd_to_XYZ(sd, cmfs, light, method="ASTM E308") / white[1]
+        ref = colour.XYZ_to_Lab(xyz, colour.XYZ_to_xy(white))
+        assert float(colour.delta_E(lab[g], ref, method="CIE 2000")) < 1e-3
+
+
+def test_weights_past_the_illuminant_end_are_zero() -> None:
+    from gonio.sources.spectral_rgb import channel_weights
+
+    wl = np.arange(360.0, 831.0, 10.0)
+    w, info = channel_weights(wl, illuminant="D65", space="xyz", observer="10")
+    assert np.all(w[wl > 780] == 0) and "no weight beyond 780 nm" in info["integration"]
+    inside, _ = channel_weights(wl[wl <= 780], illuminant="D65", space="xyz", observer="10")
+    np.testing.assert_allclose(w[wl <= 780], inside, rtol=1e-12)

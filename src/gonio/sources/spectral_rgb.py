@@ -252,12 +252,35 @@ def channel_weights(
     ``space``: ``camera`` (``camera`` curves, default the shipped Nikon D200), ``xyz`` (CIE
     1931 2 deg or, with ``observer="10"``, CIE 1964 10 deg; white-normalised) or ``srgb``
     (linear sRGB from the 2 deg observer, Bradford-adapted to D65). Each column of ``W`` sums
-    to 1, so ``beta = 1`` gives ``fr = 1/pi`` (see module docstring).
+    to 1, so ``beta = 1`` gives ``fr = 1/pi`` (see module docstring). Data wavelengths past
+    the end of an illuminant table that reaches E308's 780 nm (colour-science's D65, D50, ...
+    stop there) get no weight, as in E308's tables and colour's ``sd_to_XYZ``.
     """
-    import colour
-
     wl = np.asarray(wavelengths, dtype=np.float64).ravel()
     _check_wavelengths("data", wl)
+    _, (lo, hi), _, _ = _illuminant_spd(illuminant)
+    keep = np.ones(wl.size, dtype=bool)
+    if hi >= E308_END_NM and wl[0] >= lo - 1e-9:  # else the error names the whole data span
+        keep = wl <= hi + 1e-9
+    if keep.all() or keep.sum() < 2:
+        return _channel_weights(wl, camera, illuminant, space, observer)
+    w, info = _channel_weights(wl[keep], camera, illuminant, space, observer)
+    info["integration"] += f" (no weight beyond {hi:g} nm, the illuminant's end)"
+    out = np.zeros((wl.size, 3))
+    out[keep] = w
+    return out, info
+
+
+def _channel_weights(
+    wl: Array,
+    camera: str | os.PathLike[str] | Sensitivities,
+    illuminant: str | os.PathLike[str],
+    space: str,
+    observer: str,
+) -> tuple[Array, dict[str, Any]]:
+    """:func:`channel_weights` on wavelengths the illuminant covers."""
+    import colour
+
     if space not in SPACES:
         raise GonioError(f"space {space!r} is not one of {', '.join(SPACES)}")
     obs = observer_name(observer)
