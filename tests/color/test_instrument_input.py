@@ -84,6 +84,20 @@ def test_percent_cxf_spectrum_is_refused(tmp_path: Path) -> None:
         read_cxf(src)
 
 
+def test_cxf_wavelength_mismatch_names_the_odd_geometry(tmp_path: Path) -> None:
+    """The first ColorSpecification on another grid blamed the next geometry read ("45as15:
+    wavelengths differ from the others"); the odd one is the one off the common grid."""
+    shipped = Path(__file__).resolve().parents[2] / "examples" / "instrument" / "byk.cxf"
+    text = shipped.read_text().replace('Increment="10"', 'Increment="5"', 1)  # 45as-15's
+    src = tmp_path / "odd.cxf"
+    src.write_text(text)
+    with pytest.raises(GonioError) as exc:
+        read_cxf(src)
+    msg = str(exc.value)
+    assert "odd.cxf: standard 45as-15: wavelengths 400-" in msg and "in 5 nm steps" in msg
+    assert "differ from the 20 other spectra's 400-700 nm in 10 nm steps" in msg
+
+
 def _wide_csv(path: Path, wl: np.ndarray) -> Path:
     cols = [f"{g}_{w}" for g in GEOS for w in wl]
     vals = [0.3 + 0.2 * np.sin(w / 40.0 + k) for k, _ in enumerate(GEOS) for w in wl]

@@ -115,7 +115,8 @@ def read_cxf(path: str | os.PathLike[str]) -> Any:
     if not objects:
         raise GonioError(f"{path}: no Object (sample) in the ObjectCollection")
     geos = list(dict.fromkeys(s["geometry"].name for s in specs.values()))
-    names, lab, spectra, wl = [], [], [], None
+    names, lab, spectra = [], [], []
+    grids: list[tuple[str, np.ndarray]] = []  # (object geometry, wavelengths) per spectrum
     for k, obj in enumerate(objects):
         name = obj.get("Name") or obj.get("Id") or f"object {k + 1}"
         names.append(name)
@@ -143,11 +144,7 @@ def read_cxf(path: str | os.PathLike[str]) -> Any:
                 raise GonioError(f"{path}: {name} {g}: {bad} NaN/inf value(s) in the spectrum")
             if start is None or s["step"] is None or r.size < 2:
                 raise GonioError(f"{path}: {name} {g}: spectrum without StartWL/Increment")
-            w = float(start) + float(s["step"]) * np.arange(r.size)
-            if wl is None:
-                wl = w
-            elif w.shape != wl.shape or not np.allclose(w, wl):
-                raise GonioError(f"{path}: {name} {g}: wavelengths differ from the others")
+            grids.append((f"{name} {g}", float(start) + float(s["step"]) * np.arange(r.size)))
             spec_g[g] = r
         have = spec_g if spec_g else lab_g
         missing = [g for g in geos if g not in have]
@@ -156,6 +153,7 @@ def read_cxf(path: str | os.PathLike[str]) -> Any:
         (spectra if spec_g else lab).append([have[g] for g in geos])
     if spectra and lab:
         raise GonioError(f"{path}: some objects are spectral, others CIELAB only")
+    wl = _common_grid(path, grids) if grids else None
     first = next(iter(specs.values()))
     views = {(v["illuminant"], v["observer"]) for v in specs.values()}
     if len(views) > 1:  # one white per file: colours under others are not comparable
@@ -174,6 +172,31 @@ def read_cxf(path: str | os.PathLike[str]) -> Any:
     if spectra:
         return InstrumentFile(wavelengths=wl, spectra=np.array(spectra, dtype=np.float64), **common)
     return InstrumentFile(lab=np.array(lab, dtype=np.float64), **common)
+
+
+def _common_grid(path: Path, grids: list[tuple[str, np.ndarray]]) -> np.ndarray:
+    """The wavelengths every spectrum shares, or one error naming a spectrum off the grid most
+    of them share (the odd one, not the one read after it)."""
+
+    def key(w: np.ndarray) -> tuple[float, ...]:
+        return tuple(np.round(w, 6))
+
+    counts: dict[tuple[float, ...], int] = {}
+    for _, w in grids:
+        counts[key(w)] = counts.get(key(w), 0) + 1
+    if len(counts) == 1:
+        return grids[0][1]
+    common = max(counts, key=lambda k: counts[k])
+    where, w = next((n, w) for n, w in grids if key(w) != common)
+    raise GonioError(
+        f"{path}: {where}: wavelengths {_span(w)} differ from the {counts[common]} other "
+        f"spectra's {_span(np.asarray(common))}"
+    )
+
+
+def _span(w: np.ndarray) -> str:
+    step = f" in {w[1] - w[0]:g} nm steps" if w.size > 1 else ""
+    return f"{w[0]:g}-{w[-1]:g} nm{step}"
 
 
 # ----------------------------------------------------------------------------- writing
