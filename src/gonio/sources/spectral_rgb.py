@@ -166,7 +166,15 @@ def fluorescent_alias(name: str) -> str:
 
 def _illuminant(spec: str | os.PathLike[str], wl: Array) -> tuple[Array, str]:
     """Illuminant SPD at ``wl`` and its name: a colour-science name (A, D65, ...) or a CSV."""
-    at, (lo, hi), name, origin = _illuminant_spd(spec)
+    return _illuminant_at(_illuminant_spd(spec), wl)
+
+
+Spd = tuple[Callable[[Array], Array], tuple[float, float], str, str]  #: :func:`_illuminant_spd`
+
+
+def _illuminant_at(spd: Spd, wl: Array) -> tuple[Array, str]:
+    """:func:`_illuminant` of an illuminant already resolved (read once per call)."""
+    at, (lo, hi), name, origin = spd
     if wl[0] < lo - 1e-9 or wl[-1] > hi + 1e-9:
         raise GonioError(
             f"{origin}: the spectrum covers {lo:g}-{hi:g} nm but the data span "
@@ -178,9 +186,7 @@ def _illuminant(spec: str | os.PathLike[str], wl: Array) -> tuple[Array, str]:
     return e, name
 
 
-def _illuminant_spd(
-    spec: str | os.PathLike[str],
-) -> tuple[Callable[[Array], Array], tuple[float, float], str, str]:
+def _illuminant_spd(spec: str | os.PathLike[str]) -> Spd:
     """``(values at nm, (lo, hi) nm covered, name, origin)`` of an illuminant: linear
     interpolation of its table; CIE A from its defining formula (Planck 2856 K) anywhere."""
     import colour
@@ -258,13 +264,14 @@ def channel_weights(
     """
     wl = np.asarray(wavelengths, dtype=np.float64).ravel()
     _check_wavelengths("data", wl)
-    _, (lo, hi), _, _ = _illuminant_spd(illuminant)
+    spd = _illuminant_spd(illuminant)  # read once (a CSV file), used by every step below
+    lo, hi = spd[1]
     keep = np.ones(wl.size, dtype=bool)
     if hi >= E308_END_NM and wl[0] >= lo - 1e-9:  # else the error names the whole data span
         keep = wl <= hi + 1e-9
     if keep.all() or keep.sum() < 2:
-        return _channel_weights(wl, camera, illuminant, space, observer)
-    w, info = _channel_weights(wl[keep], camera, illuminant, space, observer)
+        return _channel_weights(wl, camera, spd, space, observer)
+    w, info = _channel_weights(wl[keep], camera, spd, space, observer)
     info["integration"] += f" (no weight beyond {hi:g} nm, the illuminant's end)"
     out = np.zeros((wl.size, 3))
     out[keep] = w
@@ -274,17 +281,17 @@ def channel_weights(
 def _channel_weights(
     wl: Array,
     camera: str | os.PathLike[str] | Sensitivities,
-    illuminant: str | os.PathLike[str],
+    spd: Spd,
     space: str,
     observer: str,
 ) -> tuple[Array, dict[str, Any]]:
-    """:func:`channel_weights` on wavelengths the illuminant covers."""
+    """:func:`channel_weights` on wavelengths the illuminant ``spd`` covers."""
     import colour
 
     if space not in SPACES:
         raise GonioError(f"space {space!r} is not one of {', '.join(SPACES)}")
     obs = observer_name(observer)
-    e, ill_name = _illuminant(illuminant, wl)
+    e, ill_name = _illuminant_at(spd, wl)
     info: dict[str, Any] = {"channels": SPACES[space], "illuminant": ill_name}
     if space == "camera":
         cam = load_camera(camera)
@@ -294,9 +301,9 @@ def _channel_weights(
     else:
         curves, nm = (lambda x: _cmfs(x, obs)), colour.MSDS_CMFS[obs].wavelengths
     cover = (float(nm[0]), float(nm[-1]))
-    raw, info["integration"] = _weights(wl, curves, cover, illuminant)
+    raw, info["integration"] = _weights(wl, curves, cover, spd)
     if "E2022" not in info["integration"]:  # the products at the data's wavelengths only
-        _warn_if_undersampled(illuminant, ill_name, wl, e, obs)
+        _warn_if_undersampled(spd, wl, e, obs)
     if space == "camera":
         info.update(camera=cam.name, camera_labels=list(cam.labels))
         return _normalised(raw, f"camera {cam.name}"), info
@@ -324,17 +331,17 @@ def _weights(
     wl: Array,
     curves: Callable[[Array], Array],
     curves_cover: tuple[float, float],
-    illuminant: str | os.PathLike[str],
+    spd: Spd,
 ) -> tuple[Array, str]:
     """The weights ``(L, 3)`` of the data's wavelengths for three ``curves`` (an observer's
-    CMFs or a camera's sensitivities, defined on ``curves_cover`` nm) under ``illuminant``, and
+    CMFs or a camera's sensitivities, defined on ``curves_cover`` nm) under ``spd``, and
     how they were integrated: ASTM E308 on a uniform whole-nm grid (Eq. SP.2,
     :func:`gonio.sources.spectral_e308.e308_weights`; the same quadrature for every curve, so
     a camera whose curves are a mix of the CMFs stays that mix), else the rectangle rule (Eq.
     SP.1)."""
     from .spectral_e308 import e308_weights
 
-    at, (lo, hi), _, _ = _illuminant_spd(illuminant)
+    at, (lo, hi), _, _ = spd
     top = max(E308_END_NM, float(wl[-1]))  # E308's tables end at 780 nm (or the data's end)
     coverage = (max(lo, curves_cover[0]), min(hi, curves_cover[1], top))
     direct = curves(wl) * at(wl)[:, None]  # also checks that the curves cover the data
@@ -347,7 +354,7 @@ def _weights(
 UNDERSAMPLED = 0.01
 
 
-def _warn_if_undersampled(spec: Any, name: str, wl: Array, e: Array, obs: str) -> None:
+def _warn_if_undersampled(spd: Spd, wl: Array, e: Array, obs: str) -> None:
     """Warn once when the rectangle rule on the data's wavelengths misses the illuminant's
     structure: a line illuminant (FL11's lines at 435 and 545 nm) between 10 nm data points
     (FL11 at 10 nm: the white's Z 0.521 against colour-science's ASTM E308 0.656)."""
@@ -356,7 +363,7 @@ def _warn_if_undersampled(spec: Any, name: str, wl: Array, e: Array, obs: str) -
     from ..backend import warn_once
 
     fine = np.unique(np.concatenate([np.arange(np.ceil(wl[0]), np.floor(wl[-1]) + 1.0), wl]))
-    e_fine, _ = _illuminant(spec, fine)
+    e_fine, name = _illuminant_at(spd, fine)
     point = _cmfs(wl, obs).T @ (e * np.gradient(wl))
     exact = np.trapezoid(_cmfs(fine, obs) * e_fine[:, None], fine, axis=0)
     off = float(np.max(np.abs((point / point[1]) / (exact / exact[1]) - 1.0)))
