@@ -307,11 +307,12 @@ def main() -> None:
     write_result("bench_models", {**machine, "allocator": allocator, "results": rows})
 
 
-#: issue 12's fast-path targets (ch-eval/s on 2 cores): thin_film 2e8, the other new models 5e8
-GONIO_TARGETS = {"thin_film": 2e8}
-GONIO_MODELS = ("abc_rgb", "ggx_rgb", "thin_film", "abc_table", "ggx_table", "abc_table2",
-                "ggx_table2", "abc_table2f", "ggx_table2f", "abc_table2c",
-                "ggx_table2c")  # fmt: skip
+#: issue 12's fast-path targets (ch-eval/s on 2 cores): thin_film 2e8, the other new models 5e8;
+#: None: the issue sets none (the optional thickness spread, reported against thin_film)
+GONIO_TARGETS: dict[str, float | None] = {"thin_film": 2e8, "thin_film_spread": None}
+GONIO_MODELS = ("abc_rgb", "ggx_rgb", "thin_film", "thin_film_spread", "abc_table",
+                "ggx_table", "abc_table2", "ggx_table2", "abc_table2f", "ggx_table2f",
+                "abc_table2c", "ggx_table2c")  # fmt: skip
 
 
 def goniochromatic_targets(rows: list[dict], abc: dict | None) -> None:
@@ -321,11 +322,17 @@ def goniochromatic_targets(rows: list[dict], abc: dict | None) -> None:
     if not chosen:
         return
     print("\nGoniochromatic models (issue 12), fast path:")
+    film = next((r["drjit_rate"] for r in chosen if r["model"] == "thin_film"), None)
     for r in chosen:
         target = GONIO_TARGETS.get(r["model"], 5e8)
         share = f"  {r['drjit_rate'] / abc['drjit_rate']:.2f} x ABC" if abc else ""
-        verdict = "met" if r["drjit_rate"] >= target else "NOT met"
-        print(f"{r['model']:18s} {r['drjit_rate']:10.3e} (target {target:.0e}: {verdict}){share}")
+        if target is None:
+            verdict = "no target" + (f", {r['drjit_rate'] / film:.2f} x thin_film" if film else "")
+        else:
+            verdict = (
+                "target " + f"{target:.0e}: " + ("met" if r["drjit_rate"] >= target else "NOT met")
+            )
+        print(f"{r['model']:18s} {r['drjit_rate']:10.3e} ({verdict}){share}")
         if abc:
             r["fraction_of_abc"] = r["drjit_rate"] / abc["drjit_rate"]
 

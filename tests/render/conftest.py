@@ -44,6 +44,16 @@ PARAMS: dict[str, dict[str, Any]] = {
         "eta": 1.2,
         "kappa": 3.0,
     },
+    "thin_film_spread": {
+        "kd": [0.02, 0.02, 0.02],
+        "ks": [1.0, 1.0, 1.0],
+        "alpha": 0.3,
+        "d": 350.0,
+        "eta_film": 1.45,
+        "eta": 1.2,
+        "kappa": 3.0,
+        "spread": 0.15,
+    },
     "abc_table": {
         **{f"kd{k}": [0.2, 0.3 - 0.02 * k, 0.1 + 0.03 * k] for k in range(8)},
         **{f"A{k}": [3.0 - 0.3 * k, 2.0, 0.5 + 0.2 * k] for k in range(8)},

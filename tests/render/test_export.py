@@ -28,7 +28,7 @@ def _dirs(rng: np.random.Generator, n: int) -> np.ndarray:
 
 
 #: models whose formula BRDF Explorer's GLSL export does not (yet) hold
-NO_GLSL = {"thin_film", "abc_table", "ggx_table", "abc_table2", "ggx_table2"}
+NO_GLSL = {"thin_film", "thin_film_spread", "abc_table", "ggx_table", "abc_table2", "ggx_table2"}
 NO_GLSL |= {"abc_table2f", "ggx_table2f", "abc_table2c", "ggx_table2c"}
 
 

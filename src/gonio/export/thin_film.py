@@ -133,3 +133,5 @@ def from_openpbr(inputs: Mapping[str, Any]) -> ThinFilm:
 
 #: gonio's thin-film model (Eq. TF.1): its film goes to the glTF file one to one
 register_thin_film("thin_film", ThinFilmKeys(thickness="d", ior="eta_film"))
+#: with a thickness spread: the film at its mean thickness (glTF/OpenPBR hold no spread)
+register_thin_film("thin_film_spread", ThinFilmKeys(thickness="d", ior="eta_film"))

@@ -20,6 +20,7 @@ from .ggx import GGX
 from .lafortune import Lafortune
 from .per_channel import ABCPerChannel, GGXPerChannel
 from .thin_film import ThinFilmGGX
+from .thin_film_spread import ThinFilmSpreadGGX
 from .ward import Ward
 
 __all__ = ["MODELS", "get_model", "register_model"]
@@ -53,6 +54,7 @@ for _cls in (
     ABCPerChannel,
     GGXPerChannel,
     ThinFilmGGX,
+    ThinFilmSpreadGGX,
     ABCColorTable,
     GGXColorTable,
     ABCColorTable2D,

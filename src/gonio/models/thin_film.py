@@ -127,10 +127,12 @@ def channel_sensitivities() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     return lam, s_xyz @ to_rgb.T
 
 
-def _transform(L: NDArray[np.float64]) -> NDArray[np.float64]:
+def _transform(L: NDArray[np.float64], weight: Any = None) -> NDArray[np.float64]:
     """``G_c(L)`` of Eq. TF.5, ``(L.size, 6)``: Re r, g, b, Im r, g, b (1 nm trapezoid rule
-    over 380-780 nm)."""
+    over 380-780 nm); ``weight(lambda)`` (optional) multiplies ``S_c`` first."""
     lam, s = channel_sensitivities()
+    if weight is not None:
+        s = s * np.asarray(weight(lam), dtype=np.float64)[:, None]
     w = np.full(lam.size, lam[1] - lam[0])  # trapezoid weights
     w[[0, -1]] *= 0.5
     nu = 2.0 * np.pi * (1.0 / lam - CARRIER_PER_NM)  # rad / nm of path, |nu| <= 2 pi Delta
@@ -211,28 +213,51 @@ def film_reflectance(
 
     The orders ``m = 1, 2, ...`` of the series are summed per lane until the bound TF.7 on
     the rest is below :data:`TAIL_TOL`, at most :data:`ORDERS` of them."""
-    white = [float(v) for v in film_table()[0, :3]]  # N_c; Python floats: any array type
-    state, k = _airy_series(ops, cos1, d, eta_f, eta, kappa)
-    return tuple(white[c] * (1.0 - k) - state[8 + c] for c in range(3))  # type: ignore[return-value]
+    state, k = airy_series(ops, cos1, d, eta_f, eta, kappa, film_term)
+    return series_rgb(state, k)
 
 
 def film_orders(ops: Ops, cos1: Any, d: Any, eta_f: Any, eta: Any, kappa: Any) -> Any:
     """The number of orders of Eq. TF.3 that :func:`film_reflectance` sums per lane (1 to
     :data:`ORDERS`): its work per lane, which :meth:`ThinFilmGGX.population_order_key` uses."""
-    return _airy_series(ops, cos1, d, eta_f, eta, kappa)[0][0] - 1.0
+    return airy_series(ops, cos1, d, eta_f, eta, kappa, film_term)[0][0] - 1.0
 
 
-def _airy_series(
-    ops: Ops, cos1: Any, d: Any, eta_f: Any, eta: Any, kappa: Any
+def film_term(ops: Ops, L: Any, extra: tuple[Any, ...]) -> tuple[list[Any], Any]:
+    """Order ``m``'s demodulated transform at ``L = m OPD`` (Eq. TF.6: Re r, g, b, Im r, g, b)
+    and ``B(L)`` of Eq. TF.7, the bound on every later order's."""
+    f, row = ops.lookup_rows(film_table(), TABLE_STEP_NM, L, 13)
+    return [row[k] + f * row[k + 6] for k in range(6)], row[12]
+
+
+def series_rgb(state: tuple[Any, ...], k: Any) -> tuple[Any, Any, Any]:
+    """Eq. TF.4 from :func:`airy_series`'s final state: ``N_c (1 - k) - sum_m ...``."""
+    white = [float(v) for v in film_table()[0, :3]]  # N_c; Python floats: any array type
+    return tuple(white[c] * (1.0 - k) - state[8 + c] for c in range(3))  # type: ignore[return-value]
+
+
+def airy_series(
+    ops: Ops,
+    cos1: Any,
+    d: Any,
+    eta_f: Any,
+    eta: Any,
+    kappa: Any,
+    term: Any,
+    extra: tuple[Any, ...] = (),
 ) -> tuple[tuple[Any, ...], Any]:
     """The loop of Eq. TF.4 and TF.7: its final state (entry 0: the next order ``m``; 8-10:
-    the three channel sums) and the unpolarised ``k = T / (1 - q^2)``."""
-    table = film_table()
+    the three channel sums) and the unpolarised ``k = T / (1 - q^2)``.
+
+    ``term(ops, m OPD, extra)`` gives order ``m``'s transform (six numbers, see
+    :func:`film_term`) and the bound on every later order's; ``extra``: per-lane constants it
+    reads (carried in the loop state)."""
     cos2, *pols = _interfaces(ops, cos1, eta_f, eta, kappa)
     opd = 2.0 * eta_f * d * cos2
     sin_c, cos_c = ops.sincos((2.0 * np.pi * CARRIER_PER_NM) * opd)  # carrier e^(2 pi i k0 OPD)
     (ks, zs, cs), (kp, zp, cp) = (_series_ratio(ops, p, cos_c, sin_c) for p in pols)
     zero = opd * 0.0
+    n_extra = len(extra)
 
     def more(m: Any, *state: Any) -> Any:
         return (m <= float(ORDERS)) & (state[6] > TAIL_TOL)
@@ -240,20 +265,18 @@ def _airy_series(
     def order(m: Any, *state: Any) -> tuple[Any, ...]:
         """Adds order ``m``. State: ``k z^m`` (s: re, im; p: re, im), ``k |q|^m`` (s, p), the
         bound TF.7 on the orders after the last one added, the three channel sums, then the
-        per-lane constants ``OPD``, ``z_s``, ``z_p``, ``|q|/(1-|q|)``, ``|q|`` (s, p)."""
+        per-lane constants ``OPD``, ``z_s``, ``z_p``, ``|q|/(1-|q|)``, ``|q|`` (s, p), and
+        ``extra``."""
         ws, wi, vs, vi, a_s, a_p, _, s0, s1, s2, L, *c = state
-        f, row = ops.lookup_rows(table, TABLE_STEP_NM, L * m, 13)
+        g, bound = term(ops, L * m, tuple(c[len(c) - n_extra :]))
         w = (ws + vs, wi + vi)  # k_s z_s^m + k_p z_p^m: s and p share G_c(m OPD)
-        sums = [
-            s + (w[0] * (row[k] + f * row[k + 6]) - w[1] * (row[k + 3] + f * row[k + 9]))
-            for k, s in enumerate((s0, s1, s2))
-        ]
-        tail = row[12] * (a_s * c[4] + a_p * c[5])
+        sums = [s + (w[0] * g[k] - w[1] * g[k + 3]) for k, s in enumerate((s0, s1, s2))]
+        tail = bound * (a_s * c[4] + a_p * c[5])
         z = (*_cmul((ws, wi), (c[0], c[1])), *_cmul((vs, vi), (c[2], c[3])))
         return (m + 1.0, *z, a_s * c[6], a_p * c[7], tail, *sums, L, *c)
 
     start = (ks * zs[0], ks * zs[1], kp * zp[0], kp * zp[1], ks * cs[1], kp * cp[1])
-    const = (opd, *zs, *zp, cs[0], cp[0], cs[1], cp[1])
+    const = (opd, *zs, *zp, cs[0], cp[0], cs[1], cp[1], *(zero + e for e in extra))
     state = (zero + 1.0, *start, zero + 1e30, zero, zero, zero, *const)
     return ops.while_loop(state, more, order, keep=(0, 8, 9, 10)), 0.5 * (ks + kp)
 

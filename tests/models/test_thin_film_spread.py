@@ -1,0 +1,240 @@
+"""Thin film with a thickness spread (Eqs. TS.1-TS.4) against independent computations.
+
+References: ``tmm`` (transfer matrices) averaged over thickness by Gauss-Legendre quadrature;
+the unspread series TF.4 averaged the same way (a second implementation of the average, not
+the J-table difference TS.2); the closed-form incoherent limit; the exact per-wavelength Airy
+formula TF.2 for the in-plane tables of the recovery test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.interpolate import CubicSpline
+
+from gonio.backend import NUMPY
+from gonio.color.multiangle import compare_colors, material_colors
+from gonio.errors import GonioError
+from gonio.fit import fit
+from gonio.material import Material, sample_material
+from gonio.models import Geometry, get_model
+from gonio.models import thin_film as tf
+from gonio.models.terms import ggx_distribution, smith_ggx_g2
+from gonio.models.thin_film_spread import (
+    MIN_SPREAD,
+    film_reflectance_spread,
+    hermite_bound,
+    spread_mapping,
+    spread_table,
+)
+
+from .test_thin_film import exact_airy_rgb, tmm_rgb
+
+tmm = pytest.importorskip("tmm")
+colour = pytest.importorskip("colour")
+pytestmark = pytest.mark.filterwarnings("ignore::colour.utilities.ColourRuntimeWarning")
+
+
+def _thickness_average(func, d: float, spread: float, nodes: int) -> np.ndarray:
+    """``1 / (2 w d) int func(d') dd'`` over ``d (1 -+ w)`` by Gauss-Legendre quadrature."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    return sum(
+        0.5 * wk * np.asarray(func(d * (1.0 + spread * xk))) for xk, wk in zip(x, w, strict=True)
+    )
+
+
+# (theta deg, d nm, eta_film, eta, kappa, spread)
+CASES = [
+    (0.0, 300.0, 1.5, 1.2, 0.0, 0.1),
+    (50.0, 450.0, 1.33, 0.2, 3.0, 0.3),  # silver-like base
+    (30.0, 700.0, 1.8, 2.5, 1.0, 0.05),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=[f"th{c[0]:g}-d{c[1]:g}-w{c[5]:g}" for c in CASES])
+def test_spread_reflectance_equals_a_thickness_average_of_tmm(case: tuple[float, ...]) -> None:
+    theta, d, eta_f, eta, kappa, spread = case
+    ref = _thickness_average(
+        lambda dd: tmm_rgb(theta, dd, eta_f, eta, kappa, step_nm=5.0), d, spread, 24
+    )
+    got = film_reflectance_spread(NUMPY, np.cos(np.radians(theta)), d, eta_f, eta, kappa, spread)
+    np.testing.assert_allclose(np.array(got), ref, atol=1e-3)
+    bare = np.array(tf.film_reflectance(NUMPY, np.cos(np.radians(theta)), d, eta_f, eta, kappa))
+    assert np.abs(bare - ref).max() > 5e-3  # the check tells a spread film from an unspread one
+
+
+def _random_films(n: int, seed: int) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(seed)
+    conductor = rng.random(n) < 0.5
+    return (
+        rng.uniform(np.cos(np.radians(89.0)), 1.0, n),
+        rng.uniform(10.0, 1000.0, n),
+        rng.uniform(1.0, 2.5, n),
+        rng.uniform(1.0, 4.0, n),
+        rng.uniform(0.0, 8.0, n) * conductor,
+        rng.uniform(MIN_SPREAD, 0.5, n),
+    )
+
+
+def test_spread_equals_the_thickness_average_of_the_unspread_series() -> None:
+    """Eqs. TS.2-TS.4 (differences of the Hermite-read J table) against Eq. TF.4 evaluated at
+    200 thicknesses and averaged: within the two series' truncation (1e-4 each)."""
+    *film, spread = _random_films(400, seed=5)
+    cos1, d, rest = film[0], film[1], film[2:]
+    x, w = np.polynomial.legendre.leggauss(200)
+    ref = sum(
+        0.5 * wk * np.stack(tf.film_reflectance(NUMPY, cos1, d * (1 + spread * xk), *rest), -1)
+        for xk, wk in zip(x, w, strict=True)
+    )
+    got = np.stack(film_reflectance_spread(NUMPY, *film, spread), -1)
+    np.testing.assert_allclose(got, ref, atol=2e-4)
+
+
+def test_the_smallest_spread_is_the_unspread_film_and_a_wide_one_is_not() -> None:
+    film = _random_films(400, seed=6)[:5]
+    bare = np.stack(tf.film_reflectance(NUMPY, *film), -1)
+    least = np.stack(film_reflectance_spread(NUMPY, *film, MIN_SPREAD), -1)
+    wide = np.stack(film_reflectance_spread(NUMPY, *film, 0.2), -1)
+    assert np.abs(least - bare).max() < 1e-3
+    assert np.abs(wide - bare).max() > 0.05
+
+
+def _incoherent(cos1, eta_f, eta, kappa) -> np.ndarray:
+    """The intensity sum of the film's reflections (no interference), per polarisation
+    ``R12 + (1 - R12)^2 R23 / (1 - R12 R23)``, averaged: the wide-spread limit."""
+    _, *pols = tf._interfaces(NUMPY, cos1, eta_f, eta, kappa)
+    r = 0.0
+    for r12, (re23, im23) in pols:
+        R12, R23 = r12**2, re23**2 + im23**2
+        r = r + 0.5 * (R12 + (1 - R12) ** 2 * R23 / (1 - R12 * R23))
+    return np.asarray(r)[..., None] * tf.film_table()[0, :3]
+
+
+def test_a_wide_spread_tends_to_the_incoherent_sum() -> None:
+    """Averaging over many fringes cancels every interference order (TF.3 without its sum)."""
+    cos1 = np.linspace(0.2, 1.0, 30)
+    args = (800.0, 1.6, 1.5, 0.0)
+    limit = _incoherent(cos1, *args[1:])
+    narrow = np.stack(film_reflectance_spread(NUMPY, cos1, *args, 0.02), -1)
+    wide = np.stack(film_reflectance_spread(NUMPY, cos1, *args, 0.5), -1)
+    assert np.abs(wide - limit).max() < 2e-3
+    assert np.abs(narrow - limit).max() > 10 * np.abs(wide - limit).max()
+
+
+def test_hermite_bound_holds_and_is_not_vacuous() -> None:
+    """Eq. TS.4: Hermite values between the table's rows against ``K_c`` integrated there;
+    linear interpolation of the same rows misses by far more."""
+    from gonio.models.thin_film_spread import _k_at, _k_transforms
+
+    x = np.linspace(0.0, 20000.0, 997) + 1.3  # off the 4 nm rows
+    got = np.stack(_k_at(NUMPY, x)[0], -1)
+    ref = _k_transforms(x)[0]
+    err = np.abs(got - ref).max()
+    assert err <= hermite_bound() + 1e-10, err
+    rows = spread_table()
+    t = (x + 8.0) / 4.0
+    i = np.floor(t).astype(int)
+    lerp = rows[i, :6] + (t - i)[:, None] * rows[i, 6:12]
+    assert np.abs(lerp - ref).max() > 100 * hermite_bound()
+
+
+def test_fast_path_equals_the_numpy_reference() -> None:
+    """Dr.Jit float32 (the fitter's and the plugin's path) within 2e-5 of numpy float64."""
+    from gonio.backend import drjit_ops, has_llvm
+
+    if not has_llvm():
+        pytest.skip("no LLVM backend")
+    from drjit.llvm.ad import Float
+
+    films = _random_films(3000, seed=11)
+    ref = np.stack(film_reflectance_spread(NUMPY, *films), -1)
+    out = film_reflectance_spread(drjit_ops(), *[Float(a) for a in films])
+    np.testing.assert_allclose(np.stack([o.numpy() for o in out], -1), ref, atol=2e-5)
+
+
+TRUTH = {
+    "kd": [0.02, 0.03, 0.05],
+    "ks": [1.0] * 3,
+    "alpha": 0.15,
+    "d": 320.0,
+    "eta_film": 1.45,
+    "eta": 1.2,
+    "kappa": 3.0,
+    "spread": 0.15,
+}
+
+
+def _reference_table(truth: dict, noise: float):
+    """In-plane table (2 deg steps) of GGX D G2 / (4 cos cos) times the exact Airy formula
+    TF.2 averaged over 64 thicknesses (a spline over theta_d), with relative noise."""
+    grid = np.arange(0.0, 90.5, 1.0)
+    cos = np.cos(np.radians(grid))
+    film = [np.full_like(cos, truth[k]) for k in ("eta_film", "eta", "kappa")]
+    spread = _thickness_average(
+        lambda dd: exact_airy_rgb(cos, np.full_like(cos, dd), *film),
+        truth["d"],
+        truth["spread"],
+        64,
+    )
+    spline = CubicSpline(grid, spread, axis=0)
+    table = sample_material(Material(get_model("thin_film_spread"), truth), step=2.0)
+    g = Geometry.from_vectors(table.wi, table.wo)
+    a = truth["alpha"]
+    shape = (
+        ggx_distribution(NUMPY, g.cos_h, g.sin2_h, a)
+        * smith_ggx_g2(NUMPY, g.cos_i, g.cos_o, a)
+        / (4.0 * np.maximum(g.cos_i * g.cos_o, 1e-12))
+    )
+    fr = np.asarray(truth["kd"]) / np.pi + shape[:, None] * spline(np.degrees(np.arccos(g.cos_d)))
+    assert np.abs(fr - table.rgb).max() < 1e-4 * fr.max()  # the model is the reference
+    fr *= 1.0 + noise * np.random.default_rng(0).standard_normal(fr.shape)
+    return table.with_rgb(fr)
+
+
+def test_fit_recovers_a_spread_film_from_its_noise_free_in_plane_table() -> None:
+    got = fit(_reference_table(TRUTH, 0.0), "thin_film_spread", "m2", "hybrid", seed=1)
+    p = got.material.params
+    assert abs(p["d"] - TRUTH["d"]) < 1.0 and abs(p["eta_film"] - TRUTH["eta_film"]) < 0.005, p
+    assert abs(p["spread"] - TRUTH["spread"]) < 0.005, p
+
+
+def test_with_noise_the_spread_fit_keeps_the_colours_and_the_unspread_film_does_not() -> None:
+    """2 % noise, spread +-30 %. The cost has several minima within 2 % of each other (d and
+    eta_film trade along a ridge; noise-free they are recovered, above), so each model keeps
+    the lowest-cost fit of seeds 1-3, as a user restarting would. Every spread fit costs less
+    than the unspread model's best, and the best spread fit holds the E2194 colours (ΔE00
+    0.52 / 1.09 mean / max, 2026-12-24) where the unspread one misses them (0.79 / 1.68)."""
+    truth = dict(TRUTH, spread=0.3)
+    table = _reference_table(truth, 0.02)
+    colors = material_colors(Material(get_model("thin_film_spread"), truth))
+    fits = {
+        name: [fit(table, name, "m2", "hybrid", seed=s) for s in (1, 2, 3)]
+        for name in ("thin_film_spread", "thin_film")
+    }
+    assert max(r.fun for r in fits["thin_film_spread"]) < min(r.fun for r in fits["thin_film"])
+    de = {
+        name: compare_colors(
+            colors, material_colors(min(rs, key=lambda r: r.fun).material)
+        ).summary()
+        for name, rs in fits.items()
+    }
+    assert de["thin_film_spread"]["dE00_max"] < 1.5, de
+    for key in ("dE00_mean", "dE00_max"):
+        assert de["thin_film"][key] > 1.3 * de["thin_film_spread"][key], de
+
+
+def test_mapping_gives_the_mean_film_and_the_spread_as_glTF_range() -> None:
+    m = spread_mapping(dict(TRUTH, d=400.0, spread=0.25))
+    assert m["khr_materials_iridescence"]["iridescenceThicknessMaximum"] == 400.0
+    assert m["openpbr"]["thin_film_thickness"] == 0.4
+    rng = m["khr_materials_iridescence_spread"]
+    assert (rng["iridescenceThicknessMinimum"], rng["iridescenceThicknessMaximum"]) == (
+        300.0,
+        500.0,
+    )
+    assert any("spread" in n for n in m["notes"])
+
+
+def test_a_spread_below_the_least_is_refused() -> None:
+    with pytest.raises(GonioError, match="spread"):
+        Material(get_model("thin_film_spread"), dict(TRUTH, spread=0.001))
