@@ -205,3 +205,27 @@ def test_cli_film_option_is_checked(tmp_path: Path) -> None:
         app, ["export", str(src), "--to", "gltf", "-o", str(out), "--film", "x"]
     )
     assert res.exit_code == 2 and "one-to-one, fitted" in res.output and not out.exists()
+
+
+def test_a_spread_film_is_exported_at_its_mean_thickness_and_says_the_spread_is_not_held(
+    tmp_path: Path,
+) -> None:
+    """``thin_film_spread``: OpenPBR gets the film at its mean thickness (it holds one), scored
+    as drawn; the note names the spread left out, and an unspread film's note does not."""
+    src = Material(
+        get_model("thin_film_spread"),
+        {**FILM, "eta": 1.5, "kappa": 0.0, "kd": [0.05] * 3, "spread": 0.2},
+        name="spread film",
+        channels="srgb_linear",
+    )
+    table = sample_material(src, theta_i=(0.0, 20.0, 40.0, 60.0), step=2.0)
+    from gonio.export.openpbr import read_inputs
+
+    res = export_to(src, "openpbr", tmp_path / "f.mtlx", table=table)
+    assert res.material.model.name == "openpbr_surface_film"  # measured: 1.4 against 3.1
+    assert "thickness spread +-20 % is not held: it has the mean thickness" in res.limitation()
+    assert read_inputs(res.path)[0]["thin_film_thickness"] == pytest.approx(0.4, rel=1e-6)
+    from gonio.export.thin_film import thin_film_of
+
+    plain = _source(eta=1.5, kappa=0.0, kd=[0.05] * 3)
+    assert thin_film_of("thin_film", plain.params).spread_note() == ""

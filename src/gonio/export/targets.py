@@ -522,11 +522,11 @@ def _best_fit(
                 f"{film.thickness_nm:.4g} nm, index {film.ior:.4g}); one to one ΔE00 max "
                 f"{worst['one to one']:.1f}, without the film {plain_worst:.1f}"
             )
-            return found["fitted"], {"cannot_hold": note}
+            return found["fitted"], {"cannot_hold": note + film.spread_note()}
         fitted = f"; the film fitted ({held}): ΔE00 max {worst['fitted']:.1f}"
     if worst["one to one"] <= plain_worst:
         note = f"{lobe}, with {what}; without it ΔE00 max {plain_worst:.1f}{fitted}"
-        return found["one to one"], {"cannot_hold": note}
+        return found["one to one"], {"cannot_hold": note + film.spread_note()}
     note = (
         f"{t.cannot_hold}; {what} was left out: with it ΔE00 max {worst['one to one']:.1f}, "
         f"without it {plain_worst:.1f}{fitted}"

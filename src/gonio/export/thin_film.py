@@ -46,11 +46,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class ThinFilm:
-    """A film: ``weight`` (0..1), ``ior``, ``thickness_nm`` (nanometres)."""
+    """A film: ``weight`` (0..1), ``ior``, ``thickness_nm`` (nanometres; the mean of a spread
+    film), ``spread`` (relative half-width of a uniform thickness spread, which no target's
+    film holds: glTF only with a thickness texture, which gonio does not write)."""
 
     weight: float
     ior: float
     thickness_nm: float
+    spread: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.weight <= 1.0:
@@ -59,6 +62,15 @@ class ThinFilm:
             raise GonioError(f"thin film ior {self.ior}: must be >= 1")
         if not self.thickness_nm >= 0.0:
             raise GonioError(f"thin film thickness {self.thickness_nm} nm: must be >= 0")
+        if not 0.0 <= self.spread < 1.0:
+            raise GonioError(f"thin film thickness spread {self.spread}: must be in [0, 1)")
+
+    def spread_note(self) -> str:
+        """What a target's film leaves out of this one ('' for an unspread film)."""
+        if self.spread == 0.0:
+            return ""
+        pct = f"{100 * self.spread:.3g}"
+        return f"; the film's thickness spread +-{pct} % is not held: it has the mean thickness"
 
 
 @dataclass(frozen=True)
@@ -69,6 +81,7 @@ class ThinFilmKeys:
     ior: str
     weight: str | None = None  # None: weight 1
     thickness_scale: float = 1.0
+    spread: str | None = None  # None: one thickness
 
 
 THIN_FILM_MODELS: dict[str, ThinFilmKeys] = {}
@@ -86,9 +99,9 @@ def thin_film_of(model_name: str, params: Mapping[str, Any]) -> ThinFilm | None:
         return None
     try:
         weight = 1.0 if keys.weight is None else float(params[keys.weight])
-        return ThinFilm(
-            weight, float(params[keys.ior]), float(params[keys.thickness]) * keys.thickness_scale
-        )
+        spread = 0.0 if keys.spread is None else float(params[keys.spread])
+        d = float(params[keys.thickness]) * keys.thickness_scale
+        return ThinFilm(weight, float(params[keys.ior]), d, spread)
     except KeyError as exc:
         raise GonioError(f"model {model_name!r}: thin-film parameter {exc} is missing") from None
 
@@ -134,4 +147,4 @@ def from_openpbr(inputs: Mapping[str, Any]) -> ThinFilm:
 #: gonio's thin-film model (Eq. TF.1): its film goes to the glTF file one to one
 register_thin_film("thin_film", ThinFilmKeys(thickness="d", ior="eta_film"))
 #: with a thickness spread: the film at its mean thickness (glTF/OpenPBR hold no spread)
-register_thin_film("thin_film_spread", ThinFilmKeys(thickness="d", ior="eta_film"))
+register_thin_film("thin_film_spread", ThinFilmKeys(thickness="d", ior="eta_film", spread="spread"))
