@@ -232,11 +232,10 @@ def fit(
         res = table_fit_result(table, model, metric, seed, uncertainty, base, progress)
         res.material.provenance["subset_theta_l"] = subset
         return res
-    if restarts is None:
-        per_channel = getattr(
-            get_model(model) if isinstance(model, str) else model, "per_channel_shape", None
+    if restarts is None:  # the model's own default (Model.search_restarts), else 1
+        restarts = getattr(
+            get_model(model) if isinstance(model, str) else model, "search_restarts", 1
         )
-        restarts = 2 if per_channel else 1
     opt = _optimizer_name(optimizer)
     d_max, d_stall, d_tol = GA_DEFAULTS["hybrid" if opt.startswith("hybrid") else "ga"]
     if opt.startswith("hybrid"):

@@ -71,10 +71,10 @@ class Parameter:
         ``A = 1e300`` that overflow the formula. ``lo_open``: ``lo`` itself is refused.
         """
         top = PHYSICAL_SPAN * max(abs(self.lower), abs(self.upper), 1.0)
+        if self.minimum is not None:  # a stated limit, also for a log-scale parameter
+            return self.minimum, top, False
         if self.log_scale:
             return self.lower / PHYSICAL_SPAN, top, False
-        if self.minimum is not None:
-            return self.minimum, top, False
         lo = 0.0 if self.lower >= 0 and not self.signed else -top
         return lo, top, False
 
@@ -181,6 +181,9 @@ class Model:
     #: Separable models: ``fr_c = q[diffuse][c] / pi + q[specular][c] * lobe(g, q)``, with the
     #: two per-channel scales entering linearly (the fitter can solve them exactly).
     linear: ClassVar[tuple[str, str] | None] = None
+    #: GA runs a fit makes by default (the best is kept): 2 where one run measurably ends in
+    #: another basin (per-channel lobes: a channel lost in a deceptive basin; the spread film)
+    search_restarts: ClassVar[int] = 1
 
     # -------------------------------------------------------------- the one formula
     def rgb(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> tuple[Any, Any, Any]:

@@ -54,6 +54,7 @@ def per_channel_model(base: type[Model], shape: tuple[str, ...], name: str) -> t
         parameters = tuple(widen(p) for p in base.parameters)
         base_model = base
         per_channel_shape = shape
+        search_restarts = 2
 
         def lobe(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> Any:
             """``(L(g; theta_r), L(g; theta_g), L(g; theta_b))`` of Eq. PC.1."""

@@ -191,11 +191,13 @@ class ThinFilmSpreadGGX(ThinFilmGGX):
             False,
             MIN_SPREAD,
             MAX_SPREAD,
-            False,
+            True,
             "relative half-width of the thickness spread (d from d(1-w) to d(1+w))",
             minimum=MIN_SPREAD,
         ),
     )
+
+    search_restarts = 2  # its cost has minima within 2 % of each other (tests)
 
     def lobe(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> Any:
         """Per channel ``D_GGX G2 <F_c> / (4 (n.l)(n.v))``; fr = kd/pi + ks_c * lobe_c."""
