@@ -96,7 +96,8 @@ def test_color_reference_gives_de00_and_pass_fail(tmp_path: Path) -> None:
     )
     assert all(r["dE00"] == 0 and r["pass"] for r in doc["geometries"])
     assert doc["summary"]["pass"] and doc["reference"]["flop_index"] == doc["flop_index"]
-    assert out.read_text().splitlines()[0].startswith("name,illumination_deg")
+    body = [r for r in out.read_text().splitlines() if not r.startswith("#")]  # its header
+    assert body[0].startswith("name,illumination_deg")  # tests/color/test_digital_standard.py
     doc = _json(
         runner.invoke(
             app,

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -132,6 +130,7 @@ def color_command(
     from ..atomic import check_outputs
     from ..color import compare_colors, parse_geometries
     from ..color.sources import source_colors
+    from ..color.standard import standard_header, write_standard_csv
     from ..color.tables import coverage_lines
     from ..errors import GonioError
     from ..sources.spectral import observer_name
@@ -175,11 +174,10 @@ def color_command(
     if ref is not None:
         _same_white(source, test.colors.space, reference, ref.colors.space)
     rows = test.colors.rows()
+    header = standard_header(test.colors, source, test.kind, reference)  # a digital standard
     doc: dict[str, Any] = {
-        "source": source,
-        "kind": test.kind,
+        **{k: v for k, v in header.items() if k not in ("geometries", "reference")},
         "channels": test.colors.space.channels,
-        "white_xyz": test.colors.space.white_xyz.tolist(),
         "geometry": geometry,
         "geometries": rows,
         "flop_index": test.colors.flop_index,
@@ -205,7 +203,7 @@ def color_command(
     if output is not None and output.suffix.lower() == ".cxf":
         _write_cxf(output, (source, test), (reference, ref) if ref else None)
     elif output is not None:
-        _write_csv(output, rows)
+        write_standard_csv(output, header, rows)
     if plot is not None:
         _write_plot(plot, test, ref, source, reference)
     if json_out:
@@ -363,19 +361,6 @@ def _write_cxf(path: Path, test: tuple[str, Any], ref: tuple[str, Any] | None) -
     objects = [(name(ref[0]), "Standard", ref[1].colors)] if ref else []
     objects.append((name(test[0]), "Target" if ref else "Standard", test[1].colors))
     write_cxf(path, objects, creator=f"gonio {__version__}")
-
-
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    from ..atomic import atomic_write
-
-    keys = [k for k in rows[0] if k not in ("wi", "wo")]
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow([*keys, "wi_x", "wi_y", "wi_z", "wo_x", "wo_y", "wo_z"])
-    for r in rows:
-        w.writerow([("" if r[k] is None else r[k]) for k in keys] + r["wi"] + r["wo"])
-    with atomic_write(path, "w", newline="") as fh:
-        fh.write(buf.getvalue())
 
 
 def _fmt(v: Any, spec: str = ".2f") -> str:

@@ -70,6 +70,9 @@ class InstrumentFile:
     wavelengths: Array | None = None
     spectra: Array | None = None
     header: dict[str, str] = field(default_factory=dict)
+    #: the CIELAB reference white (``Y = 1``) when the file states it (a digital standard,
+    #: :mod:`.standard`); else the white of ``illuminant`` and ``observer``
+    white_xyz: Array | None = None
 
     def __post_init__(self) -> None:
         if self.spectra is not None and self.wavelengths is not None:
@@ -141,6 +144,12 @@ class InstrumentFile:
     def space(self) -> ColorSpace:
         from .characterisation import spectral_xyz
 
+        if self.white_xyz is not None:  # a white no CIE illuminant has: observer ""
+            from ..sources.spectral import observer_name
+
+            w = np.asarray(self.white_xyz, dtype=np.float64)
+            obs = observer_name(self.observer) if self.observer else ""
+            return ColorSpace("xyz", np.diag(w), w, f"{self.illuminant}, {obs}".rstrip(", "))
         wl = np.arange(380.0, 781.0, 5.0)
         _, white, obs = spectral_xyz(wl, np.ones((1, wl.size)), self.illuminant, self.observer)
         return ColorSpace("xyz", np.diag(white), white, f"{self.illuminant}, {obs}")
@@ -153,7 +162,9 @@ class InstrumentFile:
                 f"{self.path}: CIELAB measured under {self.illuminant} cannot be re-computed "
                 f"under {illuminant} (a spectral export can)"
             )
-        if observer and observer_name(observer) != observer_name(self.observer):
+        if observer and (
+            not self.observer or observer_name(observer) != observer_name(self.observer)
+        ):
             raise GonioError(
                 f"{self.path}: CIELAB measured for observer {self.observer} cannot be "
                 f"re-computed for {observer} (a spectral export can)"
@@ -215,6 +226,22 @@ def is_instrument_csv(path: str | os.PathLike[str]) -> bool:
     return False
 
 
+def split_header(text: str, pattern: re.Pattern[str]) -> tuple[dict[str, str], list[Any]]:
+    """``# key: value`` lines that ``pattern`` matches (group 1 the key, lower-cased; group 2
+    the value), and the other non-comment, non-blank lines parsed as CSV: ``(line number,
+    fields)`` each (a quoted field may not span lines)."""
+    header: dict[str, str] = {}
+    body = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        m = pattern.match(line.strip())
+        if m:
+            header[m.group(1).lower()] = m.group(2)
+        elif line.strip() and not line.lstrip().startswith("#"):
+            body.append((n, line))
+    fields = csv.reader(io.StringIO("\n".join(b[1] for b in body)))
+    return header, [(b[0], r) for b, r in zip(body, fields, strict=True)]
+
+
 def read_instrument_csv(path: str | os.PathLike[str]) -> InstrumentFile:
     """Read an instrument CSV (layouts in the module docstring); one clear error per fault."""
     path = Path(path)
@@ -222,24 +249,9 @@ def read_instrument_csv(path: str | os.PathLike[str]) -> InstrumentFile:
         text = path.read_bytes().decode("utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise GonioError(f"{path}: cannot read instrument file: {exc}") from None
-    header: dict[str, str] = {}
-    body = []
-    for n, line in enumerate(text.splitlines(), start=1):
-        m = _HEADER_RE.match(line.strip())
-        if m:
-            header[m.group(1).lower()] = m.group(2)
-        elif line.strip() and not line.lstrip().startswith("#"):
-            body.append((n, line))
-    if not body:
+    header, rows = split_header(text, _HEADER_RE)
+    if not rows:
         raise GonioError(f"{path}: empty instrument file (no header row)")
-    rows = [
-        (n, r)
-        for n, r in zip(
-            (b[0] for b in body),
-            csv.reader(io.StringIO("\n".join(b[1] for b in body))),
-            strict=True,
-        )
-    ]
     (_, cols), data = rows[0], rows[1:]
     cols = [c.strip() for c in cols]
     groups = _column_groups(path, cols)
@@ -352,18 +364,25 @@ def _column_groups(path: Path, cols: list[str]) -> dict[str, dict[str, int]]:
 
 
 def is_instrument_file(path: str | os.PathLike[str]) -> bool:
-    """An instrument CSV (``IasA_...`` columns) or a CxF3 XML file (:mod:`.cxf`)."""
+    """An instrument CSV (``IasA_...`` columns), a CxF3 XML file (:mod:`.cxf`) or a digital
+    standard written by ``gonio color`` (CSV or JSON, :mod:`.standard`)."""
     from .cxf import is_cxf
+    from .standard import is_standard
 
     p = Path(path)
-    return (p.suffix.lower() == ".csv" and p.is_file() and is_instrument_csv(p)) or is_cxf(p)
+    csv_ = p.suffix.lower() == ".csv" and p.is_file() and is_instrument_csv(p)
+    return csv_ or is_cxf(p) or is_standard(p)
 
 
 def read_instrument(path: str | os.PathLike[str]) -> InstrumentFile:
-    """:func:`read_instrument_csv` or :func:`gonio.color.cxf.read_cxf` by the file's kind."""
+    """:func:`read_instrument_csv`, :func:`gonio.color.cxf.read_cxf` or
+    :func:`gonio.color.standard.read_standard` by the file's kind."""
     from .cxf import is_cxf, read_cxf
+    from .standard import is_standard, read_standard
 
-    return read_cxf(path) if is_cxf(path) else read_instrument_csv(path)
+    if is_cxf(path):
+        return read_cxf(path)
+    return read_standard(path) if is_standard(path) else read_instrument_csv(path)
 
 
 def split_sample(spec: str | os.PathLike[str]) -> tuple[str, str | None]:

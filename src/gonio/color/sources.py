@@ -8,7 +8,8 @@ print once (assumptions about the channel space, geometries that need a model).
   geometry (:func:`gonio.color.tables.table_colors`); for a rig's capture table also which
   geometries its lamp angles can reach (:func:`gonio.color.tables.rig_coverage`);
 * instrument CSV (``IasA_L``... columns; ``file.csv#SAMPLE`` picks a row, default the first)
-  or CxF3 file (``file.cxf#SAMPLE``, :mod:`gonio.color.cxf`).
+  or CxF3 file (``file.cxf#SAMPLE``, :mod:`gonio.color.cxf`), or a digital standard that
+  ``gonio color -o F.csv`` / ``--json`` wrote (:mod:`gonio.color.standard`).
 
 RGB sources carry their own white (linear sRGB and ``model_rgb``: D65, 2°; ``xyz``: its
 ``white_xyz``; camera RGB: its characterisation's). ``illuminant``/``observer`` apply to
@@ -27,6 +28,7 @@ from .colorimetry import SRGB_CHANNELS, color_space_or_fallback
 from .geometry import AngleGeometry, parse_geometries
 from .instrument import split_sample
 from .multiangle import MultiAngleColors, material_colors
+from .standard import FORMAT
 from .tables import DEFAULT_TOLERANCE_DEG, table_colors
 
 __all__ = ["ColorSource", "source_colors", "split_sample"]
@@ -58,11 +60,13 @@ def source_colors(
 ) -> ColorSource:
     """Colours of ``spec`` at ``geometries`` (see the module docstring)."""
     from ..material import NBRDF_PREFIX, load_material
+    from .instrument import is_instrument_file, read_instrument
 
     geos = parse_geometries(geometries)
     text, sample = split_sample(str(spec))
     path = Path(text)
-    if text.startswith(NBRDF_PREFIX) or path.suffix.lower() == ".json":
+    instrument = not text.startswith(NBRDF_PREFIX) and is_instrument_file(path)
+    if not instrument and (text.startswith(NBRDF_PREFIX) or path.suffix.lower() == ".json"):
         mat = load_material(text)
         space = color_space_or_fallback(mat.channels, mat.provenance, characterisation)
         out = ColorSource(material_colors(mat, geos, space=space), "material")
@@ -71,12 +75,12 @@ def source_colors(
         return out
     if not path.is_file():
         raise GonioError(f"{text}: no such file (a material JSON, nbrdf:NAME, table or export)")
-    from .instrument import is_instrument_file, read_instrument
-
-    if is_instrument_file(path):
+    if instrument:
         inst = read_instrument(path)
         c = inst.colors(sample, illuminant, observer)
         kind = "instrument (spectral)" if inst.spectral else "instrument (CIELAB)"
+        if inst.header.get("format") == FORMAT:
+            kind = "digital standard (CIELAB)"
         out = ColorSource(_restrict(c, geos, inst), kind, table=inst)
         out.notes.append(
             f"{path.name}: sample {inst.samples[inst.index(sample)]!r}, {c.space.note}"

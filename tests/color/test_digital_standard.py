@@ -1,0 +1,226 @@
+"""Digital standards: `gonio color MASTER -o standard.csv` (or `--json`) read back as
+`--reference`, with its viewing conditions checked and garbage refused (docs/color.md)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from gonio.cli.main import app
+
+runner = CliRunner()
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "instrument"
+MASTER = f"{EXAMPLES / 'byk.cxf'}#standard"  # spectral: integrated under any illuminant
+BATCH = f"{EXAMPLES / 'byk.cxf'}#batch-1"
+
+
+def _save(tmp_path: Path, source: str, ext: str, *opts: str) -> Path:
+    """``gonio color SOURCE -o standard.csv`` or ``--json > standard.json``."""
+    out = tmp_path / f"standard{ext}"
+    if ext == ".json":
+        res = runner.invoke(app, ["color", source, *opts, "--json"])
+        assert res.exit_code == 0, res.output
+        out.write_text(res.stdout)
+    else:
+        res = runner.invoke(app, ["color", source, *opts, "-o", str(out)])
+        assert res.exit_code == 0, res.output
+    return out
+
+
+def _judge(source: str, standard: Path | str, *opts: str) -> tuple[int, dict]:
+    res = runner.invoke(app, ["color", source, "--reference", str(standard), *opts, "--json"])
+    return res.exit_code, (json.loads(res.stdout) if res.exit_code in (0, 1) else {})
+
+
+@pytest.mark.parametrize("ext", [".csv", ".json", ".cxf"])
+@pytest.mark.parametrize("source", [MASTER, "nbrdf:pearl-paint"])
+def test_a_saved_standard_judges_its_own_source_at_de00_zero(
+    tmp_path: Path, source: str, ext: str
+) -> None:
+    """Every format `gonio color` writes reads back as `--reference`: against the source it
+    was saved from, ΔE00 = 0 at every geometry (exactly: the CIELAB is written as repr floats)
+    and PASS. The CSV and JSON (before: no illuminant/observer, and not readable) name the
+    illuminant, observer, white, geometries, source and gonio version."""
+    from gonio import __version__
+
+    std = _save(tmp_path, source, ext)
+    code, doc = _judge(source, std)
+    assert code == 0 and doc["summary"]["verdict"] == "PASS", doc
+    assert doc["summary"]["dE00_max"] == 0.0 and doc["summary"]["n"] == 6
+    assert [r["dE00"] for r in doc["geometries"]] == [0.0] * 6
+    assert [[r[q] for q in "Lab"] for r in doc["reference"]["geometries"]] == [
+        [r[q] for q in "Lab"] for r in doc["geometries"]
+    ]
+    if ext == ".cxf":
+        return
+    view = ("D65", "10") if source == MASTER else ("D65", "2")  # linear sRGB's white: D65/2
+    if ext == ".csv":
+        head = dict(
+            line[2:].split(": ", 1) for line in std.read_text().splitlines() if line[:1] == "#"
+        )
+        assert (head["illuminant"], head["observer"]) == view
+        assert head["geometries"].split() == [r["name"] for r in doc["geometries"]]
+        assert head["format"] == "gonio color" and head["gonio_version"] == __version__
+        assert head["source"] == source and len(head["white_xyz"].split()) == 3
+    else:
+        saved = json.loads(std.read_text())
+        assert (saved["illuminant"], saved["observer"]) == view
+        assert saved["format"] == "gonio color" and saved["gonio_version"] == __version__
+    assert doc["reference"]["kind"] == "digital standard (CIELAB)"
+
+
+@pytest.mark.parametrize("ext", [".csv", ".json"])
+def test_a_d50_2_standard_is_refused_against_a_d65_10_batch(tmp_path: Path, ext: str) -> None:
+    """A standard saved under D50/2° against a batch integrated under D65/10° mixes viewing
+    conditions: refused (exit 2, nothing written), as for any other reference; asking for
+    D65/10° of the standard's CIELAB is refused too; the batch under D50/2° is judged."""
+    std = _save(tmp_path, MASTER, ext, "--illuminant", "D50", "--observer", "2")
+    out = tmp_path / "verdict.csv"
+    res = runner.invoke(app, ["color", BATCH, "--reference", str(std), "-o", str(out)])
+    assert res.exit_code == 2 and "are under different whites" in res.stderr, res.output
+    assert "D50, CIE 1931 2 Degree" in res.stderr and not out.exists()
+    res = runner.invoke(
+        app, ["color", BATCH, "--reference", str(std), "--illuminant", "D65", "-o", str(out)]
+    )
+    assert res.exit_code == 2 and "measured under D50 cannot be re-computed" in res.stderr
+    assert not out.exists()
+    code, doc = _judge(BATCH, std, "--illuminant", "D50", "--observer", "2")
+    assert code == 1 and doc["summary"]["verdict"] == "FAIL" and doc["summary"]["n"] == 6
+
+
+def _edit_csv(old: str, new: str) -> Callable[[str], str]:
+    def edit(text: str) -> str:
+        assert old in text
+        return text.replace(old, new, 1)
+
+    return edit
+
+
+def _drop_row(name: str) -> Callable[[str], str]:
+    return lambda text: "\n".join(r for r in text.splitlines() if not r.startswith(f"{name},"))
+
+
+def _nan_l(text: str) -> str:
+    lines = text.splitlines()
+    k = next(i for i, r in enumerate(lines) if r.startswith("45as25,"))
+    cells = lines[k].split(",")
+    cells[4] = "nan"  # L
+    lines[k] = ",".join(cells)
+    return "\n".join(lines)
+
+
+CSV_FAULTS = [
+    (_nan_l, "line 12, column L: 'nan' is not finite"),
+    (_drop_row("45as45"), "geometry 45as45 (in its header) has no row"),
+    (_edit_csv("measured,L,a,b", "measured,Lstar,a,b"), "line 9: the header row lacks column(s) L"),
+    (_edit_csv("\n45as15,45,15,", "\n45as15,45,"), "line 11: 14 fields, the header has 15"),
+    (_edit_csv("\n45as15,45,15,", "\n45sa15,45,15,"), "line 11: '45sa15' is not a geometry"),
+    (_edit_csv("\n45as15,45,15,", "\n45as15,45,25,"), "line 11: aspecular_deg 25 disagrees"),
+    (_edit_csv("# illuminant: D65", "# illuminant: D50"), "illuminant D50, observer 10 but"),
+    (_edit_csv("# observer: 10", "# observer: 7"), "observer '7': not a CIE standard observer"),
+    (_edit_csv("# white_xyz: ", "# white_xyz: 0.9 "), "white_xyz ['0.9', "),
+    (
+        lambda t: "\n".join(r for r in t.splitlines() if not r.startswith("#")),
+        "no illuminant, observer or white_xyz",
+    ),
+]
+
+
+@pytest.mark.parametrize(("edit", "message"), CSV_FAULTS)
+def test_a_garbage_csv_standard_is_one_line_naming_file_and_row(
+    tmp_path: Path, edit: Callable[[str], str], message: str
+) -> None:
+    """Right columns, wrong contents: one stderr line naming the file (and the row), exit 2,
+    no verdict file."""
+    std = _save(tmp_path, MASTER, ".csv")
+    bad = tmp_path / "bad.csv"
+    bad.write_text(edit(std.read_text()))
+    out = tmp_path / "verdict.csv"
+    res = runner.invoke(app, ["color", BATCH, "--reference", str(bad), "-o", str(out)])
+    assert res.exit_code == 2, res.output
+    err = res.stderr.strip().splitlines()[-1]
+    assert "bad.csv: " in err and message in err, res.stderr
+    assert sum(line.startswith("gonio: error") for line in res.stderr.splitlines()) == 1
+    assert not out.exists()
+
+
+def _json_edit(change: Callable[[dict], None]) -> Callable[[str], str]:
+    def edit(text: str) -> str:
+        doc = json.loads(text)
+        change(doc)
+        return json.dumps(doc)
+
+    return edit
+
+
+JSON_FAULTS = [
+    (_json_edit(lambda d: d["geometries"][2].update(L=float("nan"))), "geometries[2], column L"),
+    (_json_edit(lambda d: d["geometries"].pop(3)), "geometry 45as45 (in its header) has no row"),
+    (_json_edit(lambda d: d["geometries"][1].pop("b")), "geometries[1], column b: None"),
+    (_json_edit(lambda d: d.update(observer="2")), "illuminant D65, observer 2 but"),
+    (_json_edit(lambda d: d["geometries"][0].update(name="")), "geometries[0]: no geometry name"),
+]
+
+
+@pytest.mark.parametrize(("edit", "message"), JSON_FAULTS)
+def test_a_garbage_json_standard_is_one_line_naming_file_and_row(
+    tmp_path: Path, edit: Callable[[str], str], message: str
+) -> None:
+    std = _save(tmp_path, MASTER, ".json")
+    bad = tmp_path / "bad.json"
+    bad.write_text(edit(std.read_text()))
+    out = tmp_path / "verdict.cxf"
+    res = runner.invoke(app, ["color", BATCH, "--reference", str(bad), "-o", str(out)])
+    assert res.exit_code == 2, res.output
+    err = res.stderr.strip().splitlines()[-1]
+    assert "bad.json: " in err and message in err, res.stderr
+    assert not out.exists()
+
+
+def test_a_geometry_the_master_did_not_reach_is_not_compared(tmp_path: Path) -> None:
+    """A standard row with ``measured`` False (a table that did not reach the geometry) is
+    read as no colour there: the batch is INCOMPLETE, not a PASS, and names it."""
+    std = _save(tmp_path, MASTER, ".csv")
+    lines = std.read_text().splitlines()
+    k = next(i for i, r in enumerate(lines) if r.startswith("45as110,"))
+    cells = lines[k].split(",")
+    cells[3:9] = ["False", "", "", "", "", ""]
+    lines[k] = ",".join(cells)
+    std.write_text("\n".join(lines) + "\n")
+    code, doc = _judge(MASTER, std)
+    assert code == 1 and doc["summary"]["verdict"] == "INCOMPLETE"
+    assert doc["summary"]["missing"] == ["45as110"] and doc["summary"]["dE00_max"] == 0.0
+
+
+def test_a_white_no_cie_illuminant_has_and_an_older_json_read_by_their_white(
+    tmp_path: Path,
+) -> None:
+    """An XYZ table under a white no CIE illuminant has: its CSV standard (CxF3 refuses it)
+    states only ``white_xyz`` and reads back at ΔE00 = 0, refusing a named illuminant. A
+    ``--json`` of an older gonio (no names, but ``white_xyz``) is named by its white."""
+    from gonio.samples import SampleTable
+
+    meta = {"channels": "xyz", "white_xyz": [1.1, 1.0, 0.5]}
+    fr = [[0.1, 0.1, 0.05], [0.2, 0.1, 0.1]]
+    table = tmp_path / "t.csv"
+    t = SampleTable.from_in_plane([30.0, 45.0], [30.0, 30.0], fr, theta_l=[30.0, 45.0], meta=meta)
+    t.write(table)
+    geo = ["--geometry", "30as0,45as15"]
+    std = _save(tmp_path, str(table), ".csv", *geo)
+    assert "# illuminant" not in std.read_text() and "# white_xyz: 1.1 1.0 0.5" in std.read_text()
+    code, doc = _judge(str(table), std, *geo)
+    assert code == 0 and doc["summary"]["dE00_max"] == 0.0 and doc["summary"]["n"] == 2
+    res = runner.invoke(app, ["color", str(table), *geo, "--reference", str(std), "--illuminant",
+                              "D65"])  # fmt: skip
+    assert res.exit_code == 2 and "under white XYZ [1.1, 1.0, 0.5] cannot be" in res.stderr
+    old = _save(tmp_path, "nbrdf:pearl-paint", ".json")
+    doc = json.loads(old.read_text())
+    for key in ("format", "gonio_version", "illuminant", "observer"):
+        del doc[key]
+    old.write_text(json.dumps(doc))
+    code, doc = _judge("nbrdf:pearl-paint", old)
+    assert code == 0 and doc["summary"]["dE00_max"] == 0.0
