@@ -120,6 +120,7 @@ CSV_FAULTS = [
     (_edit_csv("\n45as15,45,15,", "\n45as15,45,"), "line 11: 14 fields, the header has 15"),
     (_edit_csv("\n45as15,45,15,", "\n45sa15,45,15,"), "line 11: '45sa15' is not a geometry"),
     (_edit_csv("\n45as15,45,15,", "\n45as15,45,25,"), "line 11: aspecular_deg 25 disagrees"),
+    (lambda t: t + t.splitlines()[-1] + "\n", "line 16: geometry 45as110 appears twice"),
     (_edit_csv("# illuminant: D65", "# illuminant: D50"), "illuminant D50, observer 10 but"),
     (_edit_csv("# observer: 10", "# observer: 7"), "observer '7': not a CIE standard observer"),
     (_edit_csv("# white_xyz: ", "# white_xyz: 0.9 "), "white_xyz ['0.9', "),

@@ -97,7 +97,10 @@ def color_command(
         None, "--observer", help="2 (CIE 1931) or 10 (CIE 1964, default)."
     ),
     reference: str | None = typer.Option(
-        None, "--reference", help="Reference (standard): same kinds as SOURCE."
+        None,
+        "--reference",
+        help="Reference (standard): same kinds as SOURCE, or a digital standard that -o "
+        "(.csv/.cxf) or --json wrote.",
     ),
     tolerance: str | None = typer.Option(
         None,
@@ -119,7 +122,8 @@ def color_command(
         None,
         "-o",
         "--output",
-        help="Write the rows as CSV (.csv), or the CIELAB per geometry as multi-angle CxF3 "
+        help="Write the rows as CSV (.csv, with its illuminant, observer and white: a digital "
+        "standard for --reference), or the CIELAB per geometry as multi-angle CxF3 "
         "(.cxf: the source, and --reference as the standard).",
     ),
     plot: Path | None = typer.Option(

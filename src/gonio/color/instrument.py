@@ -144,7 +144,7 @@ class InstrumentFile:
     def space(self) -> ColorSpace:
         from .characterisation import spectral_xyz
 
-        if self.white_xyz is not None:  # a white no CIE illuminant has: observer ""
+        if self.white_xyz is not None:  # the file's own (observer "": a white no CIE one has)
             from ..sources.spectral import observer_name
 
             w = np.asarray(self.white_xyz, dtype=np.float64)
