@@ -197,6 +197,37 @@ def test_a_geometry_the_master_did_not_reach_is_not_compared(tmp_path: Path) -> 
     assert doc["summary"]["missing"] == ["45as110"] and doc["summary"]["dE00_max"] == 0.0
 
 
+def _unmeasured(std: Path, names: tuple[str, ...]) -> Path:
+    """The standard with the rows ``names`` marked not measured (no colour)."""
+    lines = std.read_text().splitlines()
+    for k, row in enumerate(lines):
+        cells = row.split(",")
+        if cells[0] in names:
+            cells[3:9] = ["False", "", "", "", "", ""]
+            lines[k] = ",".join(cells)
+    std.write_text("\n".join(lines) + "\n")
+    return std
+
+
+def test_a_standard_fits_without_its_unmeasured_geometries(tmp_path: Path) -> None:
+    """``gonio fit standard.csv``: a geometry the master did not reach is left out of the
+    table, with a warning naming it (it was a NaN row: 'row 6, column R is NaN/inf'); a
+    standard with no measured geometry is refused, and nothing is written."""
+    std = _unmeasured(_save(tmp_path, MASTER, ".csv"), ("45as110",))
+    out = tmp_path / "fit.json"
+    res = runner.invoke(app, ["fit", str(std), "--model", "lafortune", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "45as110 not measured: left out of the fit" in res.output
+    assert json.loads(out.read_text())["provenance"]["n_samples"] == 5
+    every = ("45as-15", "45as15", "45as25", "45as45", "45as75", "45as110")
+    none = _unmeasured(_save(tmp_path, MASTER, ".csv"), every)
+    res = runner.invoke(
+        app, ["fit", str(none), "--model", "lafortune", "-o", str(tmp_path / "n.json")]
+    )
+    assert res.exit_code != 0 and "no geometry has a colour" in res.output, res.output
+    assert not (tmp_path / "n.json").exists()
+
+
 def test_a_white_no_cie_illuminant_has_and_an_older_json_read_by_their_white(
     tmp_path: Path,
 ) -> None:

@@ -189,11 +189,17 @@ class InstrumentFile:
             t.meta.update(meta, source=f"instrument:{self.path.name}#{self.samples[k]}")
             return t
         c = self.colors(sample)
-        g = self.geometries
+        ok = np.isfinite(c.beta).all(axis=1)  # a digital standard's geometries not measured
+        if not ok.any():
+            raise GonioError(f"{self.path}: sample {self.samples[k]}: no geometry has a colour")
+        g = [x for x, keep in zip(self.geometries, ok, strict=True) if keep]
+        if not ok.all():
+            missed = [x.name for x, keep in zip(self.geometries, ok, strict=True) if not keep]
+            meta["instrument"]["not_measured"] = missed
         return SampleTable.from_in_plane(
             [x.theta_i for x in g],
             [x.theta_r for x in g],
-            c.beta / np.pi,
+            c.beta[ok] / np.pi,
             theta_l=[x.theta_i for x in g],
             meta={
                 **meta,
@@ -420,8 +426,11 @@ def fit_table(spec: str | os.PathLike[str], model: str) -> tuple[Any, list[str]]
         raise GonioError(f"{spec}: not an instrument file (CSV or CxF3)")
     inst = read_instrument(found[0])
     table = inst.to_table(found[1])
-    n_par, n_geo = len(get_model(model).flat_names()), len(inst.geometries)
     notes = []
+    missed = table.meta["instrument"].get("not_measured")
+    if missed:
+        notes.append(f"{found[0].name}: {', '.join(missed)} not measured: left out of the fit")
+    n_par, n_geo = len(get_model(model).flat_names()), len(table.rgb)
     if n_par > n_geo:
         notes.append(
             f"{found[0].name}: model {model} has {n_par} free parameters but the file has "

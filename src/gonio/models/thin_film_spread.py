@@ -46,6 +46,7 @@ film at its mean thickness ``d`` and score what the target draws.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Mapping
 from typing import Any
@@ -184,7 +185,10 @@ class ThinFilmSpreadGGX(ThinFilmGGX):
         "<F_film> averaged over d (1 +- spread)"
     )
     parameters = (
-        *ThinFilmGGX.parameters,
+        *(
+            dataclasses.replace(p, description="mean film thickness") if p.name == "d" else p
+            for p in ThinFilmGGX.parameters
+        ),
         Parameter(
             "spread",
             "1",
