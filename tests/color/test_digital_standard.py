@@ -131,24 +131,6 @@ CSV_FAULTS = [
 ]
 
 
-@pytest.mark.parametrize(("edit", "message"), CSV_FAULTS)
-def test_a_garbage_csv_standard_is_one_line_naming_file_and_row(
-    tmp_path: Path, edit: Callable[[str], str], message: str
-) -> None:
-    """Right columns, wrong contents: one stderr line naming the file (and the row), exit 2,
-    no verdict file."""
-    std = _save(tmp_path, MASTER, ".csv")
-    bad = tmp_path / "bad.csv"
-    bad.write_text(edit(std.read_text()))
-    out = tmp_path / "verdict.csv"
-    res = runner.invoke(app, ["color", BATCH, "--reference", str(bad), "-o", str(out)])
-    assert res.exit_code == 2, res.output
-    err = res.stderr.strip().splitlines()[-1]
-    assert "bad.csv: " in err and message in err, res.stderr
-    assert sum(line.startswith("gonio: error") for line in res.stderr.splitlines()) == 1
-    assert not out.exists()
-
-
 def _json_edit(change: Callable[[dict], None]) -> Callable[[str], str]:
     def edit(text: str) -> str:
         doc = json.loads(text)
@@ -167,18 +149,24 @@ JSON_FAULTS = [
 ]
 
 
-@pytest.mark.parametrize(("edit", "message"), JSON_FAULTS)
-def test_a_garbage_json_standard_is_one_line_naming_file_and_row(
-    tmp_path: Path, edit: Callable[[str], str], message: str
+FAULTS = [(".csv", *f) for f in CSV_FAULTS] + [(".json", *f) for f in JSON_FAULTS]
+
+
+@pytest.mark.parametrize(("ext", "edit", "message"), FAULTS)
+def test_a_garbage_standard_is_one_line_naming_file_and_row(
+    tmp_path: Path, ext: str, edit: Callable[[str], str], message: str
 ) -> None:
-    std = _save(tmp_path, MASTER, ".json")
-    bad = tmp_path / "bad.json"
+    """Right columns, wrong contents (CSV or JSON): one stderr line naming the file (and the
+    row), exit 2, no verdict file."""
+    std = _save(tmp_path, MASTER, ext)
+    bad = tmp_path / f"bad{ext}"
     bad.write_text(edit(std.read_text()))
-    out = tmp_path / "verdict.cxf"
+    out = tmp_path / "verdict.csv"
     res = runner.invoke(app, ["color", BATCH, "--reference", str(bad), "-o", str(out)])
     assert res.exit_code == 2, res.output
     err = res.stderr.strip().splitlines()[-1]
-    assert "bad.json: " in err and message in err, res.stderr
+    assert f"bad{ext}: " in err and message in err, res.stderr
+    assert sum(line.startswith("gonio: error") for line in res.stderr.splitlines()) == 1
     assert not out.exists()
 
 

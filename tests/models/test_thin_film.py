@@ -202,18 +202,23 @@ def test_truncation_bound_holds_against_the_full_series() -> None:
     assert np.abs(cut - exact).max() > 10 * thin_film.TAIL_TOL
 
 
-def test_fast_path_equals_the_numpy_reference() -> None:
-    """Dr.Jit float32 (the fitter's and the plugin's path) within 2e-5 of numpy float64."""
+def check_fast_path(reflectance, films: tuple[np.ndarray, ...], atol: float) -> None:
+    """``reflectance`` on Dr.Jit float32 (the fitter's and the plugin's path) against numpy
+    float64, on the same films."""
     from gonio.backend import drjit_ops, has_llvm
 
     if not has_llvm():
         pytest.skip("no LLVM backend")
     from drjit.llvm.ad import Float
 
-    films = _random_films(3000, seed=11)
-    ref = np.stack(film_reflectance(NUMPY, *films), -1)
-    out = film_reflectance(drjit_ops(), *[Float(a) for a in films])
-    np.testing.assert_allclose(np.stack([o.numpy() for o in out], -1), ref, atol=2e-5)
+    ref = np.stack(reflectance(NUMPY, *films), -1)
+    out = reflectance(drjit_ops(), *[Float(a) for a in films])
+    np.testing.assert_allclose(np.stack([o.numpy() for o in out], -1), ref, atol=atol)
+
+
+def test_fast_path_equals_the_numpy_reference() -> None:
+    """Dr.Jit float32 within 2e-5 of numpy float64."""
+    check_fast_path(film_reflectance, _random_films(3000, seed=11), 2e-5)
 
 
 def test_film_orders_are_the_orders_the_loop_sums() -> None:

@@ -28,7 +28,8 @@ from gonio.models.thin_film_spread import (
     spread_table,
 )
 
-from .test_thin_film import exact_airy_rgb, tmm_rgb
+from .test_thin_film import _random_films as unspread_films
+from .test_thin_film import check_fast_path, exact_airy_rgb, tmm_rgb
 
 tmm = pytest.importorskip("tmm")
 colour = pytest.importorskip("colour")
@@ -64,16 +65,9 @@ def test_spread_reflectance_equals_a_thickness_average_of_tmm(case: tuple[float,
 
 
 def _random_films(n: int, seed: int) -> tuple[np.ndarray, ...]:
-    rng = np.random.default_rng(seed)
-    conductor = rng.random(n) < 0.5
-    return (
-        rng.uniform(np.cos(np.radians(89.0)), 1.0, n),
-        rng.uniform(10.0, 1000.0, n),
-        rng.uniform(1.0, 2.5, n),
-        rng.uniform(1.0, 4.0, n),
-        rng.uniform(0.0, 8.0, n) * conductor,
-        rng.uniform(MIN_SPREAD, 0.5, n),
-    )
+    """:mod:`test_thin_film`'s random films with a spread each."""
+    spread = np.random.default_rng(seed + 1000).uniform(MIN_SPREAD, 0.5, n)
+    return (*unspread_films(n, seed), spread)
 
 
 def test_spread_equals_the_thickness_average_of_the_unspread_series() -> None:
@@ -139,17 +133,8 @@ def test_hermite_bound_holds_and_is_not_vacuous() -> None:
 
 
 def test_fast_path_equals_the_numpy_reference() -> None:
-    """Dr.Jit float32 (the fitter's and the plugin's path) within 2e-5 of numpy float64."""
-    from gonio.backend import drjit_ops, has_llvm
-
-    if not has_llvm():
-        pytest.skip("no LLVM backend")
-    from drjit.llvm.ad import Float
-
-    films = _random_films(3000, seed=11)
-    ref = np.stack(film_reflectance_spread(NUMPY, *films), -1)
-    out = film_reflectance_spread(drjit_ops(), *[Float(a) for a in films])
-    np.testing.assert_allclose(np.stack([o.numpy() for o in out], -1), ref, atol=2e-5)
+    """Dr.Jit float32 within 2e-5 of numpy float64."""
+    check_fast_path(film_reflectance_spread, _random_films(3000, seed=11), 2e-5)
 
 
 TRUTH = {

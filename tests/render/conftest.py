@@ -44,16 +44,6 @@ PARAMS: dict[str, dict[str, Any]] = {
         "eta": 1.2,
         "kappa": 3.0,
     },
-    "thin_film_spread": {
-        "kd": [0.02, 0.02, 0.02],
-        "ks": [1.0, 1.0, 1.0],
-        "alpha": 0.3,
-        "d": 350.0,
-        "eta_film": 1.45,
-        "eta": 1.2,
-        "kappa": 3.0,
-        "spread": 0.15,
-    },
     "abc_table": {
         **{f"kd{k}": [0.2, 0.3 - 0.02 * k, 0.1 + 0.03 * k] for k in range(8)},
         **{f"A{k}": [3.0 - 0.3 * k, 2.0, 0.5 + 0.2 * k] for k in range(8)},
@@ -68,6 +58,7 @@ PARAMS: dict[str, dict[str, Any]] = {
         "eta": 1.5,
     },
 }
+PARAMS["thin_film_spread"] = {**PARAMS["thin_film"], "spread": 0.15}  # the film, +-15 % thick
 
 
 # the tensor tables: their 1-D table's colours in every theta_h cell, the theta_h cells tinted
