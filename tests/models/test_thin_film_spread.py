@@ -218,3 +218,25 @@ def test_mapping_gives_the_mean_film_and_the_spread_as_glTF_range() -> None:
 def test_a_spread_below_the_least_is_refused() -> None:
     with pytest.raises(GonioError, match="spread"):
         Material(get_model("thin_film_spread"), dict(TRUTH, spread=0.001))
+
+
+def test_the_spread_film_never_fits_worse_than_the_film_it_holds(monkeypatch) -> None:
+    """``gonio.fit.nested``: on the GCMS example (a red -> green ink no thin film made) the
+    spread model's own search ends in a worse basin than ``thin_film``'s (M2 6.06e-2 against
+    5.90e-2, measured 2026-12-24); the second start from ``thin_film``'s fit is kept, and is
+    below it."""
+    from pathlib import Path
+
+    from gonio.models.thin_film_spread import ThinFilmSpreadGGX
+    from gonio.sources.spectral import read_gcms_csv
+
+    gcms = Path(__file__).resolve().parents[2] / "examples" / "gcms_example.csv"
+    table = read_gcms_csv(gcms).to_rgb(illuminant="D65", space="srgb")
+    film = fit(table, "thin_film", "m2", "hybrid", seed=1, uncertainty=False)
+    both = fit(table, "thin_film_spread", "m2", "hybrid", seed=1, uncertainty=False)
+    record = both.material.provenance["nested_start"]
+    assert record["model"] == "thin_film" and record["kept"], record
+    assert both.fun <= film.fun * (1.0 + 1e-9) and record["model_cost"] == film.fun
+    monkeypatch.setattr(ThinFilmSpreadGGX, "nested_start", None)
+    alone = fit(table, "thin_film_spread", "m2", "hybrid", seed=1, uncertainty=False)
+    assert alone.fun > film.fun and "nested_start" not in alone.material.provenance

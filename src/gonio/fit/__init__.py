@@ -72,6 +72,7 @@ from .footprint import FOOTPRINT_COLUMNS, correct_table, footprint_bias, has_foo
 from .ga import GAOptions, GAState, run_ga
 from .hybrid import polish
 from .nelder_mead import run_nelder_mead
+from .nested import nested_start
 from .problem import FitProblem, theta_l_subset
 from .result import FitResult
 from .separable import is_exact
@@ -200,7 +201,10 @@ def fit(
     (``abc_rgb``, ``ggx_rgb``), whose runs are also combined channel by channel
     (:func:`_channel_composite`): on a per-channel ABC truth one run put one channel's ``eta`` on
     its bound 100 in 4 of 5 seeds, two runs in 1 of 10 and three in 0 of 10
-    (``tests/fit/test_fit_per_channel_restarts.py``, ``benchmarks/bench_table_fit.py``).
+    (``tests/fit/test_fit_per_channel_restarts.py``, ``benchmarks/bench_table_fit.py``), and
+    ``thin_film_spread`` (``Model.search_restarts``). A model holding another
+    (``thin_film_spread``: ``thin_film``) also starts from the other's fit and keeps the lower
+    cost (:mod:`gonio.fit.nested`; not with ``x0`` or ``bounds``).
     ``engine``: ``auto`` (Dr.Jit LLVM float32 when
     available), ``drjit`` or ``numpy``. GA stopping defaults (:data:`GA_DEFAULTS`): ``ga`` 400
     generations, stall 50, tol 1e-6 (the paper's GA alone); the hybrids stop their GA phase
@@ -480,6 +484,15 @@ def _fit(
         if len(runs) > 1:
             extra["restarts"] = runs
             message += f"; best of {len(runs)} GA runs"
+        nested = None if x0 is not None or bounds is not None else nested_start(
+            problem, table, opt, seed, population, engine
+        )  # fmt: skip
+        if nested is not None:  # a model holding another: also from the other's fit
+            nested[1]["kept"] = bool(
+                nested[1]["cost"] < problem.cost64(problem.bounds.from_unit(u))
+            )
+            u = nested[0] if nested[1]["kept"] else u
+            extra["nested_start"] = nested[1]
     x = problem.bounds.from_unit(u)
     engine_used = problem.engine
     nfev = problem.nfev  # the search's; the footprint step's polish runs on a new problem
@@ -512,6 +525,7 @@ def _fit(
             "history": {k: [float(v) for v in history.get(k, [])] for k in ("best", "mean")},
             **({"ga_metric": extra["ga_metric"]} if "ga_metric" in extra else {}),
             **({"footprint": extra["footprint"]} if "footprint" in extra else {}),
+            **({"nested_start": extra["nested_start"]} if "nested_start" in extra else {}),
             # what the channels mean in colour (camera RGB -> XYZ; the xyz white): gonio color
             **table.color_meta(),
             "gonio_version": __version__,

@@ -202,6 +202,7 @@ class ThinFilmSpreadGGX(ThinFilmGGX):
     )
 
     search_restarts = 2  # its cost has minima within 2 % of each other (tests)
+    nested_start = ("thin_film", {"spread": MIN_SPREAD})  # gonio.fit.nested: never worse
 
     def lobe(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> Any:
         """Per channel ``D_GGX G2 <F_c> / (4 (n.l)(n.v))``; fr = kd/pi + ks_c * lobe_c."""

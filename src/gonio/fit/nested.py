@@ -1,0 +1,44 @@
+"""A model that contains another starts a second search from the other's fit.
+
+``thin_film_spread`` holds ``thin_film`` (its smallest spread is the unspread film within
+1e-3), but its search can end in a basin worse than ``thin_film``'s own fit (measured on the
+GCMS example: M2 6.06e-2 against 5.90e-2, ``benchmarks/bench_goniochromatic.py``). A model
+declares ``nested_start = (name, extra)``: the fitter then also fits ``name``, completes its
+parameters with ``extra``, polishes that point in the full model (the hybrids' polish; the
+pure GA keeps the point as it is) and keeps it when its cost is lower, so the larger model
+never fits worse than the one it holds.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .hybrid import polish
+from .problem import FitProblem
+
+__all__ = ["nested_start"]
+
+
+def nested_start(
+    problem: FitProblem, table: Any, opt: str, seed: int | None, population: int, engine: str
+) -> tuple[np.ndarray, dict[str, Any]] | None:
+    """``(u, record)``: the polished start from the nested model's fit (unit coordinates of
+    ``problem``) and what to record; ``None`` when the model declares no nested model."""
+    spec = getattr(problem.model, "nested_start", None)
+    if spec is None:
+        return None
+    from . import fit
+
+    name, extra = spec
+    inner = fit(
+        table, name, problem.metric, opt, seed, population=population, engine=engine,
+        uncertainty=False,
+    )  # fmt: skip
+    x = problem.bounds.clip(problem.model.pack({**inner.params, **extra}))
+    u = problem.bounds.to_unit(x)
+    if opt in ("hybrid", "hybrid-nm"):
+        u = polish(problem, u, "lm" if opt == "hybrid" else "nelder-mead")["u"]
+    cost = problem.cost64(problem.bounds.from_unit(u))
+    return u, {"model": name, "model_cost": float(inner.fun), "cost": float(cost)}
