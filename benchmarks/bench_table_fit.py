@@ -45,6 +45,7 @@ MODELS = (
     "abc_rgb",
     "ggx_rgb",
     "thin_film",
+    "thin_film_spread",
     "abc_table",
     "ggx_table",
     "abc_table2",

@@ -189,7 +189,8 @@ def test_with_noise_the_spread_model_fits_better_but_the_colours_are_the_datas_l
     minima within 2 % of each other (d and eta_film trade along a ridge; noise-free they are
     recovered, above) whose E2194 colours differ by up to ΔE00 2: at this noise the in-plane
     table pins the colours of neither model better (lowest-cost fits, 2026-12-24: spread
-    0.67 / 1.94 mean / max, unspread 0.79 / 1.68)."""
+    0.57 / 1.43 mean / max, unspread 0.79 / 1.68; with two GA runs of 150 generations the
+    spread's was 0.67 / 1.94)."""
     truth = dict(TRUTH, spread=0.3)
     table = _reference_table(truth, 0.02)
     colors = material_colors(Material(get_model("thin_film_spread"), truth))
@@ -222,9 +223,9 @@ def test_a_spread_below_the_least_is_refused() -> None:
 
 def test_the_spread_film_never_fits_worse_than_the_film_it_holds(monkeypatch) -> None:
     """``gonio.fit.nested``: on the GCMS example (a red -> green ink no thin film made) the
-    spread model's own search ends in a worse basin than ``thin_film``'s (M2 6.06e-2 against
+    spread model's own search ends in a worse basin than ``thin_film``'s (M2 6.33e-2 against
     5.90e-2, measured 2026-12-24); the second start from ``thin_film``'s fit is kept, and is
-    below it."""
+    below it (5.63e-2)."""
     from pathlib import Path
 
     from gonio.models.thin_film_spread import ThinFilmSpreadGGX

@@ -97,8 +97,11 @@ GA_DEFAULTS = {"ga": (400, 50, 1e-6), "hybrid": (150, 10, 1e-4)}  # max, stall g
 #: generations) where the polish is faster: thin_film's GA ran 36-93 generations on five colour
 #: benchmark tables (pearl-paint, cc-ibiza-sunset, satin-rosaline, irid-flake-paint1, gcms) and
 #: 30 reached the same final cost (within 3e-7 relative) in 52-99 % of the time (measured
-#: 2026-12-17 in one process; ``tests/models/test_thin_film.py`` still recovers d and eta_film)
-HYBRID_GENERATIONS = {"thin_film": 30}
+#: 2026-12-17 in one process; ``tests/models/test_thin_film.py`` still recovers d and eta_film);
+#: thin_film_spread's too: with its start from thin_film's fit (gonio.fit.nested) one run of 30
+#: reached the costs of two runs of 150 on those tables (within 0.04 %) in 0.4-0.6 of the time
+#: (2026-12-24, bench_goniochromatic.py and bench_table_fit.py)
+HYBRID_GENERATIONS = {"thin_film": 30, "thin_film_spread": 30}
 _ALIASES = {
     "nm": "nelder-mead",
     "nelder_mead": "nelder-mead",
@@ -201,8 +204,8 @@ def fit(
     (``abc_rgb``, ``ggx_rgb``), whose runs are also combined channel by channel
     (:func:`_channel_composite`): on a per-channel ABC truth one run put one channel's ``eta`` on
     its bound 100 in 4 of 5 seeds, two runs in 1 of 10 and three in 0 of 10
-    (``tests/fit/test_fit_per_channel_restarts.py``, ``benchmarks/bench_table_fit.py``), and
-    ``thin_film_spread`` (``Model.search_restarts``). A model holding another
+    (``tests/fit/test_fit_per_channel_restarts.py``, ``benchmarks/bench_table_fit.py``;
+    ``Model.search_restarts``). A model holding another
     (``thin_film_spread``: ``thin_film``) also starts from the other's fit and keeps the lower
     cost (:mod:`gonio.fit.nested`; not with ``x0`` or ``bounds``).
     ``engine``: ``auto`` (Dr.Jit LLVM float32 when

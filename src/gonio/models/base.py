@@ -182,7 +182,7 @@ class Model:
     #: two per-channel scales entering linearly (the fitter can solve them exactly).
     linear: ClassVar[tuple[str, str] | None] = None
     #: GA runs a fit makes by default (the best is kept): 2 where one run measurably ends in
-    #: another basin (per-channel lobes: a channel lost in a deceptive basin; the spread film)
+    #: another basin (per-channel lobes: a channel lost in a deceptive basin)
     search_restarts: ClassVar[int] = 1
 
     # -------------------------------------------------------------- the one formula

@@ -201,7 +201,6 @@ class ThinFilmSpreadGGX(ThinFilmGGX):
         ),
     )
 
-    search_restarts = 2  # its cost has minima within 2 % of each other (tests)
     nested_start = ("thin_film", {"spread": MIN_SPREAD})  # gonio.fit.nested: never worse
 
     def lobe(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> Any:
