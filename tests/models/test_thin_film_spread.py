@@ -241,3 +241,16 @@ def test_the_spread_film_never_fits_worse_than_the_film_it_holds(monkeypatch) ->
     monkeypatch.setattr(ThinFilmSpreadGGX, "nested_start", None)
     alone = fit(table, "thin_film_spread", "m2", "hybrid", seed=1, uncertainty=False)
     assert alone.fun > film.fun and "nested_start" not in alone.material.provenance
+
+
+def test_the_nested_start_fits_the_same_captures() -> None:
+    """With ``theta_l`` the film's fit behind the second start is on the same captures (its
+    cost equals ``thin_film``'s own fit of that subset; it was fitted on every capture)."""
+    table = _reference_table(dict(TRUTH, spread=0.3), 0.02)
+    sub = [0.0, 20.0, 40.0]
+    both = fit(table, "thin_film_spread", "m2", "hybrid", seed=1, theta_l=sub, uncertainty=False)
+    film = fit(table, "thin_film", "m2", "hybrid", seed=1, theta_l=sub, uncertainty=False)
+    assert both.material.provenance["nested_start"]["model_cost"] == film.fun
+    assert (
+        both.material.provenance["n_samples"] == film.material.provenance["n_samples"] < len(table)
+    )

@@ -487,8 +487,10 @@ def _fit(
         if len(runs) > 1:
             extra["restarts"] = runs
             message += f"; best of {len(runs)} GA runs"
+        same = {"population": population, "engine": engine, "theta_l": theta_l,
+                "separable": separable, "footprint": footprint}  # fmt: skip
         nested = None if x0 is not None or bounds is not None else nested_start(
-            problem, table, opt, seed, population, engine
+            problem, table, opt, seed, same
         )  # fmt: skip
         if nested is not None:  # a model holding another: also from the other's fit
             nested[1]["kept"] = bool(
