@@ -103,25 +103,24 @@ def test_mapping_is_one_to_one() -> None:
     assert metal["f0"] == pytest.approx(((0.2 - 1) ** 2 + 9) / ((1.2) ** 2 + 9))
 
 
-def test_fit_recovers_a_transfer_matrix_film_from_its_in_plane_table() -> None:
-    """Done-means: thickness within 5 nm and eta_film within 0.02, from 2 %-noise in-plane data.
+#: the recovery tests' film: 320 nm of index 1.45 on a silver-like base, GGX alpha 0.15
+FILM_TRUTH = {
+    "kd": [0.02, 0.03, 0.05],
+    "ks": [1.0] * 3,
+    "alpha": 0.15,
+    "d": 320.0,
+    "eta_film": 1.45,
+    "eta": 1.2,
+    "kappa": 3.0,
+}
 
-    The table is GGX D G2 / (4 cos cos) times the tmm reflectance at v.h (tmm on a 3 deg grid
-    of theta_d, cubic spline; 5 nm spectral step), not the model's own Airy series.
-    """
-    truth = {
-        "kd": [0.02, 0.03, 0.05],
-        "ks": [1.0] * 3,
-        "alpha": 0.15,
-        "d": 320.0,
-        "eta_film": 1.45,
-        "eta": 1.2,
-        "kappa": 3.0,
-    }
-    grid = np.arange(0.0, 91.0, 3.0)
-    film = [truth[k] for k in ("d", "eta_film", "eta", "kappa")]
-    spline = CubicSpline(grid, [tmm_rgb(t, *film, step_nm=5.0) for t in grid], axis=0)
-    table = sample_material(Material(get_model("thin_film"), truth), step=2.0)
+
+def film_table_of(model: str, truth: dict, reflectance, noise: float, check: float | None = None):
+    """In-plane table (2 deg steps) of ``kd / pi + GGX D G2 / (4 cos cos) * reflectance(theta_d
+    in deg)`` (linear sRGB; the reference's film, not the model's series) with relative noise
+    (seed 0), on ``model``'s sampled directions; ``check``: first assert that ``model`` at
+    ``truth`` is this reference within ``check`` of its peak."""
+    table = sample_material(Material(get_model(model), truth), step=2.0)
     g = Geometry.from_vectors(table.wi, table.wo)
     a = truth["alpha"]
     shape = (
@@ -129,9 +128,27 @@ def test_fit_recovers_a_transfer_matrix_film_from_its_in_plane_table() -> None:
         * smith_ggx_g2(NUMPY, g.cos_i, g.cos_o, a)
         / (4.0 * np.maximum(g.cos_i * g.cos_o, 1e-12))
     )
-    fr = np.asarray(truth["kd"]) / np.pi + shape[:, None] * spline(np.degrees(np.arccos(g.cos_d)))
-    fr *= 1.0 + 0.02 * np.random.default_rng(0).standard_normal(fr.shape)
-    got = fit(table.with_rgb(fr), "thin_film", "m2", "hybrid", seed=1).material.params
+    fr = np.asarray(truth["kd"]) / np.pi + shape[:, None] * reflectance(
+        np.degrees(np.arccos(g.cos_d))
+    )
+    if check is not None:
+        assert np.abs(fr - table.rgb).max() < check * fr.max()
+    fr *= 1.0 + noise * np.random.default_rng(0).standard_normal(fr.shape)
+    return table.with_rgb(fr)
+
+
+def test_fit_recovers_a_transfer_matrix_film_from_its_in_plane_table() -> None:
+    """Done-means: thickness within 5 nm and eta_film within 0.02, from 2 %-noise in-plane data.
+
+    The table is GGX D G2 / (4 cos cos) times the tmm reflectance at v.h (tmm on a 3 deg grid
+    of theta_d, cubic spline; 5 nm spectral step), not the model's own Airy series.
+    """
+    truth = FILM_TRUTH
+    grid = np.arange(0.0, 91.0, 3.0)
+    film = [truth[k] for k in ("d", "eta_film", "eta", "kappa")]
+    spline = CubicSpline(grid, [tmm_rgb(t, *film, step_nm=5.0) for t in grid], axis=0)
+    table = film_table_of("thin_film", truth, spline, 0.02)
+    got = fit(table, "thin_film", "m2", "hybrid", seed=1).material.params
     assert abs(got["d"] - truth["d"]) < 5.0, got
     assert abs(got["eta_film"] - truth["eta_film"]) < 0.02, got
 

@@ -16,10 +16,9 @@ from gonio.backend import NUMPY
 from gonio.color.multiangle import compare_colors, material_colors
 from gonio.errors import GonioError
 from gonio.fit import fit
-from gonio.material import Material, sample_material
-from gonio.models import Geometry, get_model
+from gonio.material import Material
+from gonio.models import get_model
 from gonio.models import thin_film as tf
-from gonio.models.terms import ggx_distribution, smith_ggx_g2
 from gonio.models.thin_film_spread import (
     MIN_SPREAD,
     film_reflectance_spread,
@@ -28,8 +27,14 @@ from gonio.models.thin_film_spread import (
     spread_table,
 )
 
+from .test_thin_film import (
+    FILM_TRUTH,
+    check_fast_path,
+    exact_airy_rgb,
+    film_table_of,
+    tmm_rgb,
+)
 from .test_thin_film import _random_films as unspread_films
-from .test_thin_film import check_fast_path, exact_airy_rgb, tmm_rgb
 
 tmm = pytest.importorskip("tmm")
 colour = pytest.importorskip("colour")
@@ -137,16 +142,7 @@ def test_fast_path_equals_the_numpy_reference() -> None:
     check_fast_path(film_reflectance_spread, _random_films(3000, seed=11), 2e-5)
 
 
-TRUTH = {
-    "kd": [0.02, 0.03, 0.05],
-    "ks": [1.0] * 3,
-    "alpha": 0.15,
-    "d": 320.0,
-    "eta_film": 1.45,
-    "eta": 1.2,
-    "kappa": 3.0,
-    "spread": 0.15,
-}
+TRUTH = {**FILM_TRUTH, "spread": 0.15}  # thin_film's recovery film, +-15 % thick
 
 
 def _reference_table(truth: dict, noise: float):
@@ -162,18 +158,7 @@ def _reference_table(truth: dict, noise: float):
         64,
     )
     spline = CubicSpline(grid, spread, axis=0)
-    table = sample_material(Material(get_model("thin_film_spread"), truth), step=2.0)
-    g = Geometry.from_vectors(table.wi, table.wo)
-    a = truth["alpha"]
-    shape = (
-        ggx_distribution(NUMPY, g.cos_h, g.sin2_h, a)
-        * smith_ggx_g2(NUMPY, g.cos_i, g.cos_o, a)
-        / (4.0 * np.maximum(g.cos_i * g.cos_o, 1e-12))
-    )
-    fr = np.asarray(truth["kd"]) / np.pi + shape[:, None] * spline(np.degrees(np.arccos(g.cos_d)))
-    assert np.abs(fr - table.rgb).max() < 1e-4 * fr.max()  # the model is the reference
-    fr *= 1.0 + noise * np.random.default_rng(0).standard_normal(fr.shape)
-    return table.with_rgb(fr)
+    return film_table_of("thin_film_spread", truth, spline, noise, check=1e-4)
 
 
 def test_fit_recovers_a_spread_film_from_its_noise_free_in_plane_table() -> None:
