@@ -201,9 +201,15 @@ def test_mapping_gives_the_mean_film_and_the_spread_as_glTF_range() -> None:
     assert any("spread" in n for n in m["notes"])
 
 
-def test_a_spread_below_the_least_is_refused() -> None:
+@pytest.mark.parametrize("spread", [0.001, 0.6, 1.5])
+def test_a_spread_outside_what_the_model_holds_is_refused(spread: float) -> None:
+    """Below 0.5 % (thin_film's) and above 50 % (past the J table; at 100 % thicknesses turn
+    negative): refused by name, in a material and in fit bounds."""
     with pytest.raises(GonioError, match="spread"):
-        Material(get_model("thin_film_spread"), dict(TRUTH, spread=0.001))
+        Material(get_model("thin_film_spread"), dict(TRUTH, spread=spread))
+    lo, hi = sorted((spread, 0.1))
+    with pytest.raises(GonioError, match="spread"):
+        fit(_reference_table(TRUTH, 0.0), "thin_film_spread", bounds={"spread": (lo, hi)})
 
 
 def test_the_spread_film_never_fits_worse_than_the_film_it_holds(monkeypatch) -> None:

@@ -51,6 +51,7 @@ class Parameter:
     description: str = ""
     signed: bool = False  # may be negative whatever the search range (Lafortune's C)
     minimum: float | None = None  # physical lower limit, when it is not 0 (a film's index >= 1)
+    maximum: float | None = None  # upper limit the formula holds (a thickness spread's table)
 
     def __post_init__(self) -> None:
         if not self.lower <= self.upper:
@@ -68,9 +69,12 @@ class Parameter:
         be at least its search range's lower end / :data:`PHYSICAL_SPAN` (> 0: a roughness
         of 1e-300 squares to 0 and gives NaN). The upper limit, :data:`PHYSICAL_SPAN` times
         the search range's largest magnitude, only refuses absurd values such as
-        ``A = 1e300`` that overflow the formula. ``lo_open``: ``lo`` itself is refused.
+        ``A = 1e300`` that overflow the formula; ``maximum``, when stated, replaces it.
+        ``minimum`` replaces the lower limit. ``lo_open``: ``lo`` itself is refused.
         """
         top = PHYSICAL_SPAN * max(abs(self.lower), abs(self.upper), 1.0)
+        if self.maximum is not None:
+            top = self.maximum
         if self.minimum is not None:  # a stated limit, also for a log-scale parameter
             return self.minimum, top, False
         if self.log_scale:

@@ -198,6 +198,7 @@ class ThinFilmSpreadGGX(ThinFilmGGX):
             True,
             "relative half-width of the thickness spread (d from d(1-w) to d(1+w))",
             minimum=MIN_SPREAD,
+            maximum=MAX_SPREAD,  # the J table's reach (and d (1 - w) > 0)
         ),
     )
 
