@@ -223,7 +223,7 @@ def test_a_spread_film_is_exported_at_its_mean_thickness_and_says_the_spread_is_
 
     res = export_to(src, "openpbr", tmp_path / "f.mtlx", table=table)
     assert res.material.model.name == "openpbr_surface_film"  # measured: 1.4 against 3.1
-    assert "thickness spread +-20 % is not held: it has the mean thickness" in res.limitation()
+    assert "thickness spread ±20 % is not held (written: its mean thickness)" in res.limitation()
     assert read_inputs(res.path)[0]["thin_film_thickness"] == pytest.approx(0.4, rel=1e-6)
     from gonio.export.thin_film import thin_film_of
 

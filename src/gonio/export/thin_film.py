@@ -70,7 +70,7 @@ class ThinFilm:
         if self.spread == 0.0:
             return ""
         pct = f"{100 * self.spread:.3g}"
-        return f"; the film's thickness spread +-{pct} % is not held: it has the mean thickness"
+        return f"; the film's thickness spread ±{pct} % is not held (written: its mean thickness)"
 
 
 @dataclass(frozen=True)
