@@ -326,11 +326,16 @@ class ThinFilmGGX(Model):
 
     linear = ("kd", "ks")
 
+    def airy(self, ops: Ops, cos_d: Any, q: Mapping[str, Any]) -> tuple[tuple[Any, ...], Any]:
+        """:func:`airy_series` of the film ``q`` at ``cos t1 = cos_d`` (its per-order term:
+        :func:`film_term`; a subclass with another film changes only this)."""
+        return airy_series(ops, cos_d, q["d"], q["eta_film"], q["eta"], q["kappa"], film_term)
+
     def lobe(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> Any:
         """Per channel ``D_GGX G2 F_c / (4 (n.l)(n.v))``; fr = kd/pi + ks_c * lobe_c."""
         d = ggx_distribution(ops, g.cos_h, g.sin2_h, q["alpha"])
         shape = d * smith_ggx_g2_over_cosines(ops, g.cos_i, g.cos_o, q["alpha"])
-        film = film_reflectance(ops, g.cos_d, q["d"], q["eta_film"], q["eta"], q["kappa"])
+        film = series_rgb(*self.airy(ops, g.cos_d, q))
         return tuple(shape * ops.maximum(f, 0.0) for f in film)  # Eq. TF.1: out of gamut -> 0
 
     def sample_order_key(self, g: Geometry) -> NDArray[np.float64]:
@@ -342,7 +347,7 @@ class ThinFilmGGX(Model):
         """Each individual's mean number of orders (:func:`film_orders`) on the samples ``g``."""
         q = self.population_params(X)
         cos_d = np.asarray(g.cos_d, dtype=np.float64).reshape(1, -1)
-        m = film_orders(NUMPY, cos_d, q["d"], q["eta_film"], q["eta"], q["kappa"])
+        m = self.airy(NUMPY, cos_d, q)[0][0] - 1.0
         return np.asarray(m, dtype=np.float64).mean(axis=1)
 
     def sampling_roughness(self, params: Mapping[str, Any]) -> float:

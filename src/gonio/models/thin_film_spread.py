@@ -54,9 +54,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..backend import NUMPY, Ops
-from .base import Geometry, Parameter
-from .terms import ggx_distribution, smith_ggx_g2_over_cosines
+from ..backend import Ops
+from .base import Parameter
 from .thin_film import (
     _D_MAX,
     _ETA_FILM_MAX,
@@ -91,12 +90,14 @@ _OFFSET_NM = 2.0 * TABLE_STEP_NM  # the table starts at -offset: L - a >= -MIN_H
 _X_MAX = ORDERS * 2.0 * _ETA_FILM_MAX * _D_MAX * (1.0 + MAX_SPREAD) + MIN_HALF_PATH_NM
 
 
-def _k_transforms(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``K_c(x)`` and ``K_c'(x)`` of Eq. TS.3, each ``(x.size, 6)`` (Re r, g, b, Im r, g, b)."""
-    g_lam = _transform(x, lambda lam: lam / (2.0 * np.pi))  # int S lambda/(2 pi) e^(...)
-    k = np.concatenate([g_lam[:, 3:], -g_lam[:, :3]], axis=1)  # times -i: K = -i g_lam
-    dk = _transform(x, lambda lam: 1.0 - CARRIER_PER_NM * lam)
-    return k, dk
+def _k_transforms(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """``K_c(x)``, ``K_c'(x)`` of Eq. TS.3 and ``G_c(x)`` of TF.5, each ``(x.size, 6)`` (Re
+    r, g, b, Im r, g, b). With ``g_lam = int S_c lambda / (2 pi) e^(...)``, ``K = -i g_lam``
+    and ``K' = int S_c (1 - k0 lambda) e^(...) = G - 2 pi k0 g_lam`` (the same quadrature)."""
+    g_lam = _transform(x, lambda lam: lam / (2.0 * np.pi))
+    g = _transform(x)
+    k = np.concatenate([g_lam[:, 3:], -g_lam[:, :3]], axis=1)  # times -i
+    return k, g - (2.0 * np.pi * CARRIER_PER_NM) * g_lam, g
 
 
 def _sup_after(mag: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -112,8 +113,7 @@ def spread_table() -> NDArray[np.float64]:
     zeros (32 numbers: one packet load per row)."""
     h = TABLE_STEP_NM
     x = np.arange(-_OFFSET_NM, _X_MAX + 3 * h, h)
-    k, dk = _k_transforms(x)
-    g = _transform(x)
+    k, dk, g = _k_transforms(x)
     lam, s = channel_sensitivities()
     dk_sup = float(np.abs(s).sum(axis=0).max() * np.abs(1.0 - CARRIER_PER_NM * lam).max())
     out = np.zeros((x.size - 1, 32))
@@ -204,23 +204,11 @@ class ThinFilmSpreadGGX(ThinFilmGGX):
 
     nested_start = ("thin_film", {"spread": MIN_SPREAD})  # gonio.fit.nested: never worse
 
-    def lobe(self, ops: Ops, g: Geometry, q: Mapping[str, Any]) -> Any:
-        """Per channel ``D_GGX G2 <F_c> / (4 (n.l)(n.v))``; fr = kd/pi + ks_c * lobe_c."""
-        d = ggx_distribution(ops, g.cos_h, g.sin2_h, q["alpha"])
-        shape = d * smith_ggx_g2_over_cosines(ops, g.cos_i, g.cos_o, q["alpha"])
-        film = film_reflectance_spread(
-            ops, g.cos_d, q["d"], q["eta_film"], q["eta"], q["kappa"], q["spread"]
-        )
-        return tuple(shape * ops.maximum(f, 0.0) for f in film)  # out of gamut -> 0
-
-    def population_order_key(self, X: NDArray[np.float64], g: Geometry) -> NDArray[np.float64]:
-        """Each individual's mean number of orders (:func:`film_orders_spread`) on ``g``."""
-        q = self.population_params(X)
-        cos_d = np.asarray(g.cos_d, dtype=np.float64).reshape(1, -1)
-        m = film_orders_spread(
-            NUMPY, cos_d, q["d"], q["eta_film"], q["eta"], q["kappa"], q["spread"]
-        )
-        return np.asarray(m, dtype=np.float64).mean(axis=1)
+    def airy(self, ops: Ops, cos_d: Any, q: Mapping[str, Any]) -> tuple[tuple[Any, ...], Any]:
+        """The series with the spread's per-order term (Eq. TS.3, :func:`spread_term`): the
+        lobe is ``D_GGX G2 <F_c> / (4 (n.l)(n.v))``."""
+        film = (q["d"], q["eta_film"], q["eta"], q["kappa"])
+        return airy_series(ops, cos_d, *film, spread_term, (q["spread"],))
 
 
 def spread_mapping(params: Mapping[str, Any]) -> dict[str, Any]:
