@@ -147,12 +147,12 @@ class InstrumentFile:
         if self.white_xyz is not None:  # the file's own (observer "": a white no CIE one has)
             from ..sources.spectral import observer_name
 
-            w = np.asarray(self.white_xyz, dtype=np.float64)
+            white = np.asarray(self.white_xyz, dtype=np.float64)
             obs = observer_name(self.observer) if self.observer else ""
-            return ColorSpace("xyz", np.diag(w), w, f"{self.illuminant}, {obs}".rstrip(", "))
-        wl = np.arange(380.0, 781.0, 5.0)
-        _, white, obs = spectral_xyz(wl, np.ones((1, wl.size)), self.illuminant, self.observer)
-        return ColorSpace("xyz", np.diag(white), white, f"{self.illuminant}, {obs}")
+        else:
+            wl = np.arange(380.0, 781.0, 5.0)
+            _, white, obs = spectral_xyz(wl, np.ones((1, wl.size)), self.illuminant, self.observer)
+        return ColorSpace("xyz", np.diag(white), white, f"{self.illuminant}, {obs}".rstrip(", "))
 
     def _same_conditions(self, illuminant: str | None, observer: str | None) -> None:
         from ..sources.spectral import observer_name
