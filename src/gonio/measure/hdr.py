@@ -30,7 +30,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .images import Image, ImageError, bit_depth
+from .images import Image, ImageError, bit_depth, check_alike
 
 __all__ = ["EXPOSURE_TOLERANCE", "merge_bracket"]
 
@@ -53,17 +53,7 @@ def merge_bracket(
     first = frames[0]
     for f in [*frames[1:], *([dark] if dark is not None else [])]:
         what = "dark frame" if f is dark else "bracket frame"
-        if f.shape != first.shape:
-            raise ImageError(
-                f"{f.path}: {what} is {f.shape[1]}x{f.shape[0]} pixels but "
-                f"{first.path} is {first.shape[1]}x{first.shape[0]}"
-            )
-        if bit_depth(f) != bit_depth(first):
-            raise ImageError(
-                f"{f.path}: {what} depth {bit_depth(f)} differs from {first.path} "
-                f"({bit_depth(first)}); give every frame of a bracket, and its dark frame, "
-                "at the same bit depth"
-            )
+        check_alike(first, f, what, "frame of a bracket, and its dark frame,")
     if len(frames) > 1 and any(f.saturation is None for f in frames):
         f = next(f for f in frames if f.saturation is None)
         raise ImageError(

@@ -48,6 +48,7 @@ __all__ = [
     "Image",
     "ImageError",
     "bit_depth",
+    "check_alike",
     "clipped_mask",
     "exif_exposure",
     "image_format",
@@ -210,6 +211,23 @@ def bit_depth(img: Image) -> str:
     if integer and img.saturation is not None and img.saturation != np.iinfo(dtype).max:
         return f"{dtype}/{img.saturation:g}"
     return str(dtype)
+
+
+def check_alike(first: Image, other: Image, what: str, whose: str) -> None:
+    """Refuse ``other`` (named ``what``: "image", "dark frame", ...) when its size or its
+    :func:`bit_depth` is not ``first``'s: Eq. 7 and the bracket merge combine their counts
+    pixel by pixel, so a mix is a broadcast error or off by 257x. ``whose``: which images must
+    agree, for the message ("photograph of a capture")."""
+    if other.shape != first.shape:
+        raise ImageError(
+            f"{other.path}: {what} is {other.shape[1]}x{other.shape[0]} pixels but "
+            f"{first.path} is {first.shape[1]}x{first.shape[0]}"
+        )
+    if bit_depth(other) != bit_depth(first):
+        raise ImageError(
+            f"{other.path}: {what} depth {bit_depth(other)} differs from {first.path} "
+            f"({bit_depth(first)}); give every {whose} at the same bit depth"
+        )
 
 
 def _as_rgb(data: np.ndarray, path: Path) -> np.ndarray:

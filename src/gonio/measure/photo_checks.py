@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .images import Image, ImageError, bit_depth
+from .images import Image, ImageError, bit_depth, check_alike
 from .rig import Capture, Rig
 
 __all__ = [
@@ -208,22 +208,18 @@ def same_size(*imgs: Image | None) -> None:
     assert first is not None
     for im in imgs[1:]:
         if im is not None and im.shape != first.shape:
-            raise ImageError(
-                f"{im.path}: image is {im.shape[1]}x{im.shape[0]} pixels but "
-                f"{first.path} is {first.shape[1]}x{first.shape[0]}"
-            )
+            check_alike(first, im, "image", _CAPTURE)
 
 
 def same_depth(sample: Image, white: Image, dark: Image | None, white_dark: Image | None) -> None:
     """Refuse images of one capture with different full scales (8 vs 16 bit, int vs float):
     Eq. 7 divides their counts, so a mix would be off by 257x or 65535x."""
-    pairs = [(sample, white), (sample, dark), (white, white_dark)]
-    for a, b in pairs:
+    for a, b in [(sample, white), (sample, dark), (white, white_dark)]:
         if b is not None and bit_depth(a) != bit_depth(b):
-            raise ImageError(
-                f"{b.path}: image depth {bit_depth(b)} differs from {a.path} ({bit_depth(a)}); "
-                "give every photograph of a capture at the same bit depth"
-            )
+            check_alike(a, b, "image", _CAPTURE)
+
+
+_CAPTURE = "photograph of a capture"  # which images must agree (check_alike's messages)
 
 
 def warn_black_samples(tables: list[tuple[Capture, Any]]) -> None:
