@@ -170,12 +170,11 @@ def test_fit_recovers_a_spread_film_from_its_noise_free_in_plane_table() -> None
 
 def test_with_noise_the_spread_model_fits_better_but_the_colours_are_the_datas_limit() -> None:
     """2 % noise, spread +-30 %. Every spread fit (seeds 1-3) costs less than the unspread
-    model's best: the data tell a spread film from a single one. But the cost has several
-    minima within 2 % of each other (d and eta_film trade along a ridge; noise-free they are
-    recovered, above) whose E2194 colours differ by up to ΔE00 2: at this noise the in-plane
-    table pins the colours of neither model better (lowest-cost fits, 2026-12-24: spread
-    0.57 / 1.43 mean / max, unspread 0.79 / 1.68; with two GA runs of 150 generations the
-    spread's was 0.67 / 1.94)."""
+    model's best: the data tell a spread film from a single one. But the seeds end in minima
+    within 1 % of each other's cost at thicknesses over 100 nm apart (d and eta_film trade
+    along a ridge; noise-free they are recovered, above), whose worst E2194 ΔE00 differ by
+    more than 1: the in-plane table at this noise pins the colours only that well. The
+    lowest-cost fit holds them within ΔE00 mean 1, max 2.5 (the figures: ``pytest -s``)."""
     truth = dict(TRUTH, spread=0.3)
     table = _reference_table(truth, 0.02)
     colors = material_colors(Material(get_model("thin_film_spread"), truth))
@@ -183,10 +182,22 @@ def test_with_noise_the_spread_model_fits_better_but_the_colours_are_the_datas_l
         name: [fit(table, name, "m2", "hybrid", seed=s) for s in (1, 2, 3)]
         for name in ("thin_film_spread", "thin_film")
     }
-    assert max(r.fun for r in fits["thin_film_spread"]) < min(r.fun for r in fits["thin_film"])
-    best = min(fits["thin_film_spread"], key=lambda r: r.fun).material
-    de = compare_colors(colors, material_colors(best)).summary()
-    assert de["dE00_mean"] < 1.0 and de["dE00_max"] < 2.5, de
+    spread = fits["thin_film_spread"]
+    assert max(r.fun for r in spread) < min(r.fun for r in fits["thin_film"])
+    de = {
+        name: [compare_colors(colors, material_colors(r.material)).summary() for r in rs]
+        for name, rs in fits.items()
+    }
+    for name, rs in fits.items():
+        k = int(np.argmin([r.fun for r in rs]))
+        print(f"{name}: lowest-cost seed {k + 1}, E2194 ΔE00 mean / max "
+              f"{de[name][k]['dE00_mean']:.2f} / {de[name][k]['dE00_max']:.2f}")  # fmt: skip
+    costs, d = [r.fun for r in spread], [r.params["d"] for r in spread]
+    assert max(costs) < 1.01 * min(costs) and max(d) - min(d) > 100.0, (costs, d)
+    worst = [s["dE00_max"] for s in de["thin_film_spread"]]
+    assert max(worst) - min(worst) > 1.0, worst
+    best = de["thin_film_spread"][int(np.argmin(costs))]
+    assert best["dE00_mean"] < 1.0 and best["dE00_max"] < 2.5, best
 
 
 def test_mapping_gives_the_mean_film_and_the_spread_as_glTF_range() -> None:
@@ -231,6 +242,8 @@ def test_the_spread_film_never_fits_worse_than_the_film_it_holds(monkeypatch) ->
     assert both.fun <= film.fun * (1.0 + 1e-9) and record["model_cost"] == film.fun
     monkeypatch.setattr(ThinFilmSpreadGGX, "nested_start", None)
     alone = fit(table, "thin_film_spread", "m2", "hybrid", seed=1, uncertainty=False)
+    print(f"GCMS M2: thin_film {film.fun:.4g}, spread alone {alone.fun:.4g}, with the start "
+          f"{both.fun:.4g}")  # fmt: skip
     assert alone.fun > film.fun and "nested_start" not in alone.material.provenance
 
 
