@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 from fitdata import known_table, published
 
-from gonio.fit import FitProblem, fit, problem_cost_unit_precise
+from gonio.fit import FitProblem, fit
 from gonio.fit.nelder_mead import run_nelder_mead
+from gonio.fit.search import problem_cost_unit_precise
 
 
 def test_nelder_mead_converges_to_a_wrong_minimum_where_the_hybrid_does_not() -> None:

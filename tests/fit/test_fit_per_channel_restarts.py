@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gonio.fit import _channel_composite, fit
+from gonio.fit import fit
 from gonio.fit.problem import FitProblem
+from gonio.fit.search import channel_composite
 from gonio.material import Material, sample_material
 from gonio.models import get_model
 
@@ -37,14 +38,14 @@ def test_composite_takes_each_channel_from_the_run_that_fits_it_best(table) -> N
         x[names.index(f"B_{ch}")] *= 3.0
         runs.append(prob.bounds.to_unit(x))
     f_best = min(prob.cost64(prob.bounds.from_unit(u)) for u in runs)
-    out = _channel_composite(prob, runs, "ga", f_best)
+    out = channel_composite(prob, runs, "ga", f_best)
     assert out is not None
     u, info = out
     assert info["channels_from_run"] == [0, 0, 1]  # red from run 0, blue from run 1
     np.testing.assert_allclose(prob.bounds.from_unit(u), truth, rtol=1e-9)
     assert info["cost"] < 1e-9 * f_best
     # no composite for a shared-lobe model, or from a single run
-    assert _channel_composite(prob, runs[:1], "ga", f_best) is None
+    assert channel_composite(prob, runs[:1], "ga", f_best) is None
 
 
 def test_default_restarts_reach_the_per_channel_truth(table) -> None:

@@ -68,14 +68,12 @@ from ..models import Model, get_model
 from ..samples import SampleTable, read_table, table_digest
 from .bounds import Bounds, make_bounds, parse_bounds_spec
 from .diagnostics import attach_uncertainty, data_coverage
-from .footprint import FOOTPRINT_COLUMNS, correct_table, footprint_bias, has_footprint
-from .ga import GAOptions, GAState, run_ga
-from .hybrid import polish
-from .nelder_mead import run_nelder_mead
-from .nested import nested_start
+from .footprint import footprint_step, footprint_wanted
+from .ga import GAOptions
+from .nested import from_nested
 from .problem import FitProblem, theta_l_subset
 from .result import FitResult
-from .separable import is_exact
+from .search import ga_search, nelder_mead_search
 
 __all__ = [
     "DEFAULT_POPULATION",
@@ -202,8 +200,8 @@ def fit(
     (each polished for the hybrids; the random stream continues, so the result is still a
     function of ``seed``), the best is kept. Default 1, and 2 for the per-channel-lobe models
     (``abc_rgb``, ``ggx_rgb``), whose runs are also combined channel by channel
-    (:func:`_channel_composite`): on a per-channel ABC truth one run put one channel's ``eta`` on
-    its bound 100 in 4 of 5 seeds, two runs in 1 of 10 and three in 0 of 10
+    (:func:`gonio.fit.search.channel_composite`): on a per-channel ABC truth one run put one
+    channel's ``eta`` on its bound 100 in 4 of 5 seeds, two runs in 1 of 10 and three in 0 of 10
     (``tests/fit/test_fit_per_channel_restarts.py``, ``benchmarks/bench_table_fit.py``;
     ``Model.search_restarts``). A model holding another
     (``thin_film_spread``: ``thin_film``) also starts from the other's fit and keeps the lower
@@ -348,7 +346,7 @@ def _fit(
     retry_at_bound: int = 1,
 ) -> FitResult:
     opt = _optimizer_name(optimizer)
-    use_footprint = _footprint_wanted(footprint, table, opt)
+    use_footprint = footprint_wanted(footprint, table, opt)
     population = check_integer("population", population, 4)
     max_generations = check_integer("max_generations", max_generations, 1)
     stall_generations = check_integer("stall_generations", stall_generations, 1)
@@ -363,27 +361,8 @@ def _fit(
     rng = np.random.default_rng(seed)
     x0v = _x0_vector(problem, x0)
     u0 = None if x0v is None else problem.bounds.to_unit(x0v)
-    extra: dict[str, Any] = {}
     if opt == "nelder-mead":
-
-        def nm_progress(nfev: int, best: float) -> None:
-            if progress is not None:
-                progress(
-                    {
-                        "phase": "nelder-mead",
-                        "iteration": nfev,
-                        "best": best,
-                        "stall": 0,
-                        "nfev": nfev,
-                    }
-                )
-
-        start = problem.bounds.to_unit(problem.bounds.centre()) if u0 is None else u0
-        out = run_nelder_mead(
-            problem_cost_unit_precise(problem), start, rng, starts=starts, progress=nm_progress
-        )
-        u, nit, history, message = out["u"], out["nit"], out["history"], out["message"]
-        success = out["success"]
+        found = nelder_mead_search(problem, u0, rng, starts, progress)
     else:
         options = GAOptions(
             population=population,
@@ -391,118 +370,21 @@ def _fit(
             stall_generations=stall_generations,
             tol=tol,
         )
-
-        # The hybrids' GA only has to find the basin: for the RMS metrics whose projection is
-        # not exact (M2, cbrt) it ranks by the metric linearised at the data, which the
-        # projection's sums give for free; the polish then minimises the metric itself.
-        linearised = (
-            opt.startswith("hybrid")
-            and bool(separable and problem.separable)
-            and problem.metric.power == 2
+        found = ga_search(
+            problem, opt, rng, options, u0, progress, restarts, separable, retry_at_bound
         )
-        phase = "ga-linearised" if linearised and not is_exact(problem.metric) else "ga"
-
-        def ga_progress(state: GAState) -> None:
-            if progress is not None:
-                progress(
-                    {
-                        "phase": phase,
-                        "iteration": state.generation,
-                        "best": state.best,
-                        "stall": state.stall,
-                        "nfev": state.nfev,
-                        "max": max_generations,
-                        "x": bounds_from_unit(problem, state.u),
-                    }
-                )
-
-        best: tuple[float, Any] | None = None
-        nit_total, runs, finals = 0, [], []
-        wanted, retried = max(1, restarts), 0
-        while len(runs) < wanted:
-            problem.linearised = linearised
-            out = run_ga(
-                problem.cost_unit,
-                problem.n,
-                rng,
-                options,
-                u0=u0,
-                progress=ga_progress,
-                project=problem.project_unit if separable and problem.separable else None,
-            )
-            problem.linearised = False
-            u_run = out["u"]
-            f_run = float(out["f"])
-            if phase == "ga-linearised":  # report the metric itself
-                f_run = problem.cost64(bounds_from_unit(problem, u_run))
-            info: dict[str, Any] = {"ga_cost": f_run, "nit": out["nit"]}
-            if opt in ("hybrid", "hybrid-nm"):
-                method = "lm" if opt == "hybrid" else "nelder-mead"
-                pol = polish(problem, u_run, method)
-                u_run = pol["u"]
-                info["polish"] = {
-                    "method": method,
-                    "nfev": pol["nfev"],
-                    "nit": pol["nit"],
-                    "message": pol["message"],
-                }
-                if progress is not None:
-                    progress(
-                        {
-                            "phase": method,
-                            "iteration": out["nit"],
-                            "best": pol["f"],
-                            "stall": 0,
-                            "nfev": problem.nfev,
-                        }
-                    )
-            f_final = problem.cost64(bounds_from_unit(problem, u_run))
-            info["cost"] = f_final
-            runs.append(info)
-            nit_total += out["nit"]
-            finals.append(u_run)
-            if best is None or f_final < best[0]:
-                best = (f_final, (u_run, out))
-            last = len(runs) == wanted and retried < retry_at_bound
-            if last and _on_nonlinear_bound(problem, best[1][0], separable):
-                wanted, retried = wanted + 1, retried + 1
-        assert best is not None
-        u, out = best[1]
-        composite = _channel_composite(problem, finals, opt, best[0])
-        if composite is not None:
-            u, extra["channel_composite"] = composite
-        history, message, success = out["history"], out["message"], out["success"]
-        nit = nit_total
-        if opt in ("hybrid", "hybrid-nm"):
-            message += f"; polished with {'lm' if opt == 'hybrid' else 'nelder-mead'}"
-            extra["polish"] = {
-                **runs[[r["cost"] for r in runs].index(best[0])]["polish"],
-                "ga_cost": runs[[r["cost"] for r in runs].index(best[0])]["ga_cost"],
-            }
-        if phase == "ga-linearised":
-            extra["ga_metric"] = f"{problem.metric.name} linearised at the data (GA phase)"
-        if retried:
-            extra["retried_at_bound"] = retried
-            message += f"; {retried} more GA run(s): the optimum lay on a bound"
-        if len(runs) > 1:
-            extra["restarts"] = runs
-            message += f"; best of {len(runs)} GA runs"
+    u, extra = found.u, found.extra
+    if opt != "nelder-mead" and x0 is None and bounds is None:
         same = {"population": population, "engine": engine, "theta_l": theta_l,
                 "separable": separable, "footprint": footprint}  # fmt: skip
-        nested = None if x0 is not None or bounds is not None else nested_start(
-            problem, table, opt, seed, same
-        )  # fmt: skip
-        if nested is not None:  # a model holding another: also from the other's fit
-            nested[1]["kept"] = bool(
-                nested[1]["cost"] < problem.cost64(problem.bounds.from_unit(u))
-            )
-            u = nested[0] if nested[1]["kept"] else u
-            extra["nested_start"] = nested[1]
+        u, record = from_nested(problem, table, opt, seed, same, u)
+        if record is not None:  # a model holding another: also from the other's fit
+            extra["nested_start"] = record
     x = problem.bounds.from_unit(u)
     engine_used = problem.engine
     nfev = problem.nfev  # the search's; the footprint step's polish runs on a new problem
     if use_footprint:
-        problem, x, extra["footprint"] = _footprint_step(problem, table, x, opt)
+        problem, x, extra["footprint"] = footprint_step(problem, table, x, opt)
         nfev += problem.nfev
     fun = problem.cost64(x)
     elapsed = time.perf_counter() - t0
@@ -525,9 +407,9 @@ def _fit(
             "engine": engine_used,
             "separable": bool(separable and problem.separable),
             "nfev": nfev,  # the fit's cost evaluations (not the uncertainty's Jacobian)
-            "nit": int(nit),
+            "nit": int(found.nit),
             "time_s": elapsed,
-            "history": {k: [float(v) for v in history.get(k, [])] for k in ("best", "mean")},
+            "history": {k: [float(v) for v in found.history.get(k, [])] for k in ("best", "mean")},
             **({"ga_metric": extra["ga_metric"]} if "ga_metric" in extra else {}),
             **({"footprint": extra["footprint"]} if "footprint" in extra else {}),
             **({"nested_start": extra["nested_start"]} if "nested_start" in extra else {}),
@@ -545,11 +427,11 @@ def _fit(
         material=material,
         fun=fun,
         nfev=nfev,
-        nit=int(nit),
-        history=history,
+        nit=int(found.nit),
+        history=found.history,
         time_s=elapsed,
-        success=bool(success and np.isfinite(fun)),
-        message=message,
+        success=bool(found.success and np.isfinite(fun)),
+        message=found.message,
         seed=seed,
         optimizer=opt,
         metric=problem.metric.name,
@@ -559,83 +441,3 @@ def _fit(
         n_samples=problem.n_samples,
         extra=extra,
     )
-
-
-def _on_nonlinear_bound(problem: FitProblem, u: np.ndarray, separable: bool) -> bool:
-    """Whether a searched parameter of unit vector ``u`` sits on its bound (the linear
-    scales the projection solves may: kd = 0 for a metal is an answer, not a failure)."""
-    free = problem.searched_mask(projected=separable)
-    u = np.asarray(u, dtype=np.float64)
-    return bool(np.any(free & ((u <= 1e-9) | (u >= 1.0 - 1e-9))))
-
-
-def _footprint_wanted(footprint: bool | None, table: SampleTable, opt: str) -> bool:
-    if footprint is None:
-        return opt in ("hybrid", "hybrid-nm") and has_footprint(table)
-    if footprint and not has_footprint(table):
-        raise GonioError(
-            "footprint correction asked for, but the table has no footprint columns "
-            f"({', '.join(FOOTPRINT_COLUMNS)}); only tables written by gonio measure have them"
-        )
-    return bool(footprint)
-
-
-def _footprint_step(
-    problem: FitProblem, table: SampleTable, x: np.ndarray, opt: str
-) -> tuple[FitProblem, np.ndarray, dict[str, Any]]:
-    """Eq. FP.1: take the fitted model's footprint bias off the data, polish again."""
-    model = problem.model
-    bias = footprint_bias(Material.from_vector(model, x, channels=table.channels), table)
-    fixed = FitProblem(
-        correct_table(table, bias),
-        model,
-        problem.metric,
-        bounds=problem.bounds,
-        theta_l=problem.subset,
-        engine="auto" if problem.engine.startswith("drjit") else "numpy",
-    )
-    method = "nelder-mead" if opt == "hybrid-nm" else "lm"
-    pol = polish(fixed, fixed.bounds.to_unit(x), method)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rel = np.abs(bias) / np.maximum(np.abs(table.rgb), 1e-300)
-    record = {
-        "corrected": True,
-        "polish": method,
-        "median_rel_bias": float(np.median(rel)),
-        "max_rel_bias": float(np.max(rel)),
-    }
-    return fixed, fixed.bounds.from_unit(pol["u"]), record
-
-
-def _channel_composite(
-    problem: FitProblem, finals: list[np.ndarray], opt: str, f_best: float
-) -> tuple[np.ndarray, dict[str, Any]] | None:
-    """Per-channel-lobe models (Eq. PC.1): each channel's residual depends only on that
-    channel's parameters, so the runs' best channels combine into a point at least as good
-    as every run (a channel lost in a deceptive basin in one run is taken from another);
-    polished again for the hybrids. ``None`` unless it lowers the cost."""
-    if len(finals) < 2 or not getattr(problem.model, "per_channel_shape", None):
-        return None
-    names = problem.bounds.names
-    X = [problem.bounds.from_unit(u) for u in finals]
-    per = np.array([problem.per_channel64(x) for x in X])  # (runs, 3)
-    row = X[int(np.argmin([problem.cost64(x) for x in X]))].copy()
-    for c, ch in enumerate("rgb"):
-        cols = [k for k, name in enumerate(names) if name.endswith(f"_{ch}")]
-        row[cols] = X[int(np.argmin(per[:, c]))][cols]
-    u = problem.bounds.to_unit(row)
-    if opt in ("hybrid", "hybrid-nm"):
-        u = polish(problem, u, "lm" if opt == "hybrid" else "nelder-mead")["u"]
-    f = problem.cost64(problem.bounds.from_unit(u))
-    if not f < f_best:
-        return None
-    return u, {"cost": f, "channels_from_run": [int(v) for v in np.argmin(per, axis=0)]}
-
-
-def bounds_from_unit(problem: FitProblem, u: np.ndarray) -> np.ndarray:
-    return problem.bounds.from_unit(u)
-
-
-def problem_cost_unit_precise(problem: FitProblem) -> Callable[[np.ndarray], np.ndarray]:
-    """float64 unit-cube cost of ``problem`` (for Nelder-Mead and polishing)."""
-    return lambda U: problem.cost_precise(problem.bounds.from_unit(U))

@@ -38,9 +38,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import GonioError
+from ..material import Material
 from ..samples import SampleTable
+from .hybrid import polish
+from .problem import FitProblem
 
-__all__ = ["FOOTPRINT_COLUMNS", "correct_table", "footprint_bias", "has_footprint"]
+__all__ = [
+    "FOOTPRINT_COLUMNS",
+    "correct_table",
+    "footprint_bias",
+    "footprint_step",
+    "footprint_wanted",
+    "has_footprint",
+]
 
 Array = NDArray[np.float64]
 FOOTPRINT_COLUMNS = ("footprint_i", "footprint_o")
@@ -99,3 +110,43 @@ def correct_table(table: SampleTable, bias: Array) -> SampleTable:
     rgb = np.maximum(table.rgb - bias, 0.0)
     meta = {**table.meta, "footprint_corrected": True}
     return replace(table, rgb=rgb, meta=meta)
+
+
+def footprint_wanted(footprint: bool | None, table: SampleTable, opt: str) -> bool:
+    """Whether the fit takes the footprint step: by default the hybrids on a table that has
+    the footprint columns; asked for on a table without them: :class:`GonioError`."""
+    if footprint is None:
+        return opt in ("hybrid", "hybrid-nm") and has_footprint(table)
+    if footprint and not has_footprint(table):
+        raise GonioError(
+            "footprint correction asked for, but the table has no footprint columns "
+            f"({', '.join(FOOTPRINT_COLUMNS)}); only tables written by gonio measure have them"
+        )
+    return bool(footprint)
+
+
+def footprint_step(
+    problem: FitProblem, table: SampleTable, x: np.ndarray, opt: str
+) -> tuple[FitProblem, np.ndarray, dict[str, Any]]:
+    """Eq. FP.1: take the fitted model's footprint bias off the data, polish again."""
+    model = problem.model
+    bias = footprint_bias(Material.from_vector(model, x, channels=table.channels), table)
+    fixed = FitProblem(
+        correct_table(table, bias),
+        model,
+        problem.metric,
+        bounds=problem.bounds,
+        theta_l=problem.subset,
+        engine="auto" if problem.engine.startswith("drjit") else "numpy",
+    )
+    method = "nelder-mead" if opt == "hybrid-nm" else "lm"
+    pol = polish(fixed, fixed.bounds.to_unit(x), method)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.abs(bias) / np.maximum(np.abs(table.rgb), 1e-300)
+    record = {
+        "corrected": True,
+        "polish": method,
+        "median_rel_bias": float(np.median(rel)),
+        "max_rel_bias": float(np.max(rel)),
+    }
+    return fixed, fixed.bounds.from_unit(pol["u"]), record

@@ -21,7 +21,7 @@ import numpy as np
 from .hybrid import polish
 from .problem import FitProblem
 
-__all__ = ["nested_start"]
+__all__ = ["from_nested", "nested_start"]
 
 
 def nested_start(
@@ -48,3 +48,22 @@ def nested_start(
         u = polish(problem, u, "lm" if opt == "hybrid" else "nelder-mead")["u"]
     cost = problem.cost64(problem.bounds.from_unit(u))
     return u, {"model": name, "model_cost": float(inner.fun), "cost": float(cost)}
+
+
+def from_nested(
+    problem: FitProblem,
+    table: Any,
+    opt: str,
+    seed: int | None,
+    options: dict[str, Any],
+    u: np.ndarray,
+) -> tuple[np.ndarray, dict[str, Any] | None]:
+    """``(point, record)``: the lower-cost of ``u`` (the search's) and the polished start from
+    the nested model's fit (:func:`nested_start`; ``record["kept"]`` says which); ``(u, None)``
+    when the model declares no nested model."""
+    found = nested_start(problem, table, opt, seed, options)
+    if found is None:
+        return u, None
+    start, record = found
+    record["kept"] = bool(record["cost"] < problem.cost64(problem.bounds.from_unit(u)))
+    return (start if record["kept"] else u), record
