@@ -104,3 +104,70 @@ def test_unknown_observer_and_space():
         observer_name("7")
     with pytest.raises(GonioError, match="unknown channel space"):
         color_space("cmyk")
+
+
+def _random_lab_pairs(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs over the whole gamut and near-neutral ones (where the hue arcs wrap)."""
+    rng = np.random.default_rng(seed)
+    ref = np.column_stack(
+        [rng.uniform(0, 110, n), rng.uniform(-90, 90, n), rng.uniform(-90, 90, n)]
+    )
+    near = ref + rng.normal(0.0, 2.0, ref.shape)
+    neutral = rng.normal(0.0, 0.5, (n, 3)) + np.array([50.0, 0.0, 0.0])
+    return np.vstack([ref, ref, neutral]), np.vstack([near, neutral[::-1], neutral[::-1] * 1.01])
+
+
+def test_ciede2000_matches_colour_science_at_the_reference_and_textile_weights():
+    import colour
+
+    ref, test = _random_lab_pairs(400, 11)
+    np.testing.assert_allclose(
+        delta_e00(ref, test), colour.delta_E(ref, test, method="CIE 2000"), rtol=1e-10, atol=1e-10
+    )
+    np.testing.assert_allclose(
+        delta_e00(ref, test, (2.0, 1.0, 1.0)),
+        colour.delta_E(ref, test, method="CIE 2000", textiles=True),
+        rtol=1e-10,
+        atol=1e-10,
+    )
+
+
+def test_ciede2000_weights_divide_their_own_term():
+    ref, test = _random_lab_pairs(200, 12)
+    base = delta_e00(ref, test)
+    # every term of Eq. 22 is quadratic in 1/k: equal weights s scale ΔE00 by 1/s
+    np.testing.assert_allclose(delta_e00(ref, test, (2.5, 2.5, 2.5)), base / 2.5, rtol=1e-12)
+    # a pure lightness difference: ΔE00 = |ΔL| / (kL S_L), so kL = 2 halves it, kC and kH do not act
+    grey = np.array([[40.0, 0.0, 0.0], [70.0, 10.0, -20.0]])
+    lighter = grey + np.array([3.0, 0.0, 0.0])
+    one = delta_e00(grey, lighter)
+    np.testing.assert_allclose(delta_e00(grey, lighter, (2.0, 1.0, 1.0)), one / 2.0, rtol=1e-12)
+    np.testing.assert_allclose(delta_e00(grey, lighter, (1.0, 3.0, 0.5)), one, rtol=1e-12)
+    # a pure chroma difference (same hue, a' = a (1 + G) keeps it) answers to kC alone, a pure
+    # hue difference (C' equal: a = 0) to kH alone; the RT term needs both, so it drops out
+    chroma = (np.array([[50.0, 20.0, 0.0]]), np.array([[50.0, 26.0, 0.0]]))
+    hue = (np.array([[50.0, 0.0, 20.0]]), np.array([[50.0, 0.0, -20.0]]))
+    for pair, halved, kept in (
+        (chroma, (1.0, 2.0, 1.0), (1.0, 1.0, 3.0)),
+        (hue, (1.0, 1.0, 2.0), (1.0, 3.0, 1.0)),
+    ):
+        one = delta_e00(*pair)
+        np.testing.assert_allclose(delta_e00(*pair, halved), one / 2.0, rtol=1e-12)
+        np.testing.assert_allclose(delta_e00(*pair, kept), one, rtol=1e-12)
+    # kL only shrinks the lightness share: never larger, equal where ΔL = 0
+    w = delta_e00(ref, test, (2.0, 1.0, 1.0))
+    assert np.all(w <= base + 1e-12) and np.any(w < base - 0.1)
+    same_l = test.copy()
+    same_l[:, 0] = ref[:, 0]
+    np.testing.assert_allclose(delta_e00(ref, same_l, (2.0, 1.0, 1.0)), delta_e00(ref, same_l))
+    d = lab_differences(ref, test, (2.0, 1.0, 1.0))
+    np.testing.assert_allclose(d["dE00"], w)
+    np.testing.assert_allclose(d["dL"], lab_differences(ref, test)["dL"])
+
+
+@pytest.mark.parametrize(
+    "weights", [(0.0, 1.0, 1.0), (1.0, -1.0, 1.0), (1.0, 1.0, np.nan), (1.0, 1.0)]
+)
+def test_ciede2000_refuses_weights_that_are_not_three_positive_numbers(weights):
+    with pytest.raises(GonioError, match="kL:kC:kH"):
+        delta_e00([[50.0, 0.0, 0.0]], [[51.0, 0.0, 0.0]], weights)

@@ -221,22 +221,82 @@ def lab_to_lch(lab: ArrayLike) -> Array:
     return np.stack([lab[..., 0], c, h], axis=-1)
 
 
-def delta_e00(lab_reference: ArrayLike, lab_test: ArrayLike) -> Array:
-    """CIEDE2000 colour difference (Sharma, Wu, Dalal 2005), via colour-science."""
-    import colour
+def delta_e00(
+    lab_reference: ArrayLike,
+    lab_test: ArrayLike,
+    weights: tuple[float, float, float] = (1.0, 1.0, 1.0),
+) -> Array:
+    """CIEDE2000 colour difference (CIE 142-2001, ISO/CIE 11664-6; the implementation notes of
+    Sharma, Wu, Dalal 2005, Eqs. 1-22), with the parametric factors ``weights = (kL, kC, kH)``.
 
-    return np.asarray(
-        colour.delta_E(
-            np.asarray(lab_reference, dtype=np.float64),
-            np.asarray(lab_test, dtype=np.float64),
-            method="CIE 2000",
-        ),
-        dtype=np.float64,
+    ``(1, 1, 1)`` is the reference condition graphic-arts QC uses; ``(2, 1, 1)`` the textile
+    and effect-coating convention, which halves the weight of lightness differences. Symmetric
+    in its two arguments (the mean hue of Eq. 14 is taken on the shorter arc).
+    """
+    kl, kc, kh = _weights(weights)
+    r = np.asarray(lab_reference, dtype=np.float64)
+    t = np.asarray(lab_test, dtype=np.float64)
+    l1, a1, b1 = r[..., 0], r[..., 1], r[..., 2]
+    l2, a2, b2 = t[..., 0], t[..., 1], t[..., 2]
+    c_mean7 = ((np.hypot(a1, b1) + np.hypot(a2, b2)) / 2.0) ** 7
+    g = 0.5 * (1.0 - np.sqrt(c_mean7 / (c_mean7 + 25.0**7)))  # Eq. 4
+    a1p, a2p = (1.0 + g) * a1, (1.0 + g) * a2  # Eq. 5
+    c1p, c2p = np.hypot(a1p, b1), np.hypot(a2p, b2)  # Eq. 6
+    h1p = np.where(c1p == 0.0, 0.0, np.degrees(np.arctan2(b1, a1p)) % 360.0)  # Eq. 7
+    h2p = np.where(c2p == 0.0, 0.0, np.degrees(np.arctan2(b2, a2p)) % 360.0)
+    dl = l2 - l1  # Eq. 8
+    dc = c2p - c1p  # Eq. 9
+    dh_angle = h2p - h1p  # Eq. 10
+    dh_angle = np.where(dh_angle > 180.0, dh_angle - 360.0, dh_angle)
+    dh_angle = np.where(dh_angle < -180.0, dh_angle + 360.0, dh_angle)
+    dh_angle = np.where(c1p * c2p == 0.0, 0.0, dh_angle)
+    dh = 2.0 * np.sqrt(c1p * c2p) * np.sin(np.radians(dh_angle) / 2.0)  # Eq. 11
+    l_mean = (l1 + l2) / 2.0  # Eq. 12
+    c_mean = (c1p + c2p) / 2.0  # Eq. 13
+    h_sum = h1p + h2p  # Eq. 14
+    h_mean = np.where(
+        np.abs(h1p - h2p) <= 180.0,
+        h_sum / 2.0,
+        np.where(h_sum < 360.0, h_sum + 360.0, h_sum - 360.0) / 2.0,
     )
+    h_mean = np.where(c1p * c2p == 0.0, h_sum, h_mean)
+    hr = np.radians(h_mean)
+    tt = (  # Eq. 15
+        1.0
+        - 0.17 * np.cos(hr - np.radians(30.0))
+        + 0.24 * np.cos(2.0 * hr)
+        + 0.32 * np.cos(3.0 * hr + np.radians(6.0))
+        - 0.20 * np.cos(4.0 * hr - np.radians(63.0))
+    )
+    d_theta = 30.0 * np.exp(-(((h_mean - 275.0) / 25.0) ** 2))  # Eq. 16
+    c_mean7p = c_mean**7
+    rc = 2.0 * np.sqrt(c_mean7p / (c_mean7p + 25.0**7))  # Eq. 17
+    sl = 1.0 + 0.015 * (l_mean - 50.0) ** 2 / np.sqrt(20.0 + (l_mean - 50.0) ** 2)  # Eq. 18
+    sc = 1.0 + 0.045 * c_mean  # Eq. 19
+    sh = 1.0 + 0.015 * c_mean * tt  # Eq. 20
+    rt = -np.sin(np.radians(2.0 * d_theta)) * rc  # Eq. 21
+    fl, fc, fh = dl / (kl * sl), dc / (kc * sc), dh / (kh * sh)
+    return np.sqrt(fl**2 + fc**2 + fh**2 + rt * fc * fh)  # Eq. 22
 
 
-def lab_differences(lab_reference: ArrayLike, lab_test: ArrayLike) -> dict[str, Array]:
-    """ΔE00 and the CIELAB differences ΔL*, Δa*, Δb*, ΔC*ab, ΔH*ab (test − reference).
+def _weights(weights: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``(kL, kC, kH)`` checked: three finite numbers > 0."""
+    try:
+        kl, kc, kh = (float(k) for k in weights)
+    except (TypeError, ValueError):
+        raise GonioError(f"ΔE00 weights must be three numbers kL:kC:kH, got {weights!r}") from None
+    if not all(np.isfinite(k) and k > 0.0 for k in (kl, kc, kh)):
+        raise GonioError(f"ΔE00 weights kL:kC:kH must be finite and > 0, got {kl:g}:{kc:g}:{kh:g}")
+    return kl, kc, kh
+
+
+def lab_differences(
+    lab_reference: ArrayLike,
+    lab_test: ArrayLike,
+    weights: tuple[float, float, float] = (1.0, 1.0, 1.0),
+) -> dict[str, Array]:
+    """ΔE00 (with the parametric factors ``weights``, :func:`delta_e00`) and the CIELAB
+    differences ΔL*, Δa*, Δb*, ΔC*ab, ΔH*ab (test − reference), which no weight changes.
 
     ``ΔH*ab = sign(Δh) sqrt(ΔE*ab² − ΔL*² − ΔC*ab²)`` (CIE 15:2004 §8.2.2).
     """
@@ -248,7 +308,7 @@ def lab_differences(lab_reference: ArrayLike, lab_test: ArrayLike) -> dict[str, 
     dh_sq = np.maximum(d[..., 1] ** 2 + d[..., 2] ** 2 - dc**2, 0.0)
     dh_angle = (lt[..., 2] - lr[..., 2] + 180.0) % 360.0 - 180.0
     return {
-        "dE00": delta_e00(r, t),
+        "dE00": delta_e00(r, t, weights),
         "dL": d[..., 0],
         "da": d[..., 1],
         "db": d[..., 2],
