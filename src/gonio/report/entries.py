@@ -13,7 +13,7 @@ from typing import Any
 from ..errors import GonioError
 from ..material import Material
 from ..samples import SampleTable
-from . import plots
+from .capture_groups import deg_label, theta_l_name
 from .page import PNG_SIGNATURE
 
 __all__ = ["PROVENANCE_KEYS", "FitEntry", "ReportImage", "as_entries"]
@@ -75,15 +75,15 @@ def _subset_label(table: SampleTable, prov: Mapping[str, Any]) -> str:
     """``θL = {0°, −40°}`` for rig captures, ``θi = {0°, 40°}`` for goniometer sweeps."""
     if prov.get("subset"):
         return str(prov["subset"])
-    name = plots.theta_l_name(table)
+    name = theta_l_name(table)
     wanted = table.meta.get("subset_theta_l") or prov.get("subset_theta_l")
     if wanted:
-        return f"{name} = {{" + ", ".join(plots.deg_label(float(t)) for t in wanted) + "}"
+        return f"{name} = {{" + ", ".join(deg_label(float(t)) for t in wanted) + "}"
     values = table.theta_l_values()
     if len(values) > 1:
         return f"{name} = all"
     if values:
-        return f"{name} = {plots.deg_label(values[0])}"
+        return f"{name} = {deg_label(values[0])}"
     return str(table.meta.get("source", "")) or "all samples"
 
 
