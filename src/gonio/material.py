@@ -40,7 +40,8 @@ from . import __version__
 from .atomic import atomic_write, json_default
 from .errors import GonioError, MaterialError, check_integer
 from .models import Model, get_model
-from .samples import CHANNEL_SPACES, SampleTable, capture_geometry, in_plane_sweeps
+from .samples import SampleTable, capture_geometry, in_plane_sweeps
+from .table_format import CHANNEL_SPACES
 
 __all__ = [
     "Material",

@@ -29,7 +29,8 @@ from ..errors import GonioError
 from ..material import Material, sample_material
 from ..metrics import score
 from ..models import Model
-from ..samples import TABLE_SUFFIXES, SampleTable, read_table, table_digest
+from ..samples import SampleTable, read_table, table_digest
+from ..table_format import TABLE_SUFFIXES
 from .brdfs import TARGET_MODELS
 from .channels import converted_note, srgb_table
 

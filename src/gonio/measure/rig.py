@@ -47,7 +47,7 @@ import numpy as np
 
 from ..errors import GonioError
 from ..limits import THETA_L_MAX
-from ..samples import CHANNEL_SPACES
+from ..table_format import CHANNEL_SPACES
 
 __all__ = ["Camera", "Capture", "Rig", "RigError", "load_rig", "rig_to_dict", "rig_to_toml"]
 
