@@ -43,7 +43,7 @@ import numpy as np
 
 from ..errors import GonioError
 from .lens import Lens
-from .rig import Capture, Rig
+from .rig_types import Capture, Rig
 from .white_model import undistorted_pixels, white_model
 
 __all__ = ["CalibrationError", "CalibrationResult", "Estimate", "calibrate_rig"]

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rig import Camera
+from .rig_types import Camera
 
 __all__ = ["ColumnGeometry", "front_hit", "pixel_geometry", "silhouette_columns"]
 

@@ -60,7 +60,7 @@ from .photo_checks import (
     warn_disagreeing_captures,
     white_clip_text,
 )
-from .rig import Capture, Rig
+from .rig_types import Capture, Rig
 
 __all__ = [
     "CaptureResult",

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import GonioError
-from .rig import Capture, Rig
+from .rig_types import Capture, Rig
 
 __all__ = ["HighlightEstimate", "highlight_theta_l", "mirror_theta_l", "peak_column"]
 

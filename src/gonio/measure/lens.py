@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import GonioError
-from .rig import Camera
+from .rig_types import Camera
 
 __all__ = ["CheckerboardError", "Lens", "calibrate_checkerboard", "rectify"]
 

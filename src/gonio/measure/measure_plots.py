@@ -16,7 +16,7 @@ from .images import read_image
 
 if TYPE_CHECKING:
     from .extract import CaptureResult, MeasureResult
-    from .rig import Capture, Rig
+    from .rig_types import Capture, Rig
 
 __all__ = ["plot_files", "write_plots"]
 

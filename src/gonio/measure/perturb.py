@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .lens import Lens
-from .rig import Capture, Rig
+from .rig_types import Capture, Rig
 
 if TYPE_CHECKING:
     from .simulate import Band, SimulateOptions

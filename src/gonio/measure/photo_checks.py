@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from .images import Image, ImageError, bit_depth, check_alike
-from .rig import Capture, Rig
+from .rig_types import Capture, Rig
 
 __all__ = [
     "AGREE_FACTOR",

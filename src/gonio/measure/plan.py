@@ -40,7 +40,8 @@ from ..directions import half_diff_from_vectors, in_plane_angles
 from ..errors import GonioError
 from ..limits import CAPTURE_BYTES_PER_POINT, THETA_L_MAX, check_memory, check_samples
 from .cylinder import pixel_geometry
-from .rig import Capture, Rig, rig_to_toml
+from .rig_toml import rig_to_toml
+from .rig_types import Capture, Rig
 
 __all__ = ["CapturePlan", "RigPlan", "grazing_gain", "plan_rig", "sweep"]
 

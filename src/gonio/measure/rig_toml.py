@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .rig import Rig
+    from .rig_types import Rig
 
 __all__ = ["rig_to_dict", "rig_to_toml"]
 

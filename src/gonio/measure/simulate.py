@@ -34,7 +34,8 @@ from ..errors import GonioError, check_integer
 from ..limits import check_memory
 from .bsdf_spec import _mitsuba, bsdf_fr, load_bsdf_spec
 from .images import write_dng16, write_tiff16
-from .rig import Capture, Rig, rig_to_toml
+from .rig_toml import rig_to_toml
+from .rig_types import Capture, Rig
 
 #: what the simulated photographs hold: Mitsuba's linear sRGB (the rig file written says so)
 RENDERED_CHANNELS = "srgb_linear"

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .lens import Lens
-from .rig import Capture, Rig
+from .rig_types import Capture, Rig
 
 __all__ = ["ray_slopes", "undistorted_pixels", "white_model"]
 
