@@ -1,7 +1,7 @@
 """Hostile-input cases for the commands merged later (issue 16): ``gonio color``,
 ``characterise``, ``calibrate``, ``plan`` and ``export --to/--all``.
 
-Same :class:`~hostile_cases.Case` rows and workspace as :mod:`hostile_cases` (kept apart so
+Same :class:`~hostile_setups.Case` rows and workspace as :mod:`hostile_cases` (kept apart so
 each file stays short); ``test_hostile_corpus.py`` runs both tables.
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hostile_cases import (
+from hostile_setups import (
     CAPTURE,
     OVERWRITE,
     RIG_HEAD,

@@ -22,7 +22,7 @@ from gonio.measure.images import read_image
 from gonio.measure.rig import load_rig
 from gonio.models import get_model
 from gonio.samples import read_table
-from hostile_cases import CAPTURE, RIG_HEAD, measure_files
+from hostile_setups import CAPTURE, RIG_HEAD, measure_files
 
 runner = CliRunner()
 MAT = Material(get_model("abc"), published_fit("abc", "blue-metallic-paint"), name="bmp")

@@ -32,8 +32,8 @@ from gonio.data import published_fit
 from gonio.material import Material, sample_material
 from gonio.models import get_model
 from hostile_cases import CASES as BASE_CASES
-from hostile_cases import Case, measure_files
 from hostile_cases_merged import MERGED_CASES
+from hostile_setups import Case, measure_files
 
 runner = CliRunner()
 BMP = published_fit("abc", "blue-metallic-paint")

@@ -93,7 +93,7 @@ def test_failing_measure_plot_leaves_no_table(
 
 @pytest.fixture
 def measure_workspace(tmp_path: Path) -> Path:
-    from hostile_cases import measure_files
+    from hostile_setups import measure_files
 
     measure_files(tmp_path)
     return tmp_path

@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from gonio.cli.main import app
 from gonio.measure.images import write_tiff16
-from hostile_cases import measure_files
+from hostile_setups import measure_files
 
 POSES = [
     ((0.1, -0.2, 0.05), (-80, -60, 420)),
