@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "src" / "gonio"
-MAX_LINES = 650  # the standard says files < ~600 lines; this is the hard stop
+MAX_LINES = 600  # the standard's limit (files under ~600 lines), and the hard stop
 #: files allowed past MAX_LINES for now, with the reason; each must still be past it
 OVERSIZE: dict[str, str] = {}
 
