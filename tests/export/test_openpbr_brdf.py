@@ -85,8 +85,8 @@ def test_albedo_table_matches_a_finer_quadrature() -> None:
     alpha = rng.uniform(0.03**2, 1.0, 300)
     a, b = albedo_ab(NUMPY, mu, alpha)
     a0, b0 = ggx_albedo_quadrature(mu, alpha, n=160)
-    assert np.abs(a - a0).max() < 0.005  # measured 0.0031
-    assert np.abs(b - b0).max() < 0.01  # measured 0.0072 (grazing)
+    assert np.abs(a - a0).max() < 0.005  # measured 0.0046 (docs/export.md)
+    assert np.abs(b - b0).max() < 0.005  # measured 0.0030
     # limits: a mirror reflects everything (A + B = 1, B = (1 - mu)^5)
     a1, b1 = ggx_albedo_quadrature(np.array([0.3, 0.8]), np.array([1e-6, 1e-6]))
     np.testing.assert_allclose(a1 + b1, 1.0, atol=1e-6)
@@ -99,7 +99,7 @@ def test_white_metal_is_energy_preserving(roughness: float) -> None:
     p = {**WHITE, "base_metalness": 1.0, "specular_roughness": roughness}
     for theta in (0.0, 30.0, 60.0, 75.0):
         e = _specular_albedo(p, theta)
-        np.testing.assert_allclose(e, 1.0, atol=0.01)  # measured |E - 1| <= 0.0016
+        np.testing.assert_allclose(e, 1.0, atol=0.003)  # measured |E - 1| <= 0.0027
 
 
 @pytest.mark.parametrize(("roughness", "ior"), [(0.2, 1.5), (0.5, 1.5), (0.9, 1.5), (0.5, 2.5)])
