@@ -92,6 +92,7 @@ def test_coverage_check_fails_on_too_narrow_intervals(fits) -> None:
         z = bounds.to_search(r.x)
         se = np.sqrt(np.diag(np.array(rec["cov_search"])))
         covered.append(np.abs(z_true - z) <= 0.5 * normal_quantile(0.95) * se)
+    print(f"half-width parameter coverage {np.mean(covered):.3f}")
     assert np.mean(covered) < 0.8, np.mean(covered)
 
 
@@ -127,7 +128,7 @@ def test_bootstrap_intervals_cover_the_truth(fits) -> None:
     print(f"bootstrap parameter coverage {covered.mean():.3f}, ΔE00 {color.mean():.3f}")
     assert 0.85 <= covered.mean() <= 1.0, covered.mean(axis=0)
     # 40 draws put the 2.5/97.5 % percentiles on the first/last draw: the bootstrap's ΔE00
-    # radius is a noisy, slightly short estimate (84 % measured here with the physical default
-    # bounds, 88 % with the MERL ones). The reported default intervals are the delta method's,
-    # held to the 85 % above; the bootstrap colour floor is 80 %.
+    # radius is a noisy, slightly short estimate (87 % measured here with the physical default
+    # bounds on 2026-12-24, 88 % with the MERL ones). The reported default intervals are the
+    # delta method's, held to the 85 % above; the bootstrap colour floor is 80 %.
     assert 0.80 <= color.mean() <= 1.0, color.mean(axis=0)

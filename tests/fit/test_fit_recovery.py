@@ -90,13 +90,15 @@ def test_same_seed_same_bits_and_seeds_differ() -> None:
 @pytest.mark.parametrize("separable", [True, False], ids=["projected", "paper-ga"])
 def test_twenty_seeds_reach_the_truth_cost(separable: bool) -> None:
     """With 2 % noise, the GA with its variable projection reaches the truth's cost in >= 19
-    of 20 seeds; the paper's GA (every parameter searched) in at most 8 (measured: 20 and 3,
+    of 20 seeds; the paper's GA (every parameter searched) in at most 8 (measured: 20 and 7,
     default bounds; the README quotes this test)."""
     truth = published("abc", "red-plastic")
     table = known_table("abc", truth, noise=0.02)
     f_true = FitProblem(table, "abc", "m2").cost64(get_model("abc").pack(truth))
     fits = (fit(table, "abc", "m2", "ga", seed=s, separable=separable) for s in range(20))
     reached = sum(r.fun <= f_true for r in fits)
+    label = "projected" if separable else "paper GA"
+    print(f"\n{label}: {reached} of 20 seeds reach the truth's cost")
     if separable:
         assert reached >= 19
     else:
