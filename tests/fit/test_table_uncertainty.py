@@ -61,14 +61,22 @@ def test_colour_radii_hold_refits_of_an_unbiased_table(model: str) -> None:
     large fails). ABC's cells are log-scaled parameters: their covariance is in model units."""
     truth = table_truth(model)
     lab_true = material_colors(truth).lab
-    held = []
+    held, half, double = [], [], []
     for seed in range(40):
         table = sample_material(truth, geometry="in-plane", noise=0.02, seed=100 + seed)
         fit = ct.fit_color_table(table, model, seed=1)
         rec = fit.material.provenance["uncertainty"]["color"]["geometries"]
         de = delta_e00(material_colors(fit.material).lab, lab_true)
-        held += list(de <= np.array([g["dE00"] for g in rec]))
+        radius = np.array([g["dE00"] for g in rec])
+        held += list(de <= radius)
+        half += list(de <= 0.5 * radius)
+        double += list(de <= 2.0 * radius)
+    rates = (
+        f"held {np.mean(held):.3f}, half radius {np.mean(half):.3f}, twice {np.mean(double):.3f}"
+    )
+    print(f"\n{model}: {rates}")
     assert 0.88 <= np.mean(held) <= 0.995
+    assert np.mean(half) < 0.88  # the check can fail: radii half as wide miss it
 
 
 def test_record_splits_shape_from_cells_and_names_its_method() -> None:

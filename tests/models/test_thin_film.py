@@ -149,6 +149,8 @@ def test_fit_recovers_a_transfer_matrix_film_from_its_in_plane_table() -> None:
     spline = CubicSpline(grid, [tmm_rgb(t, *film, step_nm=5.0) for t in grid], axis=0)
     table = film_table_of("thin_film", truth, spline, 0.02)
     got = fit(table, "thin_film", "m2", "hybrid", seed=1).material.params
+    print(f"\nd {truth['d']} -> {got['d']:.1f} nm, eta_film {truth['eta_film']} -> ", end="")
+    print(f"{got['eta_film']:.3f}")
     assert abs(got["d"] - truth["d"]) < 5.0, got
     assert abs(got["eta_film"] - truth["eta_film"]) < 0.02, got
 
