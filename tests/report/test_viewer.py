@@ -249,6 +249,11 @@ def test_tabulated_lookup_is_the_table_and_close_to_the_material() -> None:
     wi, wo = vectors_from_half_diff(th, 0.0, td, pd)
     np.testing.assert_allclose(lookup(tab, wi[None], wo[None])[0], tab[2, 5, 3], rtol=1e-6)
     assert table_error(pearl, tab) < 0.02  # measured 0.004 (median relative, fr cos)
+    for name in ("spectralon", "blue-metallic-paint"):  # measured 0.007 and 0.014 (docs/export.md)
+        other = load_material(f"nbrdf:{name}")
+        err = table_error(other, tabulate(other))
+        print(f"\n{name}: median relative error of the viewer's table {err:.4f}")
+        assert err < 0.02, (name, err)
 
 
 @needs_chromium
