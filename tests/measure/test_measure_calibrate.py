@@ -79,6 +79,13 @@ def test_calibration_recovers_each_perturbed_quantity(calibrated) -> None:
             # the rig file's value lies outside the interval: calibration did something
             assert abs(e.before - truth) > 2 * e.expanded, e.as_dict()
     assert seen == set(TRUE)
+    lamps = [e for e in calibrated.estimates if e.name.startswith("light_distance_mm")]
+    print(  # the figures docs/rig.md quotes, under pytest -s
+        f"\nlamp distances {min(e.after for e in lamps):.1f}-{max(e.after for e in lamps):.1f} mm,"
+        f" U95 {min(e.expanded for e in lamps):.1f}-{max(e.expanded for e in lamps):.1f} mm;"
+        f" misfit / noise {min(calibrated.report['misfit_over_noise']):.2f}-"
+        f"{max(calibrated.report['misfit_over_noise']):.2f}"
+    )
     # the misfit is the pixel noise (row-to-row estimate): nothing left unmodelled
     assert calibrated.report["warnings"] == []
     assert max(calibrated.report["misfit_over_noise"]) < 1.1
@@ -106,6 +113,8 @@ def test_measure_after_calibration_meets_the_issue_limits(real_rig: Path, calibr
         distance_mm=1000.0, roll_deg=1.0, camera_offset_mm=(5.0, 0.0), captures=caps
     )
     med_x, p90_x = _errors(exact)
+    print(f"\ncalibrated: median {100 * med:.2f} %, p90 {100 * p90:.2f} %; exact rig file:"
+          f" {100 * med_x:.2f} %, {100 * p90_x:.2f} %")  # fmt: skip
     assert med <= med_x + 0.001 and p90 <= p90_x + 0.005, (med, p90, med_x, p90_x)
 
 
@@ -169,6 +178,9 @@ def test_vignetting_from_the_white_and_the_bias_it_leaves(real_rig: Path, calibr
     med, _ = _errors(blind.rig)
     assert med > 0.03, med
     assert len(blind.report["warnings"]) >= 1  # misfit above the pixel noise: warned
+    m = blind.report["misfit_over_noise"]
+    print(f"\nwithout its vignetting: median bias {100 * med:.1f} %, misfit / noise"
+          f" {min(m):.2f}-{max(m):.2f}")  # fmt: skip
     cal = calibrate_rig(rig, (*DEFAULT_FIT, "vignetting"))
     v1 = cal.estimate("vignetting_v1")
     assert abs(v1.after - LENS["vignetting"][0]) <= v1.expanded, v1.as_dict()

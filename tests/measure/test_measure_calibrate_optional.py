@@ -64,6 +64,8 @@ def test_calibrate_recovers_an_unstated_principal_point(render, tmp_path: Path) 
     assert abs(pp["after"] - truth) <= pp["U95"], pp
     assert abs(pp["before"] - truth) > 2 * pp["U95"], pp
     d = est["distance_mm"]  # stated right: must stay right
+    print(f"\nprincipal point {pp['after']:.3f} +- {pp['U95']:.3f} px (truth {truth:g}),"
+          f" distance {d['after']:.3f} +- {d['U95']:.2f} mm")  # fmt: skip
     assert abs(d["after"] - true.distance_mm) <= d["U95"], d
     cal = load_rig(tmp_path / "c.toml")  # the written rig carries it; the offset is untouched
     assert cal.principal_point_px == pytest.approx((pp["after"], H / 2), abs=1e-9)
@@ -83,6 +85,21 @@ def test_calibrate_recovers_a_misstated_radius(render, tmp_path: Path) -> None:
     assert r["before"] == pytest.approx(1.02 * RADIUS_MM)
     assert abs(r["after"] - RADIUS_MM) <= r["U95"], r
     assert abs(r["before"] - RADIUS_MM) > 2 * r["U95"], r
+    print(f"\nradius {r['after']:.4f} +- {r['U95']:.4f} mm (truth {RADIUS_MM:g})")
     off = est["offset_x_mm"]  # stated right (0): must stay right
     assert abs(off["after"]) <= off["U95"], off
     assert load_rig(tmp_path / "c.toml").radius_mm == pytest.approx(r["after"], abs=1e-9)
+
+
+def test_the_shift_fitted_as_an_offset_biases_theta_l(render, tmp_path: Path) -> None:
+    """The same photographs with ``offset_x`` in place of ``principal_point_x``: the fit puts
+    the 6 px shift into a lateral offset of the cylinder and biases the lamps' theta_L, so the
+    two are told apart through the lamp geometry (docs/rig.md quotes the printed figures)."""
+    path, true = render
+    est = _calibrate(path, "roll,distance,offset_x,theta_l,light_distance", tmp_path / "c.toml")
+    off = est["offset_x_mm"]
+    tl = [e for name, e in est.items() if name.startswith("theta_l")]
+    bias = max(abs(e["after"] - c.theta_l_deg) for e, c in zip(tl, true.captures, strict=True))
+    print(f"\noffset {off['after']:.2f} +- {off['U95']:.2f} mm, theta_L biased by {bias:.3f} deg")
+    assert abs(off["after"]) > 2 * off["U95"], off  # the shift went into the offset ...
+    assert bias > max(e["U95"] for e in tl), (bias, tl)  # ... and moved theta_L beyond its U95

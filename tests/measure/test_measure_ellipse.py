@@ -186,6 +186,8 @@ def test_render_of_the_ellipse_measures_as_the_bsdf_eval(ellipse_set: Path) -> N
         r, f = ref[m], t.rgb[m]
         ok = r > 1e-4 * r.max(axis=0)
         rel = np.abs(f[ok] / r[ok] - 1.0)
+        print(f"\ntheta_L {tl:g}: median {100 * np.median(rel):.2f} %,"
+              f" p90 {100 * np.percentile(rel, 90):.2f} %")  # fmt: skip
         assert np.median(rel) <= 2e-3, (tl, np.median(rel))
         assert np.percentile(rel, 90) <= 0.012, (tl, np.percentile(rel, 90))
     # the grazing columns the planner promised are measured: at theta_L = 0 (lamp at the
@@ -193,6 +195,8 @@ def test_render_of_the_ellipse_measures_as_the_bsdf_eval(ellipse_set: Path) -> N
     gain = plan_rig(rig, (), 300, 120).versus_circle
     assert gain is not None
     n_meas = int(np.sum(t.theta_i[t.theta_l == 0.0] >= 60.0))
+    print(f"columns past theta_i = 60 deg at theta_L = 0: {n_meas} measured, the circle's"
+          f" plan {gain['circle'][0]['columns_past_start']}")  # fmt: skip
     assert n_meas >= 0.9 * gain["ellipse"][0]["columns_past_start"]
     assert n_meas > 2 * gain["circle"][0]["columns_past_start"]
     for cap in res.captures:
@@ -245,6 +249,8 @@ def test_plan_reports_the_grazing_gain_against_the_circle() -> None:
     n_c = 2 * a * (math.sin(top) - math.sin(math.radians(60))) * px_mm
     n_e = 2 * (x_e(top) - x_e(math.radians(60))) * px_mm
     assert retro_c == pytest.approx(n_c, rel=0.1) and retro_e == pytest.approx(n_e, rel=0.1)
+    print(f"\ntheta_L = 0: {retro_e} columns past 60 deg against the circle's {retro_c}"
+          f" ({retro_e / retro_c:.1f}x)")  # fmt: skip
     assert retro_e > 2 * retro_c
     assert len(plan.circle_captures) == 3
     ti = np.concatenate([c.theta_i for c in plan.captures])
@@ -321,8 +327,13 @@ def test_ellipse_with_roll_distortion_and_a_finite_lamp(tmp_path: Path) -> None:
         return float(np.median(rel)), float(np.percentile(rel, 90))
 
     med, p90 = errors(rig)
+    no_roll, short_b = (
+        errors(rig.with_changes(roll_deg=0.0))[0],
+        errors(rig.with_changes(semi_axes_mm=(56.0, 84.0)))[0],
+    )
+    print(f"\nmedian {100 * med:.2f} %, p90 {100 * p90:.2f} %; without the roll"
+          f" {100 * no_roll:.1f} %, b = 84 mm {100 * short_b:.1f} %")  # fmt: skip
     assert med <= 2e-3 and p90 <= 0.01, (med, p90)
     # without the roll (median 1.8 %) or with b = 84 instead of 112 mm (4.5 %) it is wrong;
     # k1 = -0.05 at this 8.5 deg field moves pixels by < 0.1 px: dropping it changes little
-    assert errors(rig.with_changes(roll_deg=0.0))[0] > 10 * med
-    assert errors(rig.with_changes(semi_axes_mm=(56.0, 84.0)))[0] > 10 * med
+    assert no_roll > 10 * med and short_b > 10 * med

@@ -109,6 +109,16 @@ def test_highlight_recovers_a_misstated_theta_l(glossy_rig: Path) -> None:
         assert abs(e.after - truth) <= e.expanded, e.as_dict()
         assert abs(e.before - truth) > 3 * e.expanded, e.as_dict()
         assert cal.rig.captures[k].theta_l_deg == e.after  # no shading estimate: it is used
+    est = [cal.estimate(f"theta_l_highlight_deg[{k + 1}]") for k in range(len(TRUE_THETA))]
+    err = [abs(e.after - t) for e, t in zip(est, TRUE_THETA, strict=True)]
+    u95 = [e.expanded for e in est]
+    stat = [e.sigma_stat for e in est]
+    k = int(np.argmax(err))
+    print(
+        f"\nhighlight: errors {min(err):.3f}-{max(err):.3f} deg, U95 {min(u95):.3f}-"
+        f"{max(u95):.3f} deg, statistical sigma {min(stat):.4f}-{max(stat):.4f}; the largest"
+        f" error at theta_L {TRUE_THETA[k]:g} is {err[k] / stat[k]:.1f} statistical sigma"
+    )
 
 
 def test_highlight_agrees_with_the_shading_estimate(glossy_rig: Path) -> None:
@@ -128,6 +138,12 @@ def test_highlight_agrees_with_the_shading_estimate(glossy_rig: Path) -> None:
         assert r["theta_l_combined_deg"] == comb.after
         assert cal.rig.captures[k].theta_l_deg == comb.after  # the rig takes the combination
     assert not any("highlight" in w for w in cal.report["warnings"])
+    diff = [r["difference"] for r in rows]
+    u_diff = [r["U95_difference"] for r in rows]
+    u_sh = [cal.estimate(f"theta_l_deg[{k + 1}]").expanded for k in range(len(rows))]
+    print(f"\nhighlight - shading {min(diff):+.3f} to {max(diff):+.3f} deg, U95 of the"
+          f" difference {min(u_diff):.3f}-{max(u_diff):.3f}, shading's U95"
+          f" {min(u_sh):.3f}-{max(u_sh):.3f}")  # fmt: skip
 
 
 def test_a_matte_sample_has_no_highlight(glossy_rig: Path, tmp_path: Path) -> None:

@@ -308,6 +308,8 @@ def test_flat_field_frame_instead_of_the_polynomial(tmp_path: Path) -> None:
         t = measure_rig(r).table.valid_only()
         return float(np.median(np.abs(t.rgb / bsdf_fr(plastic, t.wi, t.wo) - 1.0)))
 
-    assert median_error(rig) < 0.005
+    framed, bare = median_error(rig), median_error(rig.with_changes(flat_field=None))
+    print(f"\nmedian error with the frame {100 * framed:.3f} %, without {100 * bare:.3f} %")
+    assert framed < 3e-4  # measured 0.008 %
     # the roll tilts the strips, so without the frame the fall-off no longer cancels
-    assert median_error(rig.with_changes(flat_field=None)) > 5 * median_error(rig)
+    assert bare > 10 * framed  # measured 0.118 %, 15x

@@ -61,7 +61,10 @@ def test_dng_measures_like_tiff_and_like_eval(sets) -> None:
     assert common.size > 0.8 * len(a.theta_r)
     # LibRaw rescales (c - black) by 65535 / (white - black) in sample and white alike
     diff = np.abs(b.rgb[ib] / a.rgb[ia] - 1.0)
-    assert float(np.median(diff)) < 0.01, np.median(diff, axis=0)
     ref = bsdf_fr(PLASTIC, b.wi, b.wo)
     rel = np.abs(b.rgb / ref - 1.0)
-    assert float(np.median(rel)) < 0.02 and float(np.percentile(rel, 90)) < 0.05
+    print(f"\nDNG against TIFF: median {100 * np.median(diff):.3f} %; against eval: median"
+          f" {100 * np.median(rel):.3f} %, p90 {100 * np.percentile(rel, 90):.3f} %")  # fmt: skip
+    # measured 0.013 %, 0.023 % and 0.14 %: limits of about 3x the median, 2x the p90
+    assert float(np.median(diff)) < 5e-4, np.median(diff, axis=0)
+    assert float(np.median(rel)) < 1e-3 and float(np.percentile(rel, 90)) < 3e-3

@@ -6,7 +6,7 @@ bands (gold, plastic, grey, white), each rig file points ``sample_rows`` at one 
 Criteria: per capture and channel, the median and the 90th percentile of the relative error
 stay below what is achieved with a margin for Monte-Carlo noise (measured, in %: clean renders
 gold median <= 0.028 / p90 <= 0.25, plastic 0.011 / 0.075; with sensor noise and a dark offset
-0.28 / 5.0; separate photographs at 8 spp 0.013 / 0.68; the gonio ABC plugin 0.015 / 0.14), so
+0.27 / 6.1; separate photographs at 8 spp 0.013 / 0.68; the gonio ABC plugin 0.015 / 0.14), so
 a sub-percent regression fails (issue 4 asked only for 3 % / 10 %). Incidence coverage to >= 60
 deg. Rows where the BSDF is below 1e-4 of its peak are left out of the relative error
 (Mitsuba's gold lobe underflows to exactly 0 far from the highlight, where a relative error
@@ -109,6 +109,15 @@ NOISY = (6e-3, 0.08)  # read noise and shot noise dominate the dark wide-angle c
 SEPARATE = (1e-3, 0.015)  # 8 spp
 
 
+def show(label: str, errs: dict) -> None:
+    """The worst median and p90 over the captures and channels, in %, and the coverage (the
+    figures docs/rig.md quotes; under ``pytest -s``)."""
+    med = max(float(m.max()) for m, _, _ in errs.values())
+    p90 = max(float(p.max()) for _, p, _ in errs.values())
+    cover = max(c for *_, c in errs.values())
+    print(f"\n{label}: median {100 * med:.3f} %, p90 {100 * p90:.3f} %, theta_i to {cover:.1f} deg")
+
+
 def passes(errs: dict, limits: tuple[float, float] = CLEAN) -> bool:
     return all(
         (med <= limits[0]).all() and (p90 <= limits[1]).all() for med, p90, _ in errs.values()
@@ -119,6 +128,7 @@ def passes(errs: dict, limits: tuple[float, float] = CLEAN) -> bool:
 def test_builtin_bsdfs_match_their_own_eval(clean_set: Path, band: str, bsdf: dict) -> None:
     res = measure_rig(_rig_for(clean_set, band))
     errs = relative_errors(res.table, bsdf)
+    show(band, errs)
     assert sorted(errs) == [-40.0, -30.0, -20.0, 0.0]
     for tl, (med, p90, _) in errs.items():
         assert (med <= CLEAN[0]).all(), (band, tl, med)
@@ -169,6 +179,7 @@ def test_noise_dark_offset_and_clipped_highlights(radiance, tmp_path: Path) -> N
     clipped = [c.report["clipped_sample_pixels"] for c in res.captures]
     assert clipped[0] > 500  # the retro highlight of gold is clipped ...
     errs = relative_errors(res.table, GOLD)
+    show("gold, noisy", errs)
     assert passes(errs, NOISY), errs  # ... and masked: what is left still matches
     assert max(c for *_, c in errs.values()) >= 60.0
     t = res.table
