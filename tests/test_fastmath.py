@@ -40,10 +40,12 @@ def test_approximation_errors_lie_below_float32_rounding() -> None:
     t = t[t != 0.0]
     p = np.polyval(np.asarray(fastmath.LOG_COEFFICIENTS)[::-1], t)
     ln = t - t * t / 2.0 + t**3 * p
-    assert np.max(np.abs(ln / np.log1p(t) - 1.0)) < 2e-8  # float32's half-ulp is 6e-8
     f = np.linspace(-0.5, 0.5, 200_001)
     e = np.polyval(np.asarray(fastmath.EXP2_COEFFICIENTS)[::-1], f)
-    assert np.max(np.abs(e / 2.0**f - 1.0)) < 1e-8
+    err_ln, err_exp2 = np.max(np.abs(ln / np.log1p(t) - 1.0)), np.max(np.abs(e / 2.0**f - 1.0))
+    print(f"\nFM.1 {err_ln:.2g}, FM.2 {err_exp2:.2g} relative")  # docs/equations.md quotes them
+    assert err_ln < 2e-8  # float32's half-ulp is 6e-8
+    assert err_exp2 < 1e-8
 
 
 def _arguments(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -69,6 +71,7 @@ def test_power_one_plus_is_as_close_to_float64_as_drjit_power() -> None:
     scale = 1.0 + np.abs(y * np.log2(x64.astype(np.float64)))[big]
     err = np.abs(fast - ref)[big] / ref[big] / scale
     err_dr = np.abs(theirs - ref)[big] / ref[big] / scale
+    print(f"\npower: max error {err.max():.3g}, Dr.Jit's {err_dr.max():.3g}")
     assert err.max() < 1.5 * err_dr.max() + 1e-8
     assert np.quantile(err, 0.999) < 1.5 * np.quantile(err_dr, 0.999) + 1e-9
     assert np.isfinite(fast).all() and (fast >= 0.0).all()
@@ -103,6 +106,7 @@ def test_log_one_plus_matches_float64_and_passes_inf_and_nan() -> None:
     pos = ref > 0
     err = np.abs(fast - ref)[pos] / ref[pos]
     err_dr = np.abs(theirs - ref)[pos] / ref[pos]
+    print(f"\nln: max error {err.max():.3g}, Dr.Jit's {err_dr.max():.3g}")
     assert err.max() < 2.0 * err_dr.max() + 1e-8
     assert (fast[~pos] == 0.0).all()  # u rounds away: ln 1 = 0 exactly
     special = np.asarray(drjit_ops().log_one_plus(Float([math.inf, math.nan, 0.0])))
