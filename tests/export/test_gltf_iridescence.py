@@ -92,14 +92,16 @@ def test_film_fresnel_equals_a_per_wavelength_evaluation(cos1, n2, d, f0, tol) -
 
 @pytest.mark.parametrize(("n2", "d"), [(1.3, 200.0), (1.3, 600.0), (2.0, 200.0), (2.0, 600.0)])
 def test_at_normal_incidence_the_film_is_close_to_the_exact_airy_film(n2: float, d: float) -> None:
-    """Where Schlick is exact (normal incidence) the extension's film is within 0.015 of
-    gonio's exact Airy series (Eq. TF.4, D65 sRGB) on a glass base: its illuminant (equal
-    energy) and its two orders are all that differ; a phase off by pi would flip the
-    oscillating part, twice its amplitude, beyond the bound on these films."""
+    """Where Schlick is exact (normal incidence) the extension's film is within 0.012 of
+    gonio's exact Airy series (Eq. TF.4, D65 sRGB) on a glass base (measured 0.0094 at most,
+    index 2 / 600 nm): its illuminant (equal energy) and its two orders are all that differ;
+    a phase off by pi would flip the oscillating part, twice its amplitude, beyond the bound
+    on these films."""
     c = np.array([1.0])
     got = np.array([float(v[0]) for v in iridescent_fresnel(NUMPY, c, n2, d, [0.04] * 3)])
     exact = np.array([float(v[0]) for v in film_reflectance(NUMPY, c, d, n2, 1.5, 0.0)])
-    assert np.abs(got - exact).max() < 0.015
+    print(f"\nfilm {n2:g} / {d:g} nm: |glTF - exact| {np.abs(got - exact).max():.4f}")
+    assert np.abs(got - exact).max() < 0.012
 
 
 @pytest.mark.skipif(not has_llvm(), reason="needs Dr.Jit LLVM")

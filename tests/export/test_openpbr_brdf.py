@@ -109,7 +109,8 @@ def test_white_furnace_of_the_dielectric_base(roughness: float, ior: float) -> N
         black = {**p, "base_color": [0.0, 0.0, 0.0]}
         e = _specular_albedo(black, theta) + _diffuse_albedo(p, theta)
         # albedo scaling with the split-sum (Schlick) albedo of an exact-Fresnel lobe: up to
-        # 1.7 % over 1 near 60 degrees (measured 1.0174 at r 0.2), the MaterialX closed form
+        # 1.7 % over 1 near 60 degrees (measured 1.0169 at r 0.2), the MaterialX closed form
+        print(f"\nroughness {roughness:g}, ior {ior:g}, {theta:g} deg: furnace {np.max(e):.4f}")
         assert np.all(e <= 1.02), (theta, e)
         assert np.all(e >= 0.96), (theta, e)
     e0 = _specular_albedo({**p, "base_color": [0.0] * 3}, 0.0) + _diffuse_albedo(p, 0.0)
