@@ -137,7 +137,9 @@ def test_point_lamp_error_reports_the_grazing_limit() -> None:
     rep = point_lamp_error(
         "sphere", 30.0, np.array([0, 0, 1000.0]), np.zeros((ti.size, 3)), normals, np.cos(ti)
     )
-    assert 89.0 - math.degrees(math.asin(0.015)) < rep["theta_i_over_tol_deg"] < 89.9
+    print(f"\npoint lamp errs > 1 % from theta_i = {rep['theta_i_over_tol_deg']:.1f} deg")
+    # within the half-angle of 90 deg (the bound was 89 deg minus it, 1.86 deg from 90)
+    assert 90.0 - math.degrees(math.asin(0.015)) < rep["theta_i_over_tol_deg"] < 89.9
 
 
 # ---------------------------------------------------------------------- HDR
