@@ -225,7 +225,7 @@ def test_a_spread_outside_what_the_model_holds_is_refused(spread: float) -> None
 
 def test_the_spread_film_never_fits_worse_than_the_film_it_holds(monkeypatch) -> None:
     """``gonio.fit.nested``: on the GCMS example (a red -> green ink no thin film made) the
-    spread model's own search ends in a worse basin than ``thin_film``'s (M2 6.33e-2 against
+    spread model's own search ends in a worse basin than ``thin_film``'s (M2 6.275e-2 against
     5.90e-2, measured 2026-12-24); the second start from ``thin_film``'s fit is kept, and is
     below it (5.63e-2)."""
     from pathlib import Path

@@ -2,7 +2,7 @@
 
 ``thin_film_spread`` holds ``thin_film`` (its smallest spread is the unspread film within
 1e-3), but its search can end in a basin worse than ``thin_film``'s own fit (measured on the
-GCMS example: M2 6.33e-2 against 5.90e-2,
+GCMS example: M2 6.275e-2 against 5.90e-2,
 ``tests/models/test_thin_film_spread.py::test_the_spread_film_never_fits_worse_than_the_film_it_holds``).
 A model declares ``nested_start = (name, extra)``: the fitter then also fits ``name`` (same
 metric, optimiser, seed, population, engine, capture subset, projection and footprint),
