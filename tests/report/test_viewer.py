@@ -248,7 +248,9 @@ def test_tabulated_lookup_is_the_table_and_close_to_the_material() -> None:
     th, td, pd = ((3 + 0.5) / 32) ** 2 * np.pi / 2, (5 + 0.5) / 32 * np.pi / 2, 2.5 / 16 * np.pi
     wi, wo = vectors_from_half_diff(th, 0.0, td, pd)
     np.testing.assert_allclose(lookup(tab, wi[None], wo[None])[0], tab[2, 5, 3], rtol=1e-6)
-    assert table_error(pearl, tab) < 0.02  # measured 0.004 (median relative, fr cos)
+    err = table_error(pearl, tab)
+    print(f"\npearl-paint: median relative error of the viewer's table {err:.4f}")
+    assert err < 0.02  # measured 0.004 (median relative, fr cos)
     for name in ("spectralon", "blue-metallic-paint"):  # measured 0.007 and 0.014 (docs/export.md)
         other = load_material(f"nbrdf:{name}")
         err = table_error(other, tabulate(other))
