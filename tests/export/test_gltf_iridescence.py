@@ -92,14 +92,16 @@ def test_film_fresnel_equals_a_per_wavelength_evaluation(cos1, n2, d, f0, tol) -
 
 @pytest.mark.parametrize(("n2", "d"), [(1.3, 200.0), (1.3, 600.0), (2.0, 200.0), (2.0, 600.0)])
 def test_at_normal_incidence_the_film_is_close_to_the_exact_airy_film(n2: float, d: float) -> None:
-    """Where Schlick is exact (normal incidence) the extension's film is within 0.015 of
-    gonio's exact Airy series (Eq. TF.4, D65 sRGB) on a glass base: its illuminant (equal
-    energy) and its two orders are all that differ; a phase off by pi would flip the
-    oscillating part, twice its amplitude, beyond the bound on these films."""
+    """Where Schlick is exact (normal incidence) the extension's film is within 0.012 of
+    gonio's exact Airy series (Eq. TF.4, D65 sRGB) on a glass base (measured 0.0094 at most,
+    index 2 / 600 nm): its illuminant (equal energy) and its two orders are all that differ;
+    a phase off by pi would flip the oscillating part, twice its amplitude, beyond the bound
+    on these films."""
     c = np.array([1.0])
     got = np.array([float(v[0]) for v in iridescent_fresnel(NUMPY, c, n2, d, [0.04] * 3)])
     exact = np.array([float(v[0]) for v in film_reflectance(NUMPY, c, d, n2, 1.5, 0.0)])
-    assert np.abs(got - exact).max() < 0.015
+    print(f"\nfilm {n2:g} / {d:g} nm: |glTF - exact| {np.abs(got - exact).max():.4f}")
+    assert np.abs(got - exact).max() < 0.012
 
 
 @pytest.mark.skipif(not has_llvm(), reason="needs Dr.Jit LLVM")
@@ -188,7 +190,9 @@ def test_a_fitted_film_is_written_when_it_is_closer_and_the_note_says_so(tmp_pat
     d = ext["KHR_materials_iridescence"]["iridescenceThicknessMaximum"]
     assert "fitted: " in note and "gonio's film: thickness 400 nm, index 1.6" in note, note
     assert 320.0 <= d <= 500.0 and d != 400.0  # within the search range, moved from gonio's
-    assert max(res.de00.values()) < max(one.de00.values()) - 0.5, note  # measured 5.2 -> 4.0
+    worst = (max(one.de00.values()), max(res.de00.values()))
+    print(f"\nmetal film, ΔE00 max: one to one {worst[0]:.1f}, fitted {worst[1]:.1f}")
+    assert max(res.de00.values()) < max(one.de00.values()) - 0.5, note  # measured 5.1 -> 4.0
     with pytest.raises(GonioError, match="film 'loose'"):
         export_to(src, "gltf", tmp_path / "x.gltf", table=table, film="loose")
     assert not (tmp_path / "x.gltf").exists()

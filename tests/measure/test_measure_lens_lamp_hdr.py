@@ -137,7 +137,9 @@ def test_point_lamp_error_reports_the_grazing_limit() -> None:
     rep = point_lamp_error(
         "sphere", 30.0, np.array([0, 0, 1000.0]), np.zeros((ti.size, 3)), normals, np.cos(ti)
     )
-    assert 89.0 - math.degrees(math.asin(0.015)) < rep["theta_i_over_tol_deg"] < 89.9
+    print(f"\npoint lamp errs > 1 % from theta_i = {rep['theta_i_over_tol_deg']:.1f} deg")
+    # within the half-angle of 90 deg (the bound was 89 deg minus it, 1.86 deg from 90)
+    assert 90.0 - math.degrees(math.asin(0.015)) < rep["theta_i_over_tol_deg"] < 89.9
 
 
 # ---------------------------------------------------------------------- HDR
@@ -308,6 +310,8 @@ def test_flat_field_frame_instead_of_the_polynomial(tmp_path: Path) -> None:
         t = measure_rig(r).table.valid_only()
         return float(np.median(np.abs(t.rgb / bsdf_fr(plastic, t.wi, t.wo) - 1.0)))
 
-    assert median_error(rig) < 0.005
+    framed, bare = median_error(rig), median_error(rig.with_changes(flat_field=None))
+    print(f"\nmedian error with the frame {100 * framed:.3f} %, without {100 * bare:.3f} %")
+    assert framed < 3e-4  # measured 0.008 %
     # the roll tilts the strips, so without the frame the fall-off no longer cancels
-    assert median_error(rig.with_changes(flat_field=None)) > 5 * median_error(rig)
+    assert bare > 10 * framed  # measured 0.118 %, 15x
