@@ -30,7 +30,11 @@ def _exp2_fit() -> np.ndarray:
 
 
 def test_coefficients_are_the_fits_they_claim() -> None:
-    np.testing.assert_allclose(fastmath.LOG_COEFFICIENTS, _log_fit(), rtol=1e-9, atol=1e-12)
+    # P(t) divides log1p's remainder by t^3: near t = 0 the cancellation leaves the samples
+    # a few ulps apart between machines (numpy's SIMD log1p per CPU), which moves the top
+    # coefficients by up to 4e-9 relative (an AMD EPYC, numpy 2.3.5 and 2.4.6, against the
+    # machine that wrote them); the accuracy that matters is the next test's, 2e-8 < 6e-8
+    np.testing.assert_allclose(fastmath.LOG_COEFFICIENTS, _log_fit(), rtol=2e-8, atol=1e-12)
     np.testing.assert_allclose(fastmath.EXP2_COEFFICIENTS, _exp2_fit(), rtol=1e-9, atol=1e-12)
 
 
