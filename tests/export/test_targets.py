@@ -344,3 +344,21 @@ def test_export_all_of_a_long_name_writes_short_file_names(tmp_path: Path, monke
     assert gltf.material.name == name  # the full name is inside the file
     stem = gltf.path.name.removesuffix("-gltf.gltf")
     assert len(stem.encode()) <= targets.STEM_BYTES and stem.startswith("Perlglanz___")
+
+
+@pytest.mark.parametrize("seed", [1, 4, 6])
+def test_the_one_to_one_film_fit_starts_from_the_fit_without_it(seed: int) -> None:
+    """A film of the base's own index is invisible, so OpenPBR with it fixed can fit as well as
+    without. From a random population alone the GA ended, at these seeds, at specular_ior 1
+    (the dielectric lobe off, a third of a metal instead) with 9x the M2 and ΔE00 8.4, and the
+    film was left out of the export; started from the fit without the film it is kept."""
+    from gonio.export.target_fit import _best_fit
+
+    film = {"kd": [0.05] * 3, "ks": [1.0] * 3, "alpha": 0.2, "d": 380.0, "eta_film": 1.5,
+            "eta": 1.5, "kappa": 0.0}  # fmt: skip
+    src = Material(get_model("thin_film"), film, name="film", channels="srgb_linear")
+    table = sample_material(src, theta_i=(10.0, 50.0), step=6.0)
+    fitted, notes = _best_fit(TARGETS["openpbr"], src, table, seed, None)
+    assert "thin_film_thickness" in fitted.params, notes
+    cost = fitted.provenance["cost"]  # the fit's M2
+    assert cost < 2.5e-3, cost  # the invisible film's optimum is 2.09e-3, the trap 1.89e-2

@@ -46,16 +46,24 @@ def _fit(
     name: str,
     cache: dict | None = None,
     fixed: dict[str, float] | None = None,
+    x0: dict[str, Any] | None = None,
 ) -> Material:
     """The target's BRDF fitted to the data (hybrid, M2); ``fixed``: parameters held at a
-    value (a source's film, written one to one)."""
+    value (a source's film, written one to one); ``x0``: a start the GA's population holds."""
     from ..fit import fit
 
     if cache is not None and model.name in cache:
         return cache[model.name]
     bounds = {k: (v, v) for k, v in (fixed or {}).items()} or None
     result = fit(
-        table, model=model, metric="m2", optimizer="hybrid", seed=seed, restarts=2, bounds=bounds
+        table,
+        model=model,
+        metric="m2",
+        optimizer="hybrid",
+        seed=seed,
+        restarts=2,
+        bounds=bounds,
+        x0=x0,
     )
     m = result.material
     out = Material(m.model, m.params, name=name, channels=table.channels, provenance=m.provenance)
@@ -137,7 +145,10 @@ def _best_fit(
     to_params, lobe, how = FILM_TARGETS[t.name]
     model = _film_model(t)
     one = to_params(film)
-    found = {"one to one": _fit(model, table, seed, name=source.name, cache=fits, fixed=one)}
+    # started from the fit without the film: alone, the GA ended in half the seeds at
+    # specular_ior 1 (the dielectric lobe off, a third metal) at 9x the M2 (the test below)
+    start = dict(plain.params) | one
+    found = {"one to one": _fit(model, table, seed, source.name, fits, fixed=one, x0=start)}
     if film_mode == "fitted":
         found["fitted"] = _refine(found["one to one"], table, seed, _film_ranges(model, one))
     worst = {k: max(_de00(source, m).values()) for k, m in found.items()}
