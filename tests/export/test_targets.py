@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -362,3 +363,21 @@ def test_the_one_to_one_film_fit_starts_from_the_fit_without_it(seed: int) -> No
     assert "thin_film_thickness" in fitted.params, notes
     cost = fitted.provenance["cost"]  # the fit's M2
     assert cost < 2.5e-3, cost  # the invisible film's optimum is 2.09e-3, the trap 1.89e-2
+
+
+def test_a_film_fit_is_chosen_by_what_its_file_draws(tmp_path: Path) -> None:
+    """The refined OpenPBR film of this glass (``bench_export.py --film fitted``) ended 6e-8
+    from the edge where MaterialX's metal film flips its phase (the base's index from its
+    colour crossing the film's): scored ΔE00 3.0 in float64, it was written, and the file,
+    rounded to float32, drew 27.6. Fits are now scored as written: the file draws what its
+    note says it chose."""
+    film = {"kd": [0.05] * 3, "ks": [1.0] * 3, "alpha": 0.15, "d": 400.0, "eta_film": 1.6,
+            "eta": 1.5, "kappa": 0.0}  # fmt: skip
+    src = Material(get_model("thin_film"), film, name="glass-film", channels="srgb_linear")
+    r = export_to(src, "openpbr", tmp_path / "f.mtlx", film="fitted")
+    row = r.row()
+    others = [float(v) for v in re.findall(r"ΔE00 max ([0-9.]+)", row["cannot_hold"])]
+    print(f"written ΔE00 max {row['dE00_max']:.2f}; note: {row['cannot_hold'][-120:]}")
+    assert len(others) == 2, row["cannot_hold"]  # without the film, and the film fitted
+    assert row["dE00_max"] <= min(others) + 0.05, row["cannot_hold"]
+    assert row["dE00_max"] < 3.5  # the one-to-one film's 3.1, not the edge's 27.6

@@ -72,6 +72,18 @@ def _fit(
     return out
 
 
+def _as_written(m: Material) -> Material:
+    """``m`` with its parameters rounded to float32, as the target files hold them (read back,
+    they are): a fit is scored as its file will draw it. OpenPBR's metal film flips its phase
+    by pi where the base's index from its colour crosses the film's (MaterialX's rule,
+    :mod:`.openpbr_film`); a refined film once ended 6e-8 from that edge, scored ΔE00 3.0 and
+    was written, and its file, one float32 step across, drew ΔE00 27.6."""
+    params = {
+        k: np.asarray(v, dtype=np.float32).astype(np.float64).tolist() for k, v in m.params.items()
+    }
+    return Material(m.model, params, name=m.name, channels=m.channels)
+
+
 def _de00(source: Material, test: Material) -> dict[str, float]:
     from ..color import compare_colors, material_colors
 
@@ -151,8 +163,8 @@ def _best_fit(
     found = {"one to one": _fit(model, table, seed, source.name, fits, fixed=one, x0=start)}
     if film_mode == "fitted":
         found["fitted"] = _refine(found["one to one"], table, seed, _film_ranges(model, one))
-    worst = {k: max(_de00(source, m).values()) for k, m in found.items()}
-    plain_worst = max(_de00(source, plain).values())
+    worst = {k: max(_de00(source, _as_written(m)).values()) for k, m in found.items()}
+    plain_worst = max(_de00(source, _as_written(plain)).values())
     what = (
         f"the film as {how}, thickness {film.thickness_nm:.4g} nm and index {film.ior:.4g} "
         "one to one"
