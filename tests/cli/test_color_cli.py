@@ -1,4 +1,5 @@
-"""`gonio color` and `gonio characterise` through the real typer app."""
+"""`gonio color` through the real typer app: colours of materials and tables, ΔE00 and
+pass/fail against a reference, tolerances, plots, reciprocity, bad input."""
 
 from __future__ import annotations
 
@@ -13,14 +14,9 @@ from gonio.cli.main import app
 from gonio.color import GEOMETRY_SETS
 from gonio.samples import SampleTable, read_table
 
+from .conftest import EXAMPLES, _json
+
 runner = CliRunner()
-EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "instrument"
-
-
-def _json(res, code: int = 0) -> dict:
-    """The JSON of a run that exited with ``code`` (1: a comparison that is not a PASS)."""
-    assert res.exit_code == code, res.output
-    return json.loads(res.stdout)
 
 
 def test_color_nbrdf_equals_hand_computation_from_eval_predict(tmp_path: Path) -> None:
@@ -150,36 +146,6 @@ def test_tolerance_typos_repeats_and_no_reference_are_errors(
     assert not out.exists()
 
 
-def test_color_instrument_files_and_cylinder_reference(tmp_path: Path) -> None:
-    doc = _json(
-        runner.invoke(
-            app,
-            [
-                "color",
-                f"{EXAMPLES / 'ma-t6_lab.csv'}#cc-ibiza-sunset",
-                "--reference",
-                "nbrdf:cc-ibiza-sunset",
-                "--json",
-            ],
-        )
-    )
-    # the example file holds the rounded CIELAB of the same network
-    assert max(r["dE00"] for r in doc["geometries"]) < 0.02
-    doc = _json(
-        runner.invoke(
-            app,
-            [
-                "color",
-                str(EXAMPLES / "byk_spectral.csv"),
-                "--geometry",
-                "astm-e2539",
-                "--json",
-            ],
-        )
-    )
-    assert len(doc["geometries"]) == 11 and all(r["measured"] for r in doc["geometries"])
-
-
 def test_color_of_a_rig_table_says_what_it_measures(tmp_path: Path) -> None:
     from gonio.material import load_material, sample_material
 
@@ -195,16 +161,6 @@ def test_color_of_a_rig_table_says_what_it_measures(tmp_path: Path) -> None:
     assert rows["45as110"]["reach"] == "measured" and rows["45as15"]["reach"] != "measured"
     assert rows["45as15"]["how"].startswith("not measured")
     assert "need a fitted model" in res.stderr and "45as15" in res.stderr
-
-
-def test_characterise_cli(tmp_path: Path) -> None:
-    out = tmp_path / "d200.json"
-    res = runner.invoke(app, ["characterise", "nikon-d200", "-o", str(out)])
-    assert res.exit_code == 0, res.output
-    assert "rawtoaces-190: ΔE00 mean" in res.stdout
-    doc = json.loads(out.read_text())
-    assert doc["gonio_characterisation"] == 1 and np.shape(doc["matrix"]) == (3, 3)
-    assert doc["training"]["dE00_mean"] > 0
 
 
 @pytest.mark.parametrize(
@@ -226,190 +182,6 @@ def test_bad_input_one_line_exit_2_nothing_written(tmp_path: Path, args, message
     assert res.exit_code == 2, res.output
     assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert not out.exists()
-
-
-def _instrument(tmp_path: Path, text: str) -> Path:
-    p = tmp_path / "inst.csv"
-    p.write_text(text)
-    return p
-
-
-@pytest.mark.parametrize(
-    ("text", "message"),
-    [
-        ("sample,45as15_L,45as15_a\ns1,50,1\n", "missing column(s) 45as15_b"),
-        ("sample,45as15_L,45as15_a,45as15_b\ns1,50,x,2\n", "column 45as15_a: 'x' is not"),
-        (
-            "sample,45as15_400,45as15_410,45as25_400\ns1,0.1,0.2,0.3\n",
-            "geometry 45as25 lacks the wavelength column(s) 45as25_410",
-        ),
-        ("sample,45as15_L,45as15_a,45as15_b\ns1,50,1\n", "line 2: 3 fields, the header has 4"),
-    ],
-)
-def test_bad_instrument_files(tmp_path: Path, text: str, message: str) -> None:
-    out = tmp_path / "c.csv"
-    res = runner.invoke(app, ["color", str(_instrument(tmp_path, text)), "-o", str(out)])
-    assert res.exit_code == 2, res.output
-    assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1
-    assert not out.exists()
-
-
-def test_chart_toml_errors(tmp_path: Path) -> None:
-    from gonio.measure.images import write_tiff16
-
-    img = np.full((40, 60, 3), 65535, dtype=np.uint16)  # everything clipped
-    write_tiff16(tmp_path / "chart.tiff", img)
-    (tmp_path / "chart.toml").write_text('[chart]\nimage = "chart.tiff"\n')
-    out = tmp_path / "m.json"
-    res = runner.invoke(app, ["characterise", str(tmp_path / "chart.toml"), "-o", str(out)])
-    assert res.exit_code == 2 and "patch 1 (dark skin) is clipped" in res.stderr
-    assert not out.exists()
-    (tmp_path / "chart.toml").write_text(
-        '[chart]\nimage = "chart.tiff"\ncorners = [[0, 0], [90, 0], [90, 40], [0, 40]]\n'
-    )
-    res = runner.invoke(app, ["characterise", str(tmp_path / "chart.toml"), "-o", str(out)])
-    assert res.exit_code == 2 and "outside the 60x40 image" in res.stderr
-    assert len(res.stderr.strip().splitlines()) == 1 and not out.exists()
-
-
-@pytest.mark.parametrize(
-    ("args", "message"),
-    [
-        (["--space", "srgb", "--camera", "nikon-d200"], "--camera nikon-d200 does not apply to "
-         "--space srgb (only to --space camera)"),
-        (["--space", "xyz", "--camera", "d200"], "--camera d200 does not apply to --space xyz"),
-        (["--space", "camera", "--observer", "10"], "--observer 10 does not apply to --space "
-         "camera (only to --space xyz)"),
-        (["--observer", "2"], "--observer 2 does not apply to --space camera"),
-    ],
-)  # fmt: skip
-def test_gcms_options_of_another_space_are_errors(tmp_path: Path, args, message) -> None:
-    """They were ignored: exit 0 with a table that the option did not change."""
-    out = tmp_path / "x.csv"
-    src = EXAMPLES.parent / "gcms_example.csv"
-    res = runner.invoke(app, ["gcms", str(src), "-o", str(out), *args])
-    assert res.exit_code == 2, res.output
-    assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1
-    assert not out.exists()
-    res = runner.invoke(app, ["gcms", str(src), "-o", str(out), "--camera", "nikon-d200"])
-    assert res.exit_code == 0, res.output
-
-
-def test_gcms_xyz_says_xyz_and_takes_the_10_degree_observer(tmp_path: Path) -> None:
-
-    src = EXAMPLES.parent / "gcms_example.csv"
-    out = tmp_path / "xyz.csv"
-    res = runner.invoke(
-        app,
-        [
-            "gcms",
-            str(src),
-            "-o",
-            str(out),
-            "--space",
-            "xyz",
-            "--observer",
-            "10",
-            "--illuminant",
-            "D65",
-        ],
-    )
-    assert res.exit_code == 0, res.output
-    assert "columns R, G, B hold X/Xn/pi, Y/Yn/pi, Z/Zn/pi" in res.stdout
-    assert "CIE 1964 10 Degree" in res.stdout
-    assert "illuminant D65; ASTM E308 (E2022 weights at 10 nm)" in res.stdout
-    t = read_table(out)
-    assert t.channels == "xyz" and t.meta["observer"] == "CIE 1964 10 Degree Standard Observer"
-    assert t.meta["columns"] == {"R": "X/Xn/pi", "G": "Y/Yn/pi", "B": "Z/Zn/pi"}
-    # ASTM E308's D65 / 10 deg white (its Table 5 at 10 nm: 94.811, 100, 107.304), the ends
-    # of the 390-730 nm data held (Eq. SP.2)
-    assert t.meta["integration"] == "ASTM E308 (E2022 weights at 10 nm)"
-    np.testing.assert_allclose(t.meta["white_xyz"], [0.94811, 1.0, 1.07304], atol=2e-5)
-    two = tmp_path / "xyz2.csv"
-    assert (
-        runner.invoke(
-            app, ["gcms", str(src), "-o", str(two), "--space", "xyz", "--illuminant", "D65"]
-        ).exit_code
-        == 0
-    )
-    assert not np.allclose(read_table(two).meta["white_xyz"], t.meta["white_xyz"])
-    res = runner.invoke(
-        app, ["gcms", str(src), "-o", str(two), "--space", "srgb", "--observer", "10"]
-    )
-    assert res.exit_code == 2 and "2 deg" in res.stderr
-
-
-def test_gcms_camera_tables_carry_the_cameras_characterisation(tmp_path: Path) -> None:
-    """`gonio gcms --space camera` records the characterisation of its camera under its
-    illuminant, so `gonio color` gives the colours `--characterisation nikon-d200` gives,
-    without the flag and without the "indicative only" fallback."""
-    from gonio.color.characterisation import characterise_sensitivities
-
-    src, out = EXAMPLES.parent / "gcms_example.csv", tmp_path / "cam.csv"
-    assert runner.invoke(app, ["gcms", str(src), "-o", str(out)]).exit_code == 0
-    meta = read_table(out).meta
-    assert meta["channels"] == "camera_rgb"
-    assert meta["characterisation"] == characterise_sensitivities("nikon-d200").to_dict()
-    plain = runner.invoke(app, ["color", str(out), "--json"])
-    flag = runner.invoke(app, ["color", str(out), "--json", "--characterisation", "nikon-d200"])
-    assert plain.exit_code == flag.exit_code == 0 and "indicative" not in plain.stderr
-    rows = [json.loads(r.stdout)["geometries"] for r in (plain, flag)]
-    assert [g["L"] for g in rows[0]] == pytest.approx([g["L"] for g in rows[1]], abs=1e-9)
-
-
-def test_eval_shows_de00_and_warns_once_for_uncharacterised_camera_rgb(tmp_path: Path) -> None:
-    import colour
-
-    from gonio.data import published_fit
-    from gonio.material import Material
-    from gonio.models import get_model
-
-    geos = GEOMETRY_SETS["astm-e2194"]
-    mat = Material(
-        get_model("abc"),
-        published_fit("abc", "blue-metallic-paint"),
-        name="bmp",
-        channels="srgb_linear",
-    )
-    mat.save(tmp_path / "m.json")
-    t = SampleTable.from_in_plane(
-        [g.theta_i for g in geos],
-        [g.theta_r for g in geos],
-        np.ones((len(geos), 3)),
-        meta={"channels": "srgb_linear"},
-    )
-    data = np.full((len(geos), 3), 0.05)
-    t.with_rgb(data).write(tmp_path / "t.csv")
-    doc = _json(
-        runner.invoke(app, ["eval", str(tmp_path / "m.json"), str(tmp_path / "t.csv"), "--json"])
-    )
-    cs = colour.RGB_COLOURSPACES["sRGB"]
-    lab = [
-        colour.XYZ_to_Lab(colour.RGB_to_XYZ(np.pi * f, cs), cs.whitepoint)
-        for f in (data, mat.evaluate(t.wi, t.wo))
-    ]
-    de = colour.delta_E(*lab, method="CIE 2000")
-    assert doc["color"]["samples"]["dE00_max"] == pytest.approx(de.max(), rel=1e-4)
-    rows = {r["name"]: r["dE00"] for r in doc["color"]["geometries"]}
-    np.testing.assert_allclose([rows[g.name] for g in geos], de, rtol=1e-4)
-    # the same numbers declared camera RGB without a characterisation: one warning, no ΔE00
-    t.with_rgb(data, channels="camera_rgb").write(tmp_path / "cam.csv")
-    cam = Material(
-        get_model("abc"),
-        published_fit("abc", "blue-metallic-paint"),
-        name="bmp",
-        channels="camera_rgb",
-    )
-    cam.save(tmp_path / "cam.json")
-    res = runner.invoke(app, ["eval", str(tmp_path / "cam.json"), str(tmp_path / "cam.csv")])
-    assert res.exit_code == 0, res.output
-    lines = [x for x in res.stderr.splitlines() if x.strip()]
-    assert len(lines) == 1 and "camera_rgb without a colour characterisation" in lines[0]
-    assert "ΔE00" not in res.stdout
-    # mixed spaces: one warning that M1/M2/Err compare different spaces
-    res = runner.invoke(app, ["eval", str(tmp_path / "m.json"), str(tmp_path / "cam.csv")])
-    assert res.exit_code == 0, res.output
-    assert res.stderr.count("different channel spaces") == 1
 
 
 def test_color_plot_and_swatches(tmp_path: Path) -> None:
@@ -435,67 +207,6 @@ def test_color_plot_and_swatches(tmp_path: Path) -> None:
     assert not (tmp_path / "c.gif").exists()
 
 
-def test_fit_from_an_instrument_file_warns_when_underdetermined(tmp_path: Path) -> None:
-    from gonio.material import load_material
-
-    spec = f"{EXAMPLES / 'ma-t6_lab.csv'}#cc-ibiza-sunset"
-    out = tmp_path / "m.json"
-    res = runner.invoke(
-        app, ["fit", spec, "--model", "lafortune", "--optimizer", "nelder-mead", "-o", str(out),
-              "--quiet"],
-    )  # fmt: skip
-    assert res.exit_code == 0, res.output
-    assert "free parameters but the file has 6 independent geometries" in res.stderr
-    mat = load_material(out)
-    assert mat.channels == "xyz" and len(mat.provenance["white_xyz"]) == 3
-    # the fitted material against the instrument: the same geometries, ΔE00 at each
-    doc = _json(runner.invoke(app, ["color", str(out), "--reference", spec, "--observer", "2",
-                                    "--json"]), code=1)  # fmt: skip
-    assert doc["summary"]["n"] == 6 and doc["channels"] == "xyz"
-    assert doc["summary"]["verdict"] == "FAIL"  # Lafortune misses the paint's colour shift
-
-
-def test_cxf3_file_equals_the_same_numbers_as_csv(tmp_path: Path) -> None:
-    from gonio.color.cxf import read_cxf
-    from gonio.color.instrument import read_instrument_csv
-
-    cxf, csv_ = read_cxf(EXAMPLES / "byk.cxf"), read_instrument_csv(EXAMPLES / "byk_spectral.csv")
-    assert cxf.samples == csv_.samples and cxf.geometries == csv_.geometries
-    assert (cxf.illuminant, cxf.observer) == ("D65", "10")
-    np.testing.assert_allclose(cxf.wavelengths, csv_.wavelengths)
-    np.testing.assert_allclose(cxf.spectra, csv_.spectra, atol=5e-6)
-    a = _json(runner.invoke(app, ["color", f"{EXAMPLES / 'byk.cxf'}#batch-1", "--geometry",
-                                  "astm-e2539", "--reference", str(EXAMPLES / "byk.cxf"),
-                                  "--json"]), code=1)  # fmt: skip
-    b = _json(runner.invoke(app, ["color", f"{EXAMPLES / 'byk_spectral.csv'}#batch-1",
-                                  "--geometry", "astm-e2539", "--reference",
-                                  str(EXAMPLES / "byk_spectral.csv"), "--json"]),
-              code=1)  # fmt: skip
-    assert a["summary"]["verdict"] == b["summary"]["verdict"] == "FAIL"
-    assert a["summary"]["dE00_max"] == pytest.approx(b["summary"]["dE00_max"], abs=1e-3)
-    assert a["summary"]["dE00_max"] > 0.05  # batch-1 differs from the standard
-
-
-@pytest.mark.parametrize(
-    ("edit", "message"),
-    [
-        (lambda t: t.replace('ColorSpecification="CS45as15"', 'ColorSpecification="CSx"', 1),
-         "unknown ColorSpecification 'CSx'"),
-        (lambda t: t.replace("<cc:Aspecular>15<", "<cc:Aspecular>fifteen<", 1),
-         "Aspecular: not a number"),
-        (lambda t: t.replace("0.57998 ", "0.57998 x ", 1), "spectrum is not numbers"),
-        (lambda t: t.replace("0.57998", "nan", 1), "1 NaN/inf value(s) in the spectrum"),
-        (lambda t: t[: len(t) // 2], "cannot read CxF3 XML"),
-    ],
-)  # fmt: skip
-def test_bad_cxf_files_exit_2(tmp_path: Path, edit, message: str) -> None:
-    bad = tmp_path / "bad.cxf"
-    bad.write_text(edit((EXAMPLES / "byk.cxf").read_text()))
-    out = tmp_path / "o.csv"
-    res = runner.invoke(app, ["color", str(bad), "-o", str(out)])
-    assert res.exit_code == 2 and message in res.stderr and not out.exists(), res.stderr
-
-
 def test_color_of_a_rig_file_lists_what_its_captures_reach() -> None:
     rig = Path(__file__).resolve().parents[2] / "examples" / "rig_example.toml"
     doc = _json(runner.invoke(app, ["color", str(rig), "--json"]))
@@ -506,24 +217,6 @@ def test_color_of_a_rig_file_lists_what_its_captures_reach() -> None:
     assert not by["45as45"]["measured"] and not by["45as15"]["measured"]
     res = runner.invoke(app, ["color", str(rig), "--reference", "nbrdf:pearl-paint"])
     assert res.exit_code == 2 and "rig file has no colours" in res.stderr
-
-
-def test_plot_of_uncharacterised_camera_rgb_warns_once(tmp_path: Path) -> None:
-    from gonio.data import published_fit
-    from gonio.material import Material, sample_material
-    from gonio.models import get_model
-
-    mat = Material(get_model("abc"), published_fit("abc", "blue-metallic-paint"), name="bmp",
-                   channels="camera_rgb")  # fmt: skip
-    mat.save(tmp_path / "m.json")
-    t = sample_material(mat, step=10)
-    t.meta["channels"] = "camera_rgb"
-    t.write(tmp_path / "t.csv")
-    res = runner.invoke(app, ["plot", str(tmp_path / "m.json"), str(tmp_path / "t.csv"), "-o",
-                              str(tmp_path / "plots"), "--format", "png"])  # fmt: skip
-    assert res.exit_code == 0, res.output
-    warned = [x for x in res.stderr.splitlines() if "warning" in x]
-    assert len(warned) == 1 and "camera_rgb without a colour characterisation" in warned[0]
 
 
 def test_color_reciprocity_column_against_colour_science() -> None:
@@ -575,75 +268,6 @@ def test_color_of_a_fit_says_which_colours_its_data_measure(tmp_path: Path) -> N
     assert "fit_coverage" not in plain and all("fit_data" not in r for r in plain["geometries"])
 
 
-def test_colours_written_as_cxf3_read_back_as_the_same_cielab(tmp_path: Path) -> None:
-    """`gonio color -o F.cxf` writes the multi-angle CIELAB as CxF3 (the reference as the
-    Standard, the source as the Target) with the illuminant and observer of the colours'
-    white; read back (gonio's CxF3 reader, a second parser of the same elements), every value
-    and the ΔE00 summary are the ones printed."""
-    import xml.etree.ElementTree as ET
-
-    from gonio.color.cxf import read_cxf
-
-    out = tmp_path / "pearl.cxf"
-    args = ["color", "nbrdf:pearl-paint", "--reference", "nbrdf:gold-metallic-paint"]
-    shown = _json(runner.invoke(app, [*args, "--json"]), code=1)  # FAIL: other paints
-    assert runner.invoke(app, [*args, "-o", str(out)]).exit_code == 1 and out.is_file()
-    back = read_cxf(out)
-    assert back.samples == ("nbrdf:gold-metallic-paint", "nbrdf:pearl-paint")
-    assert [g.name for g in back.geometries] == [g["name"] for g in shown["geometries"]]
-    assert (back.illuminant, back.observer) == ("D65", "2")  # linear sRGB's white
-    for k, rows in ((0, shown["reference"]["geometries"]), (1, shown["geometries"])):
-        want = [[g["L"], g["a"], g["b"]] for g in rows]
-        np.testing.assert_allclose(back.lab[k], want, rtol=1e-12)
-    kinds = [
-        o.get("ObjectType") for o in ET.parse(out).getroot().iter() if o.tag.endswith("}Object")
-    ]
-    assert kinds == ["Standard", "Target"]
-    back_args = ["color", f"{out}#nbrdf:pearl-paint", "--reference",
-                 f"{out}#nbrdf:gold-metallic-paint", "--json"]  # fmt: skip
-    again = _json(runner.invoke(app, back_args), code=1)
-    assert again["summary"]["dE00_max"] == pytest.approx(shown["summary"]["dE00_max"], rel=1e-9)
-
-
-def test_cxf3_refuses_a_white_it_cannot_name_before_writing(tmp_path: Path) -> None:
-    from gonio.color.cxf import standard_white
-    from gonio.errors import GonioError
-
-    assert standard_white([0.96422, 1.0, 0.82521]) == ("D50", "2")
-    assert standard_white([0.94811, 1.0, 1.07304]) == ("D65", "10")
-    with pytest.raises(GonioError, match="not a CIE standard illuminant"):
-        standard_white([1.1, 1.0, 0.5])
-    table = tmp_path / "t.csv"  # an XYZ table under a white no standard illuminant has
-    meta = {"channels": "xyz", "white_xyz": [1.1, 1.0, 0.5]}
-    SampleTable.from_in_plane([30.0], [30.0], [[0.1, 0.1, 0.05]], theta_l=[30.0], meta=meta).write(
-        table
-    )
-    out = tmp_path / "t.cxf"
-    res = runner.invoke(app, ["color", str(table), "-o", str(out)])
-    assert res.exit_code == 2 and "not a CIE standard illuminant" in res.stderr
-    assert not out.exists()
-
-
-def test_gcms_json_says_how_the_spectra_were_integrated(tmp_path: Path) -> None:
-    src = EXAMPLES.parent / "gcms_example.csv"
-    args = ["gcms", str(src), "-o", str(tmp_path / "t.csv"), "--json"]
-    doc = json.loads(runner.invoke(app, args).stdout)
-    assert doc["integration"] == "ASTM E308 (E2022 weights at 10 nm)"  # 390-730 nm at 10 nm
-
-
-def test_cxf3_names_fl11_of_a_10_nm_spectral_export(tmp_path: Path) -> None:
-    """Integrated by the rectangle rule, a 10 nm export's FL11 white (Z 0.521) was no standard
-    white, so its CxF3 could not be written; by ASTM E308 (Eq. SP.2) it is FL11's."""
-    out = tmp_path / "fl11.cxf"
-    src = f"{EXAMPLES / 'byk.cxf'}#batch-1"
-    res = runner.invoke(
-        app, ["color", src, "--illuminant", "FL11", "--observer", "10", "-o", str(out)]
-    )
-    assert res.exit_code == 0, res.output
-    text = out.read_text()
-    assert "<cc:Illuminant>F11</cc:Illuminant>" in text and "10_Degree" in text
-
-
 def test_a_tables_colours_are_labelled_as_the_fit_classifies_their_reach(tmp_path: Path) -> None:
     """One classification (gonio.color.tables.geometry_coverage) for `gonio color TABLE` and
     the fit: a geometry with samples within the tolerance but outside their (θh, θd) hull is
@@ -688,28 +312,6 @@ def test_a_comparison_missing_geometries_is_incomplete_not_a_pass(tmp_path: Path
     assert s["verdict"] == "INCOMPLETE"
 
 
-def test_fluorescent_illuminants_are_read_as_cxf3_and_instruments_spell_them(
-    tmp_path: Path,
-) -> None:
-    """CxF3 and instruments write F11; colour-science knows FL11. Both spellings are read."""
-    from gonio.color.cxf import read_cxf
-    from gonio.sources.spectral_rgb import fluorescent_alias
-
-    assert [fluorescent_alias(n) for n in ("F11", "f2", "FL7", "D65", "F13")] == [
-        "FL11", "FL2", "FL7", "D65", "F13"
-    ]  # fmt: skip
-    out = tmp_path / "o.cxf"
-    args = ["color", f"{EXAMPLES / 'byk.cxf'}#batch-1", "--reference", str(EXAMPLES / "byk.cxf")]
-    assert runner.invoke(app, [*args, "-o", str(out)]).exit_code == 1  # FAIL, written
-    f11 = tmp_path / "f11.cxf"
-    f11.write_text(out.read_text().replace("<cc:Illuminant>D65", "<cc:Illuminant>F11"))
-    assert read_cxf(f11).illuminant == "F11"
-    res = runner.invoke(app, ["color", str(f11), "--json"])
-    assert res.exit_code == 0, res.output
-    spectral = runner.invoke(app, [*args[:2], "--illuminant", "F11", "--json"])
-    assert spectral.exit_code == 0 and "illuminant FL11" in spectral.stderr
-
-
 def test_colours_under_different_whites_are_not_compared(tmp_path: Path) -> None:
     """ma-t6_lab.csv holds D65/2° CIELAB, byk.cxf D65/10° spectra: a ΔE00 between them mixes
     viewing conditions, so it is refused (it printed a table and FAIL); under one observer it
@@ -722,38 +324,3 @@ def test_colours_under_different_whites_are_not_compared(tmp_path: Path) -> None
     assert "CIE 1964 10 Degree" in res.stderr and not out.exists()
     same = runner.invoke(app, [*args, "--observer", "2", "-o", str(out)])
     assert same.exit_code in (0, 1) and out.is_file(), same.output  # compared (PASS or FAIL)
-
-
-def test_an_instrument_file_with_a_hash_in_its_name(tmp_path: Path) -> None:
-    """QC lot numbers carry '#': 'lot#7.csv#SAMPLE' is the file 'lot#7.csv' (it was 'lot')."""
-    from gonio.color.sources import split_sample
-
-    lot = tmp_path / "lot#7.csv"
-    lot.write_text((EXAMPLES / "ma-t6_lab.csv").read_text())
-    assert split_sample(f"{lot}#cc-ibiza-sunset") == (str(lot), "cc-ibiza-sunset")
-    assert split_sample(str(lot)) == (str(lot), None)
-    assert split_sample("nbrdf:pearl-paint#reciprocal") == ("nbrdf:pearl-paint#reciprocal", None)
-    a = _json(runner.invoke(app, ["color", f"{lot}#cc-ibiza-sunset", "--json"]))
-    b = _json(runner.invoke(app, ["color", f"{EXAMPLES / 'ma-t6_lab.csv'}#cc-ibiza-sunset",
-                                  "--json"]))  # fmt: skip
-    assert a["geometries"] == b["geometries"]
-
-
-def test_a_cxf3_file_mixing_observers_is_refused(tmp_path: Path) -> None:
-    """Its colours were all read under the first ColorSpecification's observer."""
-    text = (EXAMPLES / "byk.cxf").read_text()
-    assert text.count("10_Degree") > 1
-    mixed = tmp_path / "mixed.cxf"
-    mixed.write_text(text.replace("10_Degree", "2_Degree", 1))
-    res = runner.invoke(app, ["color", f"{mixed}#batch-1"])
-    assert res.exit_code == 2 and "different illuminants / observers" in res.stderr
-    assert "mixed.cxf" in res.stderr
-
-
-def test_an_unknown_illuminant_in_an_instrument_header_names_the_file(tmp_path: Path) -> None:
-    bad = tmp_path / "badill.csv"
-    bad.write_text(
-        (EXAMPLES / "ma-t6_lab.csv").read_text().replace("illuminant: D65", "illuminant: D66")
-    )
-    res = runner.invoke(app, ["color", f"{bad}#cc-ibiza-sunset"])
-    assert res.exit_code == 2 and "badill.csv: illuminant 'D66'" in res.stderr
