@@ -244,3 +244,25 @@ def test_a_white_no_cie_illuminant_has_and_an_older_json_read_by_their_white(
     old.write_text(json.dumps(doc))
     code, doc = _judge("nbrdf:pearl-paint", old)
     assert code == 0 and doc["summary"]["dE00_max"] == 0.0
+
+
+def test_a_standard_json_is_parsed_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``gonio color BATCH --reference std.json`` parses the standard once (it was three
+    times: is it a standard, which kind of instrument file, then read), and so does
+    ``gonio fit std.json`` (it was four: the CLI asked whether it is an instrument file)."""
+    std = _save(tmp_path, MASTER, ".json")
+    text, calls = std.read_text(), []
+    loads = json.loads
+
+    def counting(s, *a, **k):
+        calls.append(s if isinstance(s, str) else s.decode("utf-8-sig"))
+        return loads(s, *a, **k)
+
+    monkeypatch.setattr(json, "loads", counting)
+    code, _ = _judge(BATCH, std)
+    assert code == 1 and sum(c.strip() == text.strip() for c in calls) == 1
+    calls.clear()
+    out = tmp_path / "fit.json"
+    res = runner.invoke(app, ["fit", str(std), "--model", "lafortune", "-o", str(out)])
+    assert res.exit_code == 0 and out.is_file(), res.output
+    assert sum(c.strip() == text.strip() for c in calls) == 1

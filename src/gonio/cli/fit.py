@@ -116,7 +116,7 @@ def fit_command(
     geometry and the fit's warnings; --bootstrap N adds a block bootstrap.
     """
     from ..atomic import check_outputs, table_files
-    from ..color.instrument import fit_table, instrument_spec
+    from ..color.instrument import fit_table
     from ..fit import fit
     from ..samples import read_table
 
@@ -136,8 +136,9 @@ def fit_command(
         from ..fit.bootstrap import check_bootstrap_args
 
         check_bootstrap_args(bootstrap, block, workers, bootstrap_seed)
-    if instrument_spec(table) is not None:  # a multi-angle instrument export (file.csv#SAMPLE)
-        data, notes = fit_table(table, model)
+    found = fit_table(table, model)  # a multi-angle instrument export (file.csv#SAMPLE)
+    if found is not None:
+        data, notes = found
         for n in notes:
             err_console.print(f"gonio: warning: {n}", highlight=False, soft_wrap=True)
     else:

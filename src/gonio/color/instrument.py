@@ -45,6 +45,7 @@ __all__ = [
     "instrument_spec",
     "is_instrument_csv",
     "is_instrument_file",
+    "open_instrument",
     "read_instrument",
     "read_instrument_csv",
 ]
@@ -380,15 +381,33 @@ def is_instrument_file(path: str | os.PathLike[str]) -> bool:
     return csv_ or is_cxf(p) or is_standard(p)
 
 
-def read_instrument(path: str | os.PathLike[str]) -> InstrumentFile:
-    """:func:`read_instrument_csv`, :func:`gonio.color.cxf.read_cxf` or
-    :func:`gonio.color.standard.read_standard` by the file's kind."""
+def open_instrument(path: str | os.PathLike[str]) -> InstrumentFile | None:
+    """The instrument CSV, CxF3 file (:func:`gonio.color.cxf.read_cxf`) or digital standard
+    (:func:`gonio.color.standard.load_standard`, parsed once) at ``path``; None when it is
+    none of them."""
     from .cxf import is_cxf, read_cxf
-    from .standard import is_standard, read_standard
+    from .standard import load_standard
 
-    if is_cxf(path):
-        return read_cxf(path)
-    return read_standard(path) if is_standard(path) else read_instrument_csv(path)
+    p = Path(path)
+    if is_cxf(p):
+        return read_cxf(p)
+    std = load_standard(p)
+    if std is not None:
+        return std
+    if p.suffix.lower() == ".csv" and p.is_file() and is_instrument_csv(p):
+        return read_instrument_csv(p)
+    return None
+
+
+def read_instrument(path: str | os.PathLike[str]) -> InstrumentFile:
+    """:func:`open_instrument`, an error when ``path`` is no instrument file (a CSV's: what
+    its columns lack, :func:`read_instrument_csv`)."""
+    inst = open_instrument(path)
+    if inst is None and Path(path).suffix.lower() == ".csv":
+        return read_instrument_csv(path)
+    if inst is None:
+        raise GonioError(f"{path}: not an instrument file (CSV, CxF3 or a gonio color standard)")
+    return inst
 
 
 def split_sample(spec: str | os.PathLike[str]) -> tuple[str, str | None]:
@@ -413,19 +432,21 @@ def instrument_spec(spec: str | os.PathLike[str]) -> tuple[Path, str | None] | N
     return (p, sample) if is_instrument_file(p) else None
 
 
-def fit_table(spec: str | os.PathLike[str], model: str) -> tuple[Any, list[str]]:
-    """The sample table to fit from an instrument CSV, and the warnings to print.
+def fit_table(spec: str | os.PathLike[str], model: str) -> tuple[Any, list[str]] | None:
+    """The sample table to fit from an instrument file, and the warnings to print; None when
+    ``spec`` is no instrument file (:func:`open_instrument`: it is read and parsed once).
 
     Warns when ``model`` has more free parameters than the file has independent geometries
     (each geometry is one (wi, wo) pair: three numbers that the shape parameters share).
     """
     from ..models import get_model
 
-    found = instrument_spec(spec)
-    if found is None:
-        raise GonioError(f"{spec}: not an instrument file (CSV or CxF3)")
-    inst = read_instrument(found[0])
-    table = inst.to_table(found[1])
+    path, sample = split_sample(spec)
+    inst = open_instrument(path)
+    if inst is None:
+        return None
+    found = (Path(path), sample)
+    table = inst.to_table(sample)
     notes = []
     missed = table.meta["instrument"].get("not_measured")
     if missed:

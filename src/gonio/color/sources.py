@@ -60,13 +60,13 @@ def source_colors(
 ) -> ColorSource:
     """Colours of ``spec`` at ``geometries`` (see the module docstring)."""
     from ..material import NBRDF_PREFIX, load_material
-    from .instrument import is_instrument_file, read_instrument
+    from .instrument import open_instrument
 
     geos = parse_geometries(geometries)
     text, sample = split_sample(str(spec))
     path = Path(text)
-    instrument = not text.startswith(NBRDF_PREFIX) and is_instrument_file(path)
-    if not instrument and (text.startswith(NBRDF_PREFIX) or path.suffix.lower() == ".json"):
+    inst = None if text.startswith(NBRDF_PREFIX) else open_instrument(path)
+    if inst is None and (text.startswith(NBRDF_PREFIX) or path.suffix.lower() == ".json"):
         mat = load_material(text)
         space = color_space_or_fallback(mat.channels, mat.provenance, characterisation)
         out = ColorSource(material_colors(mat, geos, space=space), "material")
@@ -75,8 +75,7 @@ def source_colors(
         return out
     if not path.is_file():
         raise GonioError(f"{text}: no such file (a material JSON, nbrdf:NAME, table or export)")
-    if instrument:
-        inst = read_instrument(path)
+    if inst is not None:
         c = inst.colors(sample, illuminant, observer)
         kind = "instrument (spectral)" if inst.spectral else "instrument (CIELAB)"
         if inst.header.get("format") == FORMAT:

@@ -38,7 +38,14 @@ from ..errors import GonioError
 from .geometry import AngleGeometry, parse_geometries
 from .multiangle import MultiAngleColors
 
-__all__ = ["FORMAT", "is_standard", "read_standard", "standard_header", "write_standard_csv"]
+__all__ = [
+    "FORMAT",
+    "is_standard",
+    "load_standard",
+    "read_standard",
+    "standard_header",
+    "write_standard_csv",
+]
 
 #: the ``format`` of a digital standard (its first header line / JSON key)
 FORMAT = "gonio color"
@@ -99,13 +106,20 @@ def write_standard_csv(
 
 def is_standard(path: str | os.PathLike[str]) -> bool:
     """A CSV or JSON file written by ``gonio color`` (also one from before it described itself,
-    so that :func:`read_standard` can refuse it by name)."""
+    so that :func:`read_standard` can refuse it by name). A JSON file is parsed to tell; a
+    reader should call :func:`load_standard` instead, which parses it once."""
     p = Path(path)
-    if not p.is_file() or p.suffix.lower() not in (".csv", ".json"):
+    if p.suffix.lower() == ".json":
+        return _json_doc(p) is not None
+    return _csv_sniff(p)
+
+
+def _csv_sniff(p: Path) -> bool:
+    """A ``.csv`` whose ``# format:`` line is gonio color's (or, without one, whose first row
+    has an old ``gonio color -o`` CSV's columns); reads only up to its first row."""
+    if not p.is_file() or p.suffix.lower() != ".csv":
         return False
     try:
-        if p.suffix.lower() == ".json":
-            return _standard_json(json.loads(p.read_text(encoding="utf-8")))
         with open(p, encoding="utf-8-sig") as fh:
             for line in fh:
                 m = _HEADER_RE.match(line.strip())
@@ -113,9 +127,20 @@ def is_standard(path: str | os.PathLike[str]) -> bool:
                     return m.group(2).lower() == FORMAT
                 if line.strip() and not line.lstrip().startswith("#"):
                     return {c.strip() for c in next(csv.reader([line]))} >= _ROW_COLUMNS
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+    except (OSError, UnicodeDecodeError, ValueError):
         return False
     return False
+
+
+def _json_doc(p: Path) -> dict[str, Any] | None:
+    """The parsed document of a ``.json`` standard, None when ``p`` is not one."""
+    if not p.is_file() or p.suffix.lower() != ".json":
+        return None
+    try:
+        doc = json.loads(p.read_bytes().decode("utf-8-sig"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    return doc if _standard_json(doc) else None
 
 
 def _standard_json(doc: Any) -> bool:
@@ -127,30 +152,47 @@ def _standard_json(doc: Any) -> bool:
     )
 
 
-def read_standard(path: str | os.PathLike[str]) -> Any:
+def load_standard(path: str | os.PathLike[str]) -> Any | None:
     """The digital standard ``path`` (CSV or JSON, see the module docstring) as an
-    :class:`gonio.color.instrument.InstrumentFile` of one sample named by its source."""
+    :class:`gonio.color.instrument.InstrumentFile` of one sample, its file read and parsed
+    once; None when the file is no standard (then nothing else is read)."""
+    p = Path(path)
+    if p.suffix.lower() == ".json":
+        doc = _json_doc(p)
+        return None if doc is None else _from_json(p, doc)
+    if not _csv_sniff(p):
+        return None
+    try:
+        text = p.read_bytes().decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise GonioError(f"{p}: cannot read the colour standard: {exc}") from None
+    return _from_csv(p, text)
+
+
+def read_standard(path: str | os.PathLike[str]) -> Any:
+    """:func:`load_standard`, an error when ``path`` is no digital standard."""
+    std = load_standard(path)
+    if std is None:
+        raise GonioError(
+            f"{path}: not a gonio color standard (a .csv with '# format: {FORMAT}' or a .json "
+            "with 'geometries' and 'white_xyz'): save one with gonio color MASTER -o standard.csv"
+        )
+    return std
+
+
+def _from_json(path: Path, doc: dict[str, Any]) -> Any:
+    rows = [(f"geometries[{k}]", r) for k, r in enumerate(doc["geometries"])]
+    if not all(isinstance(r, dict) for _, r in rows):
+        raise GonioError(f"{path}: 'geometries' must be a list of objects (one per geometry)")
+    meta = {k: doc.get(k) for k in _KEYS if k not in ("geometries", "reference")}
+    if isinstance(doc.get("geometry"), str):
+        meta["geometries"] = [g.name for g in _parse(path, doc["geometry"], "'geometry'")]
+    return _standard(path, meta, rows)
+
+
+def _from_csv(path: Path, text: str) -> Any:
     from .instrument import split_header
 
-    path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise GonioError(f"{path}: cannot read the colour standard: {exc}") from None
-    if path.suffix.lower() == ".json":
-        try:
-            doc = json.loads(text)
-        except (ValueError, RecursionError) as exc:
-            raise GonioError(f"{path}: not a gonio color JSON: {exc}") from None
-        if not _standard_json(doc):
-            raise GonioError(f"{path}: not a gonio color JSON (no 'geometries' and 'white_xyz')")
-        rows = [(f"geometries[{k}]", r) for k, r in enumerate(doc["geometries"])]
-        if not all(isinstance(r, dict) for _, r in rows):
-            raise GonioError(f"{path}: 'geometries' must be a list of objects (one per geometry)")
-        meta = {k: doc.get(k) for k in _KEYS if k not in ("geometries", "reference")}
-        if isinstance(doc.get("geometry"), str):
-            meta["geometries"] = [g.name for g in _parse(path, doc["geometry"], "'geometry'")]
-        return _standard(path, meta, rows)
     header, body = split_header(text, _HEADER_RE)
     if not body:
         raise GonioError(f"{path}: no header row (name,L,a,b,...)")
