@@ -16,66 +16,6 @@ GEOMETRY_HELP = "astm-e2194, astm-e2539, din6175-2 or a list such as 45as15,45as
 CHAR_HELP = "Camera RGB -> XYZ: nikon-d200, a sensitivity file, chart.toml or matrix.json."
 
 
-def _tolerance(text: str | None, geos: Sequence[Any] = ()) -> dict[str, float]:
-    """``"1.0"`` (ΔE00) or ``"dE00=1,dL=0.8,dC=0.6,dH=0.5"`` -> limits per quantity; with
-    per-geometry limits after ``;``: ``"dE00=1; 45as15:dE00=2,dL=1.5"`` (key ``"by_geometry"``,
-    each geometry's limits replacing the common ones it names). A per-geometry limit must name
-    one of ``geos`` (the ``--geometry`` set), and no quantity or geometry may be given twice."""
-    from ..color import parse_geometries
-    from ..errors import GonioError
-
-    if text is None or not text.strip():
-        return {"dE00": 1.0}
-    common, by_geo = text, []
-    if ";" in text or ":" in text.split(",")[0]:
-        parts = [p.strip() for p in text.split(";") if p.strip()]
-        common = ",".join(p for p in parts if ":" not in p)
-        by_geo = [p for p in parts if ":" in p]
-    out: dict[str, Any] = _limits(common) if common else {"dE00": 1.0}
-    per: dict[str, dict[str, float]] = {}
-    names = [g.name for g in geos]
-    for part in by_geo:
-        geo, _, lims = part.partition(":")
-        try:
-            (g,) = parse_geometries(geo.strip())
-        except (GonioError, ValueError):
-            raise GonioError(
-                f"--tolerance: {geo.strip()!r} is not one geometry (e.g. 45as15)"
-            ) from None
-        if names and g.name not in names:
-            raise GonioError(
-                f"--tolerance: geometry {geo.strip()!r} is not in --geometry ({', '.join(names)})"
-            )
-        if g.name in per:
-            raise GonioError(f"--tolerance: geometry {g.name} is given twice")
-        per[g.name] = {**out, **_limits(lims, f" for {g.name}")}
-    if per:
-        out["by_geometry"] = per
-    return out
-
-
-def _limits(text: str, where: str = "") -> dict[str, float]:
-    from ..errors import GonioError
-
-    out: dict[str, float] = {}
-    for part in text.split(","):
-        key, _, val = part.partition("=")
-        if not val:
-            key, val = "dE00", key
-        key = key.strip()
-        if key not in ("dE00", "dL", "dC", "dH"):
-            raise GonioError(f"--tolerance: unknown quantity {key!r} (dE00, dL, dC, dH)")
-        if key in out:
-            raise GonioError(f"--tolerance: {key} is given twice{where}")
-        try:
-            out[key] = float(val)
-        except ValueError:
-            raise GonioError(f"--tolerance: {val.strip()!r} is not a number") from None
-        if not out[key] > 0:
-            raise GonioError(f"--tolerance: {key} must be > 0")
-    return out
-
-
 def _note(text: str) -> None:
     err_console.print(f"gonio: note: {text}", highlight=False, soft_wrap=True)
 
@@ -136,6 +76,7 @@ def color_command(
     from ..color.sources import source_colors
     from ..color.standard import standard_header, write_standard_csv
     from ..color.tables import coverage_lines
+    from ..color.tolerance import judge, parse_tolerance, verdict
     from ..errors import GonioError
     from ..sources.spectral import observer_name
 
@@ -146,7 +87,7 @@ def color_command(
         _check_illuminant(illuminant)
     if tolerance is not None and not reference:
         raise GonioError("--tolerance applies only with --reference (pass/fail against it)")
-    limits = _tolerance(tolerance, geos) if reference else {}
+    limits = parse_tolerance(tolerance, geos) if reference else {}
     if not (math.isfinite(table_tolerance) and table_tolerance > 0):
         raise GonioError(f"--table-tolerance {table_tolerance}: must be a finite number > 0")
     _check_output(output, (".csv", ".cxf"), "colours")
@@ -195,7 +136,7 @@ def color_command(
         doc["reciprocity"] = _reciprocity(source, geos, test.colors.space, rows)
     if ref is not None:
         cmp = compare_colors(ref.colors, test.colors)
-        _add_differences(rows, cmp.differences, limits)
+        judge(rows, cmp.differences, limits)
         doc["reference"] = {
             "source": reference,
             "kind": ref.kind,
@@ -203,7 +144,7 @@ def color_command(
             "geometries": ref.colors.rows(),
         }
         doc["tolerance"] = limits
-        doc["summary"] = _verdict(cmp.summary(), rows)
+        doc["summary"] = verdict(cmp.summary(), rows)
     if output is not None and output.suffix.lower() == ".cxf":
         _write_cxf(output, (source, test), (reference, ref) if ref else None)
     elif output is not None:
@@ -236,14 +177,6 @@ def _same_white(source: str, a: Any, reference: str, b: Any) -> None:
             "ΔE00 between them would mix viewing conditions; give both under one illuminant "
             "and observer (--illuminant / --observer set a spectral source's)"
         )
-
-
-def _verdict(summary: dict[str, Any], rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """PASS when every geometry asked for was compared and is within tolerance; FAIL when one
-    is outside; INCOMPLETE when none is outside but one side lacks a geometry (``missing``)."""
-    failed = any(r.get("pass") is False for r in rows)
-    verdict = "FAIL" if failed else "INCOMPLETE" if summary["missing"] else "PASS"
-    return {**summary, "verdict": verdict, "pass": verdict == "PASS"}
 
 
 #: how a fitted material's colour at a geometry stands to the data it was fitted to
@@ -335,20 +268,6 @@ def characterisation_option(
     from ..measure.chart import load_characterisation
 
     return load_characterisation(spec, illuminant=illuminant or "D65", observer=observer or "10")
-
-
-def _add_differences(rows: list[dict[str, Any]], diff: dict[str, Any], limits: dict[str, Any]):
-    import math
-
-    for k, row in enumerate(rows):
-        for key in ("dE00", "dL", "da", "db", "dC", "dH"):
-            v = float(diff[key][k])
-            row[key] = v if math.isfinite(v) else None
-        if row["dE00"] is None:
-            row["pass"] = None
-        else:
-            lims = limits.get("by_geometry", {}).get(row["name"], limits)
-            row["pass"] = all(abs(row[q]) <= v for q, v in lims.items() if q != "by_geometry")
 
 
 def _write_cxf(path: Path, test: tuple[str, Any], ref: tuple[str, Any] | None) -> None:
