@@ -130,6 +130,8 @@ def test_color_reference_gives_de00_and_pass_fail(tmp_path: Path) -> None:
         ("dE00=1;dE00=3", "dE00 is given twice"),
         ("45as15:dE00=1,dL=1,dL=2", "dL is given twice for 45as15"),
         ("45as15:dE00=1;45AS15.0:dE00=2", "geometry 45as15 is given twice"),
+        ("dE00=inf", "dE00 must be a finite number > 0 (not inf)"),  # it passed everything
+        ("dE00=1;45as15:dL=nan", "dL must be a finite number > 0 (not nan)"),
     ],
 )
 def test_tolerance_typos_repeats_and_no_reference_are_errors(

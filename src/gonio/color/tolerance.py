@@ -67,8 +67,8 @@ def _limits(text: str, where: str = "") -> dict[str, float]:
             out[key] = float(val)
         except ValueError:
             raise GonioError(f"--tolerance: {val.strip()!r} is not a number") from None
-        if not out[key] > 0:
-            raise GonioError(f"--tolerance: {key} must be > 0")
+        if not (out[key] > 0 and math.isfinite(out[key])):
+            raise GonioError(f"--tolerance: {key} must be a finite number > 0 (not {val.strip()})")
     return out
 
 
