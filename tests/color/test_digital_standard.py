@@ -114,13 +114,16 @@ def _nan_l(text: str) -> str:
 
 
 CSV_FAULTS = [
-    (_nan_l, "line 12, column L: 'nan' is not finite"),
+    (_nan_l, "line 13, column L: 'nan' is not finite"),
     (_drop_row("45as45"), "geometry 45as45 (in its header) has no row"),
-    (_edit_csv("measured,L,a,b", "measured,Lstar,a,b"), "line 9: the header row lacks column(s) L"),
-    (_edit_csv("\n45as15,45,15,", "\n45as15,45,"), "line 11: 14 fields, the header has 15"),
-    (_edit_csv("\n45as15,45,15,", "\n45sa15,45,15,"), "line 11: '45sa15' is not a geometry"),
-    (_edit_csv("\n45as15,45,15,", "\n45as15,45,25,"), "line 11: aspecular_deg 25 disagrees"),
-    (lambda t: t + t.splitlines()[-1] + "\n", "line 16: geometry 45as110 appears twice"),
+    (
+        _edit_csv("measured,L,a,b", "measured,Lstar,a,b"),
+        "line 10: the header row lacks column(s) L",
+    ),
+    (_edit_csv("\n45as15,45,15,", "\n45as15,45,"), "line 12: 14 fields, the header has 15"),
+    (_edit_csv("\n45as15,45,15,", "\n45sa15,45,15,"), "line 12: '45sa15' is not a geometry"),
+    (_edit_csv("\n45as15,45,15,", "\n45as15,45,25,"), "line 12: aspecular_deg 25 disagrees"),
+    (lambda t: t + t.splitlines()[-1] + "\n", "line 17: geometry 45as110 appears twice"),
     (_edit_csv("# illuminant: D65", "# illuminant: D50"), "illuminant D50, observer 10 but"),
     (_edit_csv("# observer: 10", "# observer: 7"), "observer '7': not a CIE standard observer"),
     (_edit_csv("# white_xyz: ", "# white_xyz: 0.9 "), "white_xyz ['0.9', "),
@@ -266,3 +269,33 @@ def test_a_standard_json_is_parsed_once(tmp_path: Path, monkeypatch: pytest.Monk
     res = runner.invoke(app, ["fit", str(std), "--model", "lafortune", "-o", str(out)])
     assert res.exit_code == 0 and out.is_file(), res.output
     assert sum(c.strip() == text.strip() for c in calls) == 1
+
+
+def test_a_standard_is_named_short_and_keeps_its_source_as_provenance(tmp_path: Path) -> None:
+    """A standard's sample is its source's short name (``#SAMPLE``, the sample picked by
+    default, else the file's stem), and the full source path is its provenance: written as
+    ``sample`` beside ``source``, shown when it is judged against (the note and the
+    JSON's ``reference.standard``), and ``std.csv#standard``
+    selects it. Before, the sample was named by the full path. A standard without ``sample``
+    (an older gonio's) is named by the short name of its ``source``."""
+    std = _save(tmp_path, MASTER, ".csv")
+    assert "# sample: standard\n" in std.read_text()
+    assert f"# source: {MASTER}\n" in std.read_text()
+    code, doc = _judge(BATCH, f"{std}#standard")
+    assert code == 1 and doc["reference"]["sample"] == "standard"
+    prov = doc["reference"]["standard"]
+    assert prov["sample"] == "standard" and prov["source"] == MASTER
+    assert prov["kind"] == "instrument (spectral)" and "gonio_version" in prov
+    res = runner.invoke(app, ["color", BATCH, "--reference", str(std)])
+    assert f"standard.csv: digital standard (CIELAB) 'standard' (saved from {MASTER}" in (
+        res.stderr
+    )
+    first = f"{EXAMPLES / 'ma-t6_lab.csv'}"  # no #SAMPLE: its first sample is taken
+    res = runner.invoke(app, ["color", first, "-o", str(tmp_path / "m.csv")])
+    assert "# sample: cc-ibiza-sunset\n" in (tmp_path / "m.csv").read_text()
+    res = runner.invoke(app, ["color", first, "-o", str(tmp_path / "m.cxf")])
+    assert 'Name="cc-ibiza-sunset"' in (tmp_path / "m.cxf").read_text()
+    old = tmp_path / "old.csv"
+    old.write_text("".join(r for r in std.read_text().splitlines(True) if "# sample" not in r))
+    code, doc = _judge(MASTER, old)
+    assert code == 0 and doc["reference"]["sample"] == "standard"

@@ -119,7 +119,7 @@ def color_command(
     if ref is not None:
         _same_white(source, test.colors.space, reference, ref.colors.space)
     rows = test.colors.rows()
-    header = standard_header(test.colors, source, test.kind, reference)  # a digital standard
+    header = standard_header(test.colors, source, test.kind, reference, test.name)
     doc: dict[str, Any] = {
         **{k: v for k, v in header.items() if k not in ("geometries", "reference")},
         "channels": test.colors.space.channels,
@@ -137,16 +137,14 @@ def color_command(
     if ref is not None:
         cmp = compare_colors(ref.colors, test.colors)
         judge(rows, cmp.differences, limits)
-        doc["reference"] = {
-            "source": reference,
-            "kind": ref.kind,
-            "flop_index": ref.colors.flop_index,
-            "geometries": ref.colors.rows(),
-        }
+        doc["reference"] = {"source": reference, "sample": ref.name, "kind": ref.kind}
+        if ref.standard is not None:  # a digital standard: where it was saved from
+            doc["reference"]["standard"] = ref.standard
+        doc["reference"] |= {"flop_index": ref.colors.flop_index, "geometries": ref.colors.rows()}
         doc["tolerance"] = limits
         doc["summary"] = verdict(cmp.summary(), rows)
     if output is not None and output.suffix.lower() == ".cxf":
-        _write_cxf(output, (source, test), (reference, ref) if ref else None)
+        _write_cxf(output, test, ref)
     elif output is not None:
         write_standard_csv(output, header, rows)
     if plot is not None:
@@ -270,19 +268,15 @@ def characterisation_option(
     return load_characterisation(spec, illuminant=illuminant or "D65", observer=observer or "10")
 
 
-def _write_cxf(path: Path, test: tuple[str, Any], ref: tuple[str, Any] | None) -> None:
+def _write_cxf(path: Path, test: Any, ref: Any | None) -> None:
     """CxF3 of the colours: the reference as the ``Standard``, the source as the ``Target``
-    (alone: the ``Standard``), each named by its file (or ``#SAMPLE``)."""
+    (alone: the ``Standard``), each named by its short name (``#SAMPLE`` or the sample
+    picked, else its file's stem: :attr:`ColorSource.name`)."""
     from .. import __version__
     from ..color.cxf import write_cxf
-    from ..color.sources import split_sample
 
-    def name(spec: str) -> str:
-        file, sample = split_sample(spec)
-        return sample or Path(file).stem or file
-
-    objects = [(name(ref[0]), "Standard", ref[1].colors)] if ref else []
-    objects.append((name(test[0]), "Target" if ref else "Standard", test[1].colors))
+    objects = [(ref.name, "Standard", ref.colors)] if ref else []
+    objects.append((test.name, "Target" if ref else "Standard", test.colors))
     write_cxf(path, objects, creator=f"gonio {__version__}")
 
 

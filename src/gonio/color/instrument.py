@@ -48,6 +48,7 @@ __all__ = [
     "open_instrument",
     "read_instrument",
     "read_instrument_csv",
+    "short_name",
 ]
 
 Array = NDArray[np.float64]
@@ -423,6 +424,13 @@ def split_sample(spec: str | os.PathLike[str]) -> tuple[str, str | None]:
         if Path(text[:i]).is_file():
             return text[:i], text[i + 1 :] or None
     return text[: cuts[0]], text[cuts[0] + 1 :] or None
+
+
+def short_name(spec: str | os.PathLike[str]) -> str:
+    """A colour set's short name: its ``#SAMPLE``, else its file's stem (``nbrdf:NAME`` as
+    it is); the full ``spec`` is its provenance."""
+    file, sample = split_sample(spec)
+    return sample or Path(file).stem or file
 
 
 def instrument_spec(spec: str | os.PathLike[str]) -> tuple[Path, str | None] | None:

@@ -26,9 +26,9 @@ from typing import Any
 from ..errors import GonioError
 from .colorimetry import SRGB_CHANNELS, color_space_or_fallback
 from .geometry import AngleGeometry, parse_geometries
-from .instrument import split_sample
+from .instrument import short_name, split_sample
 from .multiangle import MultiAngleColors, material_colors
-from .standard import FORMAT
+from .standard import describe, provenance
 from .tables import DEFAULT_TOLERANCE_DEG, table_colors
 
 __all__ = ["ColorSource", "source_colors", "split_sample"]
@@ -47,6 +47,10 @@ class ColorSource:
     table: Any = None
     #: a fitted material's ``provenance["coverage"]``: where the data it was fitted to reach
     fit_coverage: dict[str, Any] | None = None
+    #: the short name of the colour set (``#SAMPLE`` or the one picked, else the file's stem)
+    name: str = ""
+    #: a digital standard's provenance (:func:`gonio.color.standard.provenance`)
+    standard: dict[str, str] | None = None
 
 
 def source_colors(
@@ -70,6 +74,7 @@ def source_colors(
         mat = load_material(text)
         space = color_space_or_fallback(mat.channels, mat.provenance, characterisation)
         out = ColorSource(material_colors(mat, geos, space=space), "material")
+        out.name = short_name(text)
         out.notes += _space_notes(space.note, mat.channels, illuminant, observer)
         out.fit_coverage = (mat.provenance or {}).get("coverage") or None
         return out
@@ -78,12 +83,12 @@ def source_colors(
     if inst is not None:
         c = inst.colors(sample, illuminant, observer)
         kind = "instrument (spectral)" if inst.spectral else "instrument (CIELAB)"
-        if inst.header.get("format") == FORMAT:
-            kind = "digital standard (CIELAB)"
         out = ColorSource(_restrict(c, geos, inst), kind, table=inst)
-        out.notes.append(
-            f"{path.name}: sample {inst.samples[inst.index(sample)]!r}, {c.space.note}"
-        )
+        out.name = inst.samples[inst.index(sample)]
+        out.notes.append(f"{path.name}: sample {out.name!r}, {c.space.note}")
+        if (prov := provenance(inst)) is not None:  # a digital standard: where it came from
+            out.kind, out.standard = "digital standard (CIELAB)", prov
+            out.notes[-1] = f"{path.name}: {out.kind} {describe(prov)}, {c.space.note}"
         return out
     if path.suffix.lower() not in TABLE_SUFFIXES:
         raise GonioError(
@@ -95,7 +100,7 @@ def source_colors(
     table = read_table(path)
     space = color_space_or_fallback(table.channels, table.meta, characterisation)
     c = table_colors(table, geos, space, tolerance_deg=tolerance_deg)
-    out = ColorSource(c, "table", table=table)
+    out = ColorSource(c, "table", table=table, name=path.stem)
     out.notes += _space_notes(space.note, table.channels, illuminant, observer)
     need = [g.name for g, m in zip(c.geometries, c.measured, strict=True) if not m]
     if _is_capture_table(table) and need:  # the samples decide, not the lamps' nominal angles

@@ -40,8 +40,10 @@ from .multiangle import MultiAngleColors
 
 __all__ = [
     "FORMAT",
+    "describe",
     "is_standard",
     "load_standard",
+    "provenance",
     "read_standard",
     "standard_header",
     "write_standard_csv",
@@ -49,28 +51,34 @@ __all__ = [
 
 #: the ``format`` of a digital standard (its first header line / JSON key)
 FORMAT = "gonio color"
-_KEYS = ("format", "gonio_version", "source", "kind", "reference", "illuminant", "observer",
-         "white_xyz", "geometries")  # fmt: skip
+_KEYS = ("format", "gonio_version", "source", "sample", "kind", "reference", "illuminant",
+         "observer", "white_xyz", "geometries")  # fmt: skip
 _HEADER_RE = re.compile(rf"^#\s*({'|'.join(_KEYS)})\s*:\s*(.*?)\s*$", re.IGNORECASE)
 #: the columns an old (un-described) ``gonio color -o`` CSV has, to refuse it by name
 _ROW_COLUMNS = {"name", "illumination_deg", "aspecular_deg", "L", "a", "b"}
 
 
 def standard_header(
-    colors: MultiAngleColors, source: str, kind: str, reference: str | None = None
+    colors: MultiAngleColors,
+    source: str,
+    kind: str,
+    reference: str | None = None,
+    sample: str | None = None,
 ) -> dict[str, Any]:
-    """What makes a colour set self-describing: format, gonio version, source, kind, the CIE
-    illuminant and observer of its white (:func:`gonio.color.cxf.standard_white`; ``None`` for
-    a white no standard illuminant has), ``white_xyz`` and the geometry names."""
+    """What makes a colour set self-describing: format, gonio version, source (as given: the
+    provenance), sample (its short name, :func:`gonio.color.sources.ColorSource.name`), kind,
+    the CIE illuminant and observer of its white (:func:`gonio.color.cxf.standard_white`;
+    ``None`` for a white no standard illuminant has), ``white_xyz`` and the geometry names."""
     from .. import __version__
     from .cxf import standard_white
+    from .instrument import short_name
 
     try:
         ill, obs = standard_white(colors.space.white_xyz)
     except GonioError:
         ill = obs = None
     out: dict[str, Any] = {"format": FORMAT, "gonio_version": __version__, "source": source,
-                           "kind": kind}  # fmt: skip
+                           "sample": sample or short_name(source), "kind": kind}  # fmt: skip
     if reference is not None:
         out["reference"] = reference
     out |= {
@@ -227,7 +235,7 @@ def _parse(path: Path, spec: str, where: str) -> tuple[AngleGeometry, ...]:
 def _standard(path: Path, meta: Mapping[str, Any], rows: list[tuple[str, Any]]) -> Any:
     """The :class:`InstrumentFile` of a standard's header ``meta`` and its rows ``(where,
     row)``; one error naming the file (and the row) per fault."""
-    from .instrument import InstrumentFile
+    from .instrument import InstrumentFile, short_name
 
     if meta.get("format") not in (None, FORMAT):
         raise GonioError(f"{path}: format {meta['format']!r} is not {FORMAT!r}")
@@ -257,7 +265,7 @@ def _standard(path: Path, meta: Mapping[str, Any], rows: list[tuple[str, Any]]) 
                 raise GonioError(f"{path}: {where}: geometry {name} is not in its header")
     return InstrumentFile(
         path=path,
-        samples=(str(meta.get("source") or path.stem),),
+        samples=(str(meta.get("sample") or short_name(str(meta.get("source") or path.stem))),),
         geometries=tuple(geos),
         illuminant=ill,
         observer=obs,
@@ -340,3 +348,23 @@ def _viewing(path: Path, ill: Any, obs: Any, white: np.ndarray | None) -> tuple[
             + (f"{named[0]}/{named[1]}'s" if named else "no CIE standard illuminant's")
         )
     return ill, obs
+
+
+def provenance(inst: Any) -> dict[str, str] | None:
+    """Where a digital standard (an :class:`InstrumentFile` that :func:`load_standard` read)
+    came from: its sample's short name, the ``source`` it was saved from, that source's
+    ``kind``, the ``gonio_version`` that saved it and, for a comparison, its ``reference``;
+    None for any other instrument file."""
+    head = getattr(inst, "header", {}) or {}
+    if head.get("format") != FORMAT:
+        return None
+    keys = ("source", "kind", "gonio_version", "reference")
+    return {"sample": inst.samples[0], **{k: head[k] for k in keys if k in head}}
+
+
+def describe(prov: Mapping[str, str]) -> str:
+    """``'standard' (saved from byk.cxf#standard, instrument (spectral), by gonio 0.1.0)``."""
+    said = [f"saved from {prov['source']}" if "source" in prov else "",
+            prov.get("kind", ""),
+            f"by gonio {prov['gonio_version']}" if "gonio_version" in prov else ""]  # fmt: skip
+    return f"{prov['sample']!r} ({', '.join(s for s in said if s)})"
