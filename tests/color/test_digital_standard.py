@@ -299,3 +299,45 @@ def test_a_standard_is_named_short_and_keeps_its_source_as_provenance(tmp_path: 
     old.write_text("".join(r for r in std.read_text().splitlines(True) if "# sample" not in r))
     code, doc = _judge(MASTER, old)
     assert code == 0 and doc["reference"]["sample"] == "standard"
+
+
+@pytest.mark.parametrize("ext", [".csv", ".json"])
+def test_a_comparison_is_refused_as_a_standard(tmp_path: Path, ext: str) -> None:
+    """The output of ``gonio color BATCH --reference STD -o cmp.csv`` (or ``.json``) holds the
+    batch's colours in its rows (the JSON's ``reference`` block is a copy): read back as
+    ``--reference`` it judged the next sample against batch-1, silently (exit 1, 'FAIL'). It
+    is refused, naming the sample and the standard to give instead; as SOURCE it is the
+    batch's colours, judged as the batch was."""
+    std = _save(tmp_path, MASTER, ".csv")
+    cmp = tmp_path / f"cmp{ext}"
+    res = runner.invoke(app, ["color", BATCH, "--reference", str(std), "-o", str(cmp)])
+    assert res.exit_code == 1 and cmp.is_file(), res.output
+    out = tmp_path / "verdict.csv"
+    res = runner.invoke(app, ["color", MASTER, "--reference", str(cmp), "-o", str(out)])
+    assert res.exit_code == 2 and not out.exists(), res.output
+    err = res.stderr.strip().splitlines()
+    assert len(err) == 1 and f"cmp{ext}: a comparison ('batch-1' judged against {std})" in err[0]
+    assert f"Give the standard itself ({std}) as --reference" in err[0]
+    code, again = _judge(str(cmp), std)
+    code0, first = _judge(BATCH, std)
+    assert code == code0 == 1 and again["summary"]["dE00_max"] == first["summary"]["dE00_max"]
+    assert again["kind"] == "comparison (CIELAB of its sample)"
+    if ext == ".csv":  # an older gonio's comparison: no sample, tolerance or verdict lines
+        drop = ("# sample", "# tolerance", "# verdict")
+        old = tmp_path / "old.csv"
+        old.write_text(
+            "".join(r for r in cmp.read_text().splitlines(True) if not r.startswith(drop))
+        )
+        res = runner.invoke(app, ["color", MASTER, "--reference", str(old), "-o", str(out)])
+        assert res.exit_code == 2 and not out.exists(), res.output
+        assert f"old.csv: a comparison ('batch-1' judged against {std})" in res.stderr
+
+
+def test_o_json_writes_the_json_a_standard_reads_back_from(tmp_path: Path) -> None:
+    """``-o std.json`` writes what ``--json`` prints (``--json std.json`` is a usage error:
+    ``--json`` is a flag), a standard judging its source at ΔE00 = 0."""
+    out = tmp_path / "std.json"
+    res = runner.invoke(app, ["color", MASTER, "-o", str(out), "--json"])
+    assert res.exit_code == 0 and out.read_text() == res.stdout
+    code, doc = _judge(MASTER, out)
+    assert code == 0 and doc["summary"]["dE00_max"] == 0.0

@@ -10,7 +10,7 @@ from typing import Any
 import typer
 from rich.table import Table
 
-from .common import ExitCode, console, err_console, guarded, print_json
+from .common import ExitCode, console, err_console, guarded, json_text, print_json
 
 GEOMETRY_HELP = "astm-e2194, astm-e2539, din6175-2 or a list such as 45as15,45as110."
 CHAR_HELP = "Camera RGB -> XYZ: nikon-d200, a sensitivity file, chart.toml or matrix.json."
@@ -63,8 +63,9 @@ def color_command(
         "-o",
         "--output",
         help="Write the rows as CSV (.csv, with its illuminant, observer and white: a digital "
-        "standard for --reference), or the CIELAB per geometry as multi-angle CxF3 "
-        "(.cxf: the source, and --reference as the standard).",
+        "standard for --reference), the --json document (.json: a standard too), or the "
+        "CIELAB per geometry as multi-angle CxF3 (.cxf: the source, and --reference as the "
+        "standard).",
     ),
     plot: Path | None = typer.Option(
         None, "--plot", help="Figure (.png/.svg/.pdf): L*, a*, b*, C* vs angle, a*b*, swatches."
@@ -74,7 +75,7 @@ def color_command(
     from ..atomic import check_outputs
     from ..color import compare_colors, parse_geometries
     from ..color.sources import source_colors
-    from ..color.standard import standard_header, write_standard_csv
+    from ..color.standard import standard_header
     from ..color.tables import coverage_lines
     from ..color.tolerance import judge, parse_tolerance, verdict
     from ..errors import GonioError
@@ -90,7 +91,7 @@ def color_command(
     limits = parse_tolerance(tolerance, geos) if reference else {}
     if not (math.isfinite(table_tolerance) and table_tolerance > 0):
         raise GonioError(f"--table-tolerance {table_tolerance}: must be a finite number > 0")
-    _check_output(output, (".csv", ".cxf"), "colours")
+    _check_output(output, (".csv", ".json", ".cxf"), "colours")
     _check_output(plot, (".png", ".svg", ".pdf"), "figures")
     from ..color.sources import split_sample
 
@@ -113,7 +114,7 @@ def color_command(
         raise GonioError(
             f"{source}: --reciprocity needs a material (JSON or nbrdf:NAME), not a {test.kind}"
         )
-    ref = source_colors(reference, geos, **opts) if reference else None
+    ref = source_colors(reference, geos, **opts, reference=True) if reference else None
     for n in dict.fromkeys(test.notes + (ref.notes if ref else [])):
         _note(n)
     if ref is not None:
@@ -143,10 +144,7 @@ def color_command(
         doc["reference"] |= {"flop_index": ref.colors.flop_index, "geometries": ref.colors.rows()}
         doc["tolerance"] = limits
         doc["summary"] = verdict(cmp.summary(), rows)
-    if output is not None and output.suffix.lower() == ".cxf":
-        _write_cxf(output, test, ref)
-    elif output is not None:
-        write_standard_csv(output, header, rows)
+    _write_output(output, doc, header, rows, test, ref)
     if plot is not None:
         _write_plot(plot, test, ref, source, reference)
     if json_out:
@@ -266,6 +264,24 @@ def characterisation_option(
     from ..measure.chart import load_characterisation
 
     return load_characterisation(spec, illuminant=illuminant or "D65", observer=observer or "10")
+
+
+def _write_output(path: Path | None, doc: Any, header: Any, rows: Any, test: Any, ref: Any):
+    """``-o``: the rows as CSV (with ``header``: a digital standard), the ``--json`` document,
+    or CxF3 (:func:`_write_cxf`)."""
+    from ..atomic import atomic_write
+    from ..color.standard import write_standard_csv
+
+    if path is None:
+        return
+    if path.suffix.lower() == ".cxf":
+        _write_cxf(path, test, ref)
+    elif path.suffix.lower() == ".json":
+        text = json_text(doc)
+        with atomic_write(path, "w") as fh:
+            fh.write(text)
+    else:
+        write_standard_csv(path, header, rows)
 
 
 def _write_cxf(path: Path, test: Any, ref: Any | None) -> None:

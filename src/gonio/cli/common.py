@@ -179,12 +179,17 @@ def float_list(text: str | None, what: str = "value") -> list[float] | None:
         raise GonioError(f"{what}: {text!r} is not a comma-separated list of numbers") from None
 
 
-def print_json(obj: Any) -> None:
-    """Machine-readable output on stdout: strict JSON, NaN and infinities as ``null``."""
+def json_text(obj: Any) -> str:
+    """``obj`` as strict JSON text (indented, NaN and infinities as ``null``)."""
     from ..atomic import json_default
 
     plain = json.loads(json.dumps(obj, default=json_default), parse_constant=lambda _: None)
-    sys.stdout.write(json.dumps(plain, indent=2, allow_nan=False) + "\n")
+    return json.dumps(plain, indent=2, allow_nan=False) + "\n"
+
+
+def print_json(obj: Any) -> None:
+    """Machine-readable output on stdout: :func:`json_text`."""
+    sys.stdout.write(json_text(obj))
 
 
 @contextmanager

@@ -61,8 +61,10 @@ def source_colors(
     observer: str | None = None,
     characterisation: Any | None = None,
     tolerance_deg: float = DEFAULT_TOLERANCE_DEG,
+    reference: bool = False,
 ) -> ColorSource:
-    """Colours of ``spec`` at ``geometries`` (see the module docstring)."""
+    """Colours of ``spec`` at ``geometries`` (see the module docstring); ``reference``: it is
+    the standard to judge against, which a comparison file is refused as (:func:`_standard`)."""
     from ..material import NBRDF_PREFIX, load_material
     from .instrument import open_instrument
 
@@ -86,9 +88,8 @@ def source_colors(
         out = ColorSource(_restrict(c, geos, inst), kind, table=inst)
         out.name = inst.samples[inst.index(sample)]
         out.notes.append(f"{path.name}: sample {out.name!r}, {c.space.note}")
-        if (prov := provenance(inst)) is not None:  # a digital standard: where it came from
-            out.kind, out.standard = "digital standard (CIELAB)", prov
-            out.notes[-1] = f"{path.name}: {out.kind} {describe(prov)}, {c.space.note}"
+        if (prov := provenance(inst)) is not None:
+            _standard(out, path, prov, reference, c.space.note)
         return out
     if path.suffix.lower() not in TABLE_SUFFIXES:
         raise GonioError(
@@ -111,6 +112,26 @@ def source_colors(
             "fitted model"
         )
     return out
+
+
+def _standard(out: ColorSource, path: Path, prov: dict[str, str], reference: bool, note: str):
+    """A digital standard's kind and note (its provenance). A comparison (``gonio color SAMPLE
+    --reference STD`` written with ``-o``/``--json``) holds its sample's colours in its rows,
+    not the standard's: refused as a reference, read as its sample's colours otherwise."""
+    if "reference" in prov:
+        if reference:
+            raise GonioError(
+                f"{path}: a comparison ({prov['sample']!r} judged against {prov['reference']}),"
+                f" not a standard: its rows ('geometries') are the colours of "
+                f"{prov['sample']!r}, not of its reference. Give the standard itself "
+                f"({prov['reference']}) as --reference, or save one: gonio color MASTER -o "
+                "standard.csv"
+            )
+        out.kind = "comparison (CIELAB of its sample)"
+    else:
+        out.kind = "digital standard (CIELAB)"
+    out.standard = prov
+    out.notes[-1] = f"{path.name}: {out.kind} {describe(prov)}, {note}"
 
 
 def _restrict(c: MultiAngleColors, geos: tuple[AngleGeometry, ...], inst: Any) -> MultiAngleColors:

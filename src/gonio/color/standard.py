@@ -193,6 +193,9 @@ def _from_json(path: Path, doc: dict[str, Any]) -> Any:
     if not all(isinstance(r, dict) for _, r in rows):
         raise GonioError(f"{path}: 'geometries' must be a list of objects (one per geometry)")
     meta = {k: doc.get(k) for k in _KEYS if k not in ("geometries", "reference")}
+    ref = doc.get("reference")  # a comparison's: the block of the standard it was judged against
+    if ref is not None:
+        meta["reference"] = ref.get("source", "?") if isinstance(ref, dict) else ref
     if isinstance(doc.get("geometry"), str):
         meta["geometries"] = [g.name for g in _parse(path, doc["geometry"], "'geometry'")]
     return _standard(path, meta, rows)
