@@ -326,3 +326,35 @@ def test_colours_under_different_whites_are_not_compared(tmp_path: Path) -> None
     assert "CIE 1964 10 Degree" in res.stderr and not out.exists()
     same = runner.invoke(app, [*args, "--observer", "2", "-o", str(out)])
     assert same.exit_code in (0, 1) and out.is_file(), same.output  # compared (PASS or FAIL)
+
+
+def test_a_comparison_says_what_it_was_judged_by_and_which_side_lacks_a_geometry(
+    tmp_path: Path,
+) -> None:
+    """A comparison read in a spreadsheet or a log is self-contained: the CSV names its
+    reference, its tolerance (as ``--tolerance`` reads it back) and its verdict; the printed
+    summary names the standard and the limits; a geometry not compared says which side has
+    no colour there (the JSON: ``missing_in_reference`` / ``missing_in_source``)."""
+    from gonio.color.tolerance import parse_tolerance, tolerance_text
+
+    std = tmp_path / "std.csv"
+    master, batch = (f"{EXAMPLES / 'byk.cxf'}#{s}" for s in ("standard", "batch-1"))
+    assert runner.invoke(app, ["color", master, "-o", str(std)]).exit_code == 0  # E2194 only
+    tol = "dE00=1,dL=0.8; 45as-15:dE00=3"
+    args = ["color", batch, "--geometry", "astm-e2539", "--reference", str(std), "--tolerance", tol]
+    out = tmp_path / "cmp.csv"
+    res = runner.invoke(app, [*args, "-o", str(out)])
+    assert res.exit_code == 1, res.output
+    head = dict(r[2:].split(": ", 1) for r in out.read_text().splitlines() if r[:1] == "#")
+    assert head["reference"] == str(std) and head["verdict"] == "FAIL"
+    assert head["tolerance"] == "dE00=1,dL=0.8; 45as-15:dE00=3,dL=0.8"
+    assert parse_tolerance(head["tolerance"]) == parse_tolerance(tol)
+    extra = [g.name for g in GEOMETRY_SETS["astm-e2539"][6:]]
+    assert f"(not compared: {', '.join(extra)}: the reference has no colour there)" in res.stdout
+    assert f"judged against {std}: digital standard (CIELAB) 'standard'" in res.stdout
+    assert "tolerance dE00=1,dL=0.8; 45as-15:dE00=3,dL=0.8" in res.stdout
+    s = _json(runner.invoke(app, [*args, "--json"]), code=1)["summary"]
+    assert s["missing_in_reference"] == extra and s["missing_in_source"] == []
+    assert tolerance_text({"dE00": 1.0}) == "dE00=1"
+    odd = parse_tolerance("dE00=1.2345678,dH=0.1; 45as15:dL=0.30000000000000004")
+    assert parse_tolerance(tolerance_text(odd)) == odd  # exact: it read '1.23457' (:g)

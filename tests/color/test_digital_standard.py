@@ -274,8 +274,8 @@ def test_a_standard_json_is_parsed_once(tmp_path: Path, monkeypatch: pytest.Monk
 def test_a_standard_is_named_short_and_keeps_its_source_as_provenance(tmp_path: Path) -> None:
     """A standard's sample is its source's short name (``#SAMPLE``, the sample picked by
     default, else the file's stem), and the full source path is its provenance: written as
-    ``sample`` beside ``source``, shown when it is judged against (the note and the
-    JSON's ``reference.standard``), and ``std.csv#standard``
+    ``sample`` beside ``source``, shown when it is judged against (the note, the printed
+    'judged against' line, the JSON's ``reference.standard``), and ``std.csv#standard``
     selects it. Before, the sample was named by the full path. A standard without ``sample``
     (an older gonio's) is named by the short name of its ``source``."""
     std = _save(tmp_path, MASTER, ".csv")
@@ -290,6 +290,7 @@ def test_a_standard_is_named_short_and_keeps_its_source_as_provenance(tmp_path: 
     assert f"standard.csv: digital standard (CIELAB) 'standard' (saved from {MASTER}" in (
         res.stderr
     )
+    assert f"judged against {std}: digital standard (CIELAB) 'standard'" in res.stdout
     first = f"{EXAMPLES / 'ma-t6_lab.csv'}"  # no #SAMPLE: its first sample is taken
     res = runner.invoke(app, ["color", first, "-o", str(tmp_path / "m.csv")])
     assert "# sample: cc-ibiza-sunset\n" in (tmp_path / "m.csv").read_text()

@@ -77,7 +77,7 @@ def color_command(
     from ..color.sources import source_colors
     from ..color.standard import standard_header
     from ..color.tables import coverage_lines
-    from ..color.tolerance import judge, parse_tolerance, verdict
+    from ..color.tolerance import judge, parse_tolerance, tolerance_text, verdict
     from ..errors import GonioError
     from ..sources.spectral import observer_name
 
@@ -143,7 +143,8 @@ def color_command(
             doc["reference"]["standard"] = ref.standard
         doc["reference"] |= {"flop_index": ref.colors.flop_index, "geometries": ref.colors.rows()}
         doc["tolerance"] = limits
-        doc["summary"] = verdict(cmp.summary(), rows)
+        doc["summary"] = verdict(cmp.summary(), rows, ref.colors, test.colors)
+        header |= {"tolerance": tolerance_text(limits), "verdict": doc["summary"]["verdict"]}
     _write_output(output, doc, header, rows, test, ref)
     if plot is not None:
         _write_plot(plot, test, ref, source, reference)
@@ -267,8 +268,8 @@ def characterisation_option(
 
 
 def _write_output(path: Path | None, doc: Any, header: Any, rows: Any, test: Any, ref: Any):
-    """``-o``: the rows as CSV (with ``header``: a digital standard), the ``--json`` document,
-    or CxF3 (:func:`_write_cxf`)."""
+    """``-o``: the rows as CSV (with ``header``: a digital standard; a comparison's also
+    names its tolerance and verdict), the ``--json`` document, or CxF3 (:func:`_write_cxf`)."""
     from ..atomic import atomic_write
     from ..color.standard import write_standard_csv
 
@@ -333,10 +334,11 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
         line += (
             f"   reference: {_fmt(doc['reference']['flop_index'])}   ΔE00 mean "
             f"{_fmt(s['dE00_mean'])}, max {_fmt(s['dE00_max'])} over {s['n']} geometries: "
-            f"{s['verdict']}"
-            + (f" (not compared: {', '.join(s['missing'])})" if s["missing"] else "")
+            f"{s['verdict']}" + _not_compared(s)
         )
     console.print(line, highlight=False)
+    if with_ref:
+        console.print(_reference_line(doc), highlight=False, soft_wrap=True)
     if "reciprocity" in doc:
         s = doc["reciprocity"]["summary"]
         console.print(
@@ -351,6 +353,30 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
         console.print(
             f"  rig {g['name']}: lamp-camera {g['lamp_camera_deg']:g} deg, {state}", highlight=False
         )
+
+
+def _not_compared(summary: dict[str, Any]) -> str:
+    """`` (not compared: 15as-45: the reference has no colour there; ...)``, or nothing."""
+    said = [
+        f"{', '.join(summary[key])}: the {side} has no colour there"
+        for key, side in (("missing_in_reference", "reference"), ("missing_in_source", "source"))
+        if summary[key]
+    ]
+    return f" (not compared: {'; '.join(said)})" if said else ""
+
+
+def _reference_line(doc: dict[str, Any]) -> str:
+    """What the sample was judged against, and by which limits: the reference (a digital
+    standard's provenance) and the ``--tolerance`` as it reads back."""
+    from ..color.standard import describe
+    from ..color.tolerance import tolerance_text
+
+    ref = doc["reference"]
+    what = describe(ref["standard"]) if "standard" in ref else repr(ref["sample"])
+    return (
+        f"judged against {ref['source']}: {ref['kind']} {what}; "
+        f"tolerance {tolerance_text(doc['tolerance'])}"
+    )
 
 
 @guarded

@@ -10,7 +10,7 @@ from typing import Any
 from ..errors import GonioError
 from .geometry import parse_geometries
 
-__all__ = ["judge", "parse_tolerance", "verdict"]
+__all__ = ["judge", "parse_tolerance", "tolerance_text", "verdict"]
 
 #: the quantities a limit can be set on (|ΔE00|, |ΔL*|, |ΔC*ab|, |ΔH*ab|)
 QUANTITIES = ("dE00", "dL", "dC", "dH")
@@ -72,6 +72,21 @@ def _limits(text: str, where: str = "") -> dict[str, float]:
     return out
 
 
+def tolerance_text(limits: Mapping[str, Any]) -> str:
+    """The limits as ``--tolerance`` reads them back: ``"dE00=1; 45as-15:dE00=2"`` (each
+    number as its shortest exact text: ``1.2345678`` stays so)."""
+
+    def num(v: float) -> str:
+        text = repr(float(v))
+        return text[:-2] if text.endswith(".0") else text
+
+    def one(lims: Mapping[str, Any]) -> str:
+        return ",".join(f"{q}={num(lims[q])}" for q in QUANTITIES if q in lims)
+
+    per = limits.get("by_geometry", {})
+    return "; ".join([one(limits), *(f"{g}:{one(v)}" for g, v in per.items())])
+
+
 def judge(rows: list[dict[str, Any]], diff: Mapping[str, Any], limits: Mapping[str, Any]) -> None:
     """Each row gets ``dE00, dL, da, db, dC, dH`` (None where a side has no colour) and
     ``pass``: every limit of its geometry holds (None: not compared)."""
@@ -86,9 +101,21 @@ def judge(rows: list[dict[str, Any]], diff: Mapping[str, Any], limits: Mapping[s
             row["pass"] = all(abs(row[q]) <= v for q, v in lims.items() if q != "by_geometry")
 
 
-def verdict(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+def verdict(
+    summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], reference: Any, source: Any
+) -> dict[str, Any]:
     """PASS when every geometry asked for was compared and is within tolerance; FAIL when one
-    is outside; INCOMPLETE when none is outside but one side lacks a geometry (``missing``)."""
+    is outside; INCOMPLETE when none is outside but one side lacks a geometry (``missing``;
+    ``missing_in_reference`` / ``missing_in_source``: the side without a colour there, from
+    the :class:`MultiAngleColors` ``reference`` and ``source``)."""
     failed = any(r.get("pass") is False for r in rows)
     word = "FAIL" if failed else "INCOMPLETE" if summary["missing"] else "PASS"
-    return {**summary, "verdict": word, "pass": word == "PASS"}
+    lacks = {
+        side: [
+            g.name
+            for g, lab in zip(c.geometries, c.lab, strict=True)
+            if not all(math.isfinite(float(v)) for v in lab)
+        ]
+        for side, c in (("missing_in_reference", reference), ("missing_in_source", source))
+    }
+    return {**summary, **lacks, "verdict": word, "pass": word == "PASS"}
