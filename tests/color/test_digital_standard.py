@@ -307,8 +307,9 @@ def test_a_comparison_is_refused_as_a_standard(tmp_path: Path, ext: str) -> None
     """The output of ``gonio color BATCH --reference STD -o cmp.csv`` (or ``.json``) holds the
     batch's colours in its rows (the JSON's ``reference`` block is a copy): read back as
     ``--reference`` it judged the next sample against batch-1, silently (exit 1, 'FAIL'). It
-    is refused, naming the sample and the standard to give instead; as SOURCE it is the
-    batch's colours, judged as the batch was."""
+    is refused, naming the sample and the standard to give instead (before its colours are
+    computed: under --illuminant D50 the error was 'CIELAB measured under D65 cannot be
+    re-computed'); as SOURCE it is the batch's colours, judged as the batch was."""
     std = _save(tmp_path, MASTER, ".csv")
     cmp = tmp_path / f"cmp{ext}"
     res = runner.invoke(app, ["color", BATCH, "--reference", str(std), "-o", str(cmp)])
@@ -319,6 +320,8 @@ def test_a_comparison_is_refused_as_a_standard(tmp_path: Path, ext: str) -> None
     err = res.stderr.strip().splitlines()
     assert len(err) == 1 and f"cmp{ext}: a comparison ('batch-1' judged against {std})" in err[0]
     assert f"Give the standard itself ({std}) as --reference" in err[0]
+    d50 = runner.invoke(app, ["color", MASTER, "--reference", str(cmp), "--illuminant", "D50"])
+    assert d50.exit_code == 2 and f"cmp{ext}: a comparison ('batch-1'" in d50.stderr  # not D65
     code, again = _judge(str(cmp), std)
     code0, first = _judge(BATCH, std)
     assert code == code0 == 1 and again["summary"]["dE00_max"] == first["summary"]["dE00_max"]

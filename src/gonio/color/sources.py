@@ -64,7 +64,7 @@ def source_colors(
     reference: bool = False,
 ) -> ColorSource:
     """Colours of ``spec`` at ``geometries`` (see the module docstring); ``reference``: it is
-    the standard to judge against, which a comparison file is refused as (:func:`_standard`)."""
+    the standard to judge against, which a comparison file is refused as (:func:`_refuse`)."""
     from ..material import NBRDF_PREFIX, load_material
     from .instrument import open_instrument
 
@@ -83,13 +83,16 @@ def source_colors(
     if not path.is_file():
         raise GonioError(f"{text}: no such file (a material JSON, nbrdf:NAME, table or export)")
     if inst is not None:
+        prov = provenance(inst)
+        if reference and prov is not None and "reference" in prov:
+            _refuse(path, prov)  # before its colours: their errors would hide this one
         c = inst.colors(sample, illuminant, observer)
         kind = "instrument (spectral)" if inst.spectral else "instrument (CIELAB)"
         out = ColorSource(_restrict(c, geos, inst), kind, table=inst)
         out.name = inst.samples[inst.index(sample)]
         out.notes.append(f"{path.name}: sample {out.name!r}, {c.space.note}")
-        if (prov := provenance(inst)) is not None:
-            _standard(out, path, prov, reference, c.space.note)
+        if prov is not None:
+            _standard(out, path, prov, c.space.note)
         return out
     if path.suffix.lower() not in TABLE_SUFFIXES:
         raise GonioError(
@@ -114,22 +117,23 @@ def source_colors(
     return out
 
 
-def _standard(out: ColorSource, path: Path, prov: dict[str, str], reference: bool, note: str):
-    """A digital standard's kind and note (its provenance). A comparison (``gonio color SAMPLE
-    --reference STD`` written with ``-o``/``--json``) holds its sample's colours in its rows,
-    not the standard's: refused as a reference, read as its sample's colours otherwise."""
-    if "reference" in prov:
-        if reference:
-            raise GonioError(
-                f"{path}: a comparison ({prov['sample']!r} judged against {prov['reference']}),"
-                f" not a standard: its rows ('geometries') are the colours of "
-                f"{prov['sample']!r}, not of its reference. Give the standard itself "
-                f"({prov['reference']}) as --reference, or save one: gonio color MASTER -o "
-                "standard.csv"
-            )
-        out.kind = "comparison (CIELAB of its sample)"
-    else:
-        out.kind = "digital standard (CIELAB)"
+def _refuse(path: Path, prov: dict[str, str]) -> None:
+    """A comparison (``gonio color SAMPLE --reference STD`` written with ``-o``/``--json``)
+    holds its sample's colours in its rows, not the standard's: no reference."""
+    raise GonioError(
+        f"{path}: a comparison ({prov['sample']!r} judged against {prov['reference']}), not a "
+        f"standard: its rows ('geometries') are the colours of {prov['sample']!r}, not of its "
+        f"reference. Give the standard itself ({prov['reference']}) as --reference, or save "
+        "one: gonio color MASTER -o standard.csv"
+    )
+
+
+def _standard(out: ColorSource, path: Path, prov: dict[str, str], note: str) -> None:
+    """A digital standard's kind and note (its provenance); a comparison (:func:`_refuse`) as
+    SOURCE is read as its sample's colours."""
+    out.kind = (
+        "comparison (CIELAB of its sample)" if "reference" in prov else "digital standard (CIELAB)"
+    )
     out.standard = prov
     out.notes[-1] = f"{path.name}: {out.kind} {describe(prov)}, {note}"
 
