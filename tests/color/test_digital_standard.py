@@ -114,13 +114,16 @@ def _nan_l(text: str) -> str:
 
 
 CSV_FAULTS = [
-    (_nan_l, "line 12, column L: 'nan' is not finite"),
+    (_nan_l, "line 13, column L: 'nan' is not finite"),
     (_drop_row("45as45"), "geometry 45as45 (in its header) has no row"),
-    (_edit_csv("measured,L,a,b", "measured,Lstar,a,b"), "line 9: the header row lacks column(s) L"),
-    (_edit_csv("\n45as15,45,15,", "\n45as15,45,"), "line 11: 14 fields, the header has 15"),
-    (_edit_csv("\n45as15,45,15,", "\n45sa15,45,15,"), "line 11: '45sa15' is not a geometry"),
-    (_edit_csv("\n45as15,45,15,", "\n45as15,45,25,"), "line 11: aspecular_deg 25 disagrees"),
-    (lambda t: t + t.splitlines()[-1] + "\n", "line 16: geometry 45as110 appears twice"),
+    (
+        _edit_csv("measured,L,a,b", "measured,Lstar,a,b"),
+        "line 10: the header row lacks column(s) L",
+    ),
+    (_edit_csv("\n45as15,45,15,", "\n45as15,45,"), "line 12: 14 fields, the header has 15"),
+    (_edit_csv("\n45as15,45,15,", "\n45sa15,45,15,"), "line 12: '45sa15' is not a geometry"),
+    (_edit_csv("\n45as15,45,15,", "\n45as15,45,25,"), "line 12: aspecular_deg 25 disagrees"),
+    (lambda t: t + t.splitlines()[-1] + "\n", "line 17: geometry 45as110 appears twice"),
     (_edit_csv("# illuminant: D65", "# illuminant: D50"), "illuminant D50, observer 10 but"),
     (_edit_csv("# observer: 10", "# observer: 7"), "observer '7': not a CIE standard observer"),
     (_edit_csv("# white_xyz: ", "# white_xyz: 0.9 "), "white_xyz ['0.9', "),
@@ -243,4 +246,102 @@ def test_a_white_no_cie_illuminant_has_and_an_older_json_read_by_their_white(
         del doc[key]
     old.write_text(json.dumps(doc))
     code, doc = _judge("nbrdf:pearl-paint", old)
+    assert code == 0 and doc["summary"]["dE00_max"] == 0.0
+
+
+def test_a_standard_json_is_parsed_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``gonio color BATCH --reference std.json`` parses the standard once (it was three
+    times: is it a standard, which kind of instrument file, then read), and so does
+    ``gonio fit std.json`` (it was four: the CLI asked whether it is an instrument file)."""
+    std = _save(tmp_path, MASTER, ".json")
+    text, calls = std.read_text(), []
+    loads = json.loads
+
+    def counting(s, *a, **k):
+        calls.append(s if isinstance(s, str) else s.decode("utf-8-sig"))
+        return loads(s, *a, **k)
+
+    monkeypatch.setattr(json, "loads", counting)
+    code, _ = _judge(BATCH, std)
+    assert code == 1 and sum(c.strip() == text.strip() for c in calls) == 1
+    calls.clear()
+    out = tmp_path / "fit.json"
+    res = runner.invoke(app, ["fit", str(std), "--model", "lafortune", "-o", str(out)])
+    assert res.exit_code == 0 and out.is_file(), res.output
+    assert sum(c.strip() == text.strip() for c in calls) == 1
+
+
+def test_a_standard_is_named_short_and_keeps_its_source_as_provenance(tmp_path: Path) -> None:
+    """A standard's sample is its source's short name (``#SAMPLE``, the sample picked by
+    default, else the file's stem), and the full source path is its provenance: written as
+    ``sample`` beside ``source``, shown when it is judged against (the note, the printed
+    'judged against' line, the JSON's ``reference.standard``), and ``std.csv#standard``
+    selects it. Before, the sample was named by the full path. A standard without ``sample``
+    (an older gonio's) is named by the short name of its ``source``."""
+    std = _save(tmp_path, MASTER, ".csv")
+    assert "# sample: standard\n" in std.read_text()
+    assert f"# source: {MASTER}\n" in std.read_text()
+    code, doc = _judge(BATCH, f"{std}#standard")
+    assert code == 1 and doc["reference"]["sample"] == "standard"
+    prov = doc["reference"]["standard"]
+    assert prov["sample"] == "standard" and prov["source"] == MASTER
+    assert prov["kind"] == "instrument (spectral)" and "gonio_version" in prov
+    res = runner.invoke(app, ["color", BATCH, "--reference", str(std)])
+    assert f"standard.csv: digital standard (CIELAB) 'standard' (saved from {MASTER}" in (
+        res.stderr
+    )
+    assert f"judged against {std}: digital standard (CIELAB) 'standard'" in res.stdout
+    first = f"{EXAMPLES / 'ma-t6_lab.csv'}"  # no #SAMPLE: its first sample is taken
+    res = runner.invoke(app, ["color", first, "-o", str(tmp_path / "m.csv")])
+    assert "# sample: cc-ibiza-sunset\n" in (tmp_path / "m.csv").read_text()
+    res = runner.invoke(app, ["color", first, "-o", str(tmp_path / "m.cxf")])
+    assert 'Name="cc-ibiza-sunset"' in (tmp_path / "m.cxf").read_text()
+    old = tmp_path / "old.csv"
+    old.write_text("".join(r for r in std.read_text().splitlines(True) if "# sample" not in r))
+    code, doc = _judge(MASTER, old)
+    assert code == 0 and doc["reference"]["sample"] == "standard"
+
+
+@pytest.mark.parametrize("ext", [".csv", ".json"])
+def test_a_comparison_is_refused_as_a_standard(tmp_path: Path, ext: str) -> None:
+    """The output of ``gonio color BATCH --reference STD -o cmp.csv`` (or ``.json``) holds the
+    batch's colours in its rows (the JSON's ``reference`` block is a copy): read back as
+    ``--reference`` it judged the next sample against batch-1, silently (exit 1, 'FAIL'). It
+    is refused, naming the sample and the standard to give instead (before its colours are
+    computed: under --illuminant D50 the error was 'CIELAB measured under D65 cannot be
+    re-computed'); as SOURCE it is the batch's colours, judged as the batch was."""
+    std = _save(tmp_path, MASTER, ".csv")
+    cmp = tmp_path / f"cmp{ext}"
+    res = runner.invoke(app, ["color", BATCH, "--reference", str(std), "-o", str(cmp)])
+    assert res.exit_code == 1 and cmp.is_file(), res.output
+    out = tmp_path / "verdict.csv"
+    res = runner.invoke(app, ["color", MASTER, "--reference", str(cmp), "-o", str(out)])
+    assert res.exit_code == 2 and not out.exists(), res.output
+    err = res.stderr.strip().splitlines()
+    assert len(err) == 1 and f"cmp{ext}: a comparison ('batch-1' judged against {std})" in err[0]
+    assert f"Give the standard itself ({std}) as --reference" in err[0]
+    d50 = runner.invoke(app, ["color", MASTER, "--reference", str(cmp), "--illuminant", "D50"])
+    assert d50.exit_code == 2 and f"cmp{ext}: a comparison ('batch-1'" in d50.stderr  # not D65
+    code, again = _judge(str(cmp), std)
+    code0, first = _judge(BATCH, std)
+    assert code == code0 == 1 and again["summary"]["dE00_max"] == first["summary"]["dE00_max"]
+    assert again["kind"] == "comparison (CIELAB of its sample)"
+    if ext == ".csv":  # an older gonio's comparison: no sample, tolerance or verdict lines
+        drop = ("# sample", "# tolerance", "# verdict")
+        old = tmp_path / "old.csv"
+        old.write_text(
+            "".join(r for r in cmp.read_text().splitlines(True) if not r.startswith(drop))
+        )
+        res = runner.invoke(app, ["color", MASTER, "--reference", str(old), "-o", str(out)])
+        assert res.exit_code == 2 and not out.exists(), res.output
+        assert f"old.csv: a comparison ('batch-1' judged against {std})" in res.stderr
+
+
+def test_o_json_writes_the_json_a_standard_reads_back_from(tmp_path: Path) -> None:
+    """``-o std.json`` writes what ``--json`` prints (``--json std.json`` is a usage error:
+    ``--json`` is a flag), a standard judging its source at ΔE00 = 0."""
+    out = tmp_path / "std.json"
+    res = runner.invoke(app, ["color", MASTER, "-o", str(out), "--json"])
+    assert res.exit_code == 0 and out.read_text() == res.stdout
+    code, doc = _judge(MASTER, out)
     assert code == 0 and doc["summary"]["dE00_max"] == 0.0

@@ -10,70 +10,10 @@ from typing import Any
 import typer
 from rich.table import Table
 
-from .common import ExitCode, console, err_console, guarded, print_json
+from .common import ExitCode, console, err_console, guarded, json_text, print_json
 
 GEOMETRY_HELP = "astm-e2194, astm-e2539, din6175-2 or a list such as 45as15,45as110."
 CHAR_HELP = "Camera RGB -> XYZ: nikon-d200, a sensitivity file, chart.toml or matrix.json."
-
-
-def _tolerance(text: str | None, geos: Sequence[Any] = ()) -> dict[str, float]:
-    """``"1.0"`` (ΔE00) or ``"dE00=1,dL=0.8,dC=0.6,dH=0.5"`` -> limits per quantity; with
-    per-geometry limits after ``;``: ``"dE00=1; 45as15:dE00=2,dL=1.5"`` (key ``"by_geometry"``,
-    each geometry's limits replacing the common ones it names). A per-geometry limit must name
-    one of ``geos`` (the ``--geometry`` set), and no quantity or geometry may be given twice."""
-    from ..color import parse_geometries
-    from ..errors import GonioError
-
-    if text is None or not text.strip():
-        return {"dE00": 1.0}
-    common, by_geo = text, []
-    if ";" in text or ":" in text.split(",")[0]:
-        parts = [p.strip() for p in text.split(";") if p.strip()]
-        common = ",".join(p for p in parts if ":" not in p)
-        by_geo = [p for p in parts if ":" in p]
-    out: dict[str, Any] = _limits(common) if common else {"dE00": 1.0}
-    per: dict[str, dict[str, float]] = {}
-    names = [g.name for g in geos]
-    for part in by_geo:
-        geo, _, lims = part.partition(":")
-        try:
-            (g,) = parse_geometries(geo.strip())
-        except (GonioError, ValueError):
-            raise GonioError(
-                f"--tolerance: {geo.strip()!r} is not one geometry (e.g. 45as15)"
-            ) from None
-        if names and g.name not in names:
-            raise GonioError(
-                f"--tolerance: geometry {geo.strip()!r} is not in --geometry ({', '.join(names)})"
-            )
-        if g.name in per:
-            raise GonioError(f"--tolerance: geometry {g.name} is given twice")
-        per[g.name] = {**out, **_limits(lims, f" for {g.name}")}
-    if per:
-        out["by_geometry"] = per
-    return out
-
-
-def _limits(text: str, where: str = "") -> dict[str, float]:
-    from ..errors import GonioError
-
-    out: dict[str, float] = {}
-    for part in text.split(","):
-        key, _, val = part.partition("=")
-        if not val:
-            key, val = "dE00", key
-        key = key.strip()
-        if key not in ("dE00", "dL", "dC", "dH"):
-            raise GonioError(f"--tolerance: unknown quantity {key!r} (dE00, dL, dC, dH)")
-        if key in out:
-            raise GonioError(f"--tolerance: {key} is given twice{where}")
-        try:
-            out[key] = float(val)
-        except ValueError:
-            raise GonioError(f"--tolerance: {val.strip()!r} is not a number") from None
-        if not out[key] > 0:
-            raise GonioError(f"--tolerance: {key} must be > 0")
-    return out
 
 
 def _note(text: str) -> None:
@@ -123,8 +63,9 @@ def color_command(
         "-o",
         "--output",
         help="Write the rows as CSV (.csv, with its illuminant, observer and white: a digital "
-        "standard for --reference), or the CIELAB per geometry as multi-angle CxF3 "
-        "(.cxf: the source, and --reference as the standard).",
+        "standard for --reference), the --json document (.json: a standard too), or the "
+        "CIELAB per geometry as multi-angle CxF3 (.cxf: the source, and --reference as the "
+        "standard).",
     ),
     plot: Path | None = typer.Option(
         None, "--plot", help="Figure (.png/.svg/.pdf): L*, a*, b*, C* vs angle, a*b*, swatches."
@@ -134,8 +75,9 @@ def color_command(
     from ..atomic import check_outputs
     from ..color import compare_colors, parse_geometries
     from ..color.sources import source_colors
-    from ..color.standard import standard_header, write_standard_csv
+    from ..color.standard import standard_header
     from ..color.tables import coverage_lines
+    from ..color.tolerance import judge, parse_tolerance, tolerance_text, verdict
     from ..errors import GonioError
     from ..sources.spectral import observer_name
 
@@ -146,10 +88,10 @@ def color_command(
         _check_illuminant(illuminant)
     if tolerance is not None and not reference:
         raise GonioError("--tolerance applies only with --reference (pass/fail against it)")
-    limits = _tolerance(tolerance, geos) if reference else {}
+    limits = parse_tolerance(tolerance, geos) if reference else {}
     if not (math.isfinite(table_tolerance) and table_tolerance > 0):
         raise GonioError(f"--table-tolerance {table_tolerance}: must be a finite number > 0")
-    _check_output(output, (".csv", ".cxf"), "colours")
+    _check_output(output, (".csv", ".json", ".cxf"), "colours")
     _check_output(plot, (".png", ".svg", ".pdf"), "figures")
     from ..color.sources import split_sample
 
@@ -172,13 +114,13 @@ def color_command(
         raise GonioError(
             f"{source}: --reciprocity needs a material (JSON or nbrdf:NAME), not a {test.kind}"
         )
-    ref = source_colors(reference, geos, **opts) if reference else None
+    ref = source_colors(reference, geos, **opts, reference=True) if reference else None
     for n in dict.fromkeys(test.notes + (ref.notes if ref else [])):
         _note(n)
     if ref is not None:
         _same_white(source, test.colors.space, reference, ref.colors.space)
     rows = test.colors.rows()
-    header = standard_header(test.colors, source, test.kind, reference)  # a digital standard
+    header = standard_header(test.colors, source, test.kind, reference, test.name)
     doc: dict[str, Any] = {
         **{k: v for k, v in header.items() if k not in ("geometries", "reference")},
         "channels": test.colors.space.channels,
@@ -195,19 +137,15 @@ def color_command(
         doc["reciprocity"] = _reciprocity(source, geos, test.colors.space, rows)
     if ref is not None:
         cmp = compare_colors(ref.colors, test.colors)
-        _add_differences(rows, cmp.differences, limits)
-        doc["reference"] = {
-            "source": reference,
-            "kind": ref.kind,
-            "flop_index": ref.colors.flop_index,
-            "geometries": ref.colors.rows(),
-        }
+        judge(rows, cmp.differences, limits)
+        doc["reference"] = {"source": reference, "sample": ref.name, "kind": ref.kind}
+        if ref.standard is not None:  # a digital standard: where it was saved from
+            doc["reference"]["standard"] = ref.standard
+        doc["reference"] |= {"flop_index": ref.colors.flop_index, "geometries": ref.colors.rows()}
         doc["tolerance"] = limits
-        doc["summary"] = _verdict(cmp.summary(), rows)
-    if output is not None and output.suffix.lower() == ".cxf":
-        _write_cxf(output, (source, test), (reference, ref) if ref else None)
-    elif output is not None:
-        write_standard_csv(output, header, rows)
+        doc["summary"] = verdict(cmp.summary(), rows, ref.colors, test.colors)
+        header |= {"tolerance": tolerance_text(limits), "verdict": doc["summary"]["verdict"]}
+    _write_output(output, doc, header, rows, test, ref)
     if plot is not None:
         _write_plot(plot, test, ref, source, reference)
     if json_out:
@@ -236,14 +174,6 @@ def _same_white(source: str, a: Any, reference: str, b: Any) -> None:
             "ΔE00 between them would mix viewing conditions; give both under one illuminant "
             "and observer (--illuminant / --observer set a spectral source's)"
         )
-
-
-def _verdict(summary: dict[str, Any], rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """PASS when every geometry asked for was compared and is within tolerance; FAIL when one
-    is outside; INCOMPLETE when none is outside but one side lacks a geometry (``missing``)."""
-    failed = any(r.get("pass") is False for r in rows)
-    verdict = "FAIL" if failed else "INCOMPLETE" if summary["missing"] else "PASS"
-    return {**summary, "verdict": verdict, "pass": verdict == "PASS"}
 
 
 #: how a fitted material's colour at a geometry stands to the data it was fitted to
@@ -337,33 +267,33 @@ def characterisation_option(
     return load_characterisation(spec, illuminant=illuminant or "D65", observer=observer or "10")
 
 
-def _add_differences(rows: list[dict[str, Any]], diff: dict[str, Any], limits: dict[str, Any]):
-    import math
+def _write_output(path: Path | None, doc: Any, header: Any, rows: Any, test: Any, ref: Any):
+    """``-o``: the rows as CSV (with ``header``: a digital standard; a comparison's also
+    names its tolerance and verdict), the ``--json`` document, or CxF3 (:func:`_write_cxf`)."""
+    from ..atomic import atomic_write
+    from ..color.standard import write_standard_csv
 
-    for k, row in enumerate(rows):
-        for key in ("dE00", "dL", "da", "db", "dC", "dH"):
-            v = float(diff[key][k])
-            row[key] = v if math.isfinite(v) else None
-        if row["dE00"] is None:
-            row["pass"] = None
-        else:
-            lims = limits.get("by_geometry", {}).get(row["name"], limits)
-            row["pass"] = all(abs(row[q]) <= v for q, v in lims.items() if q != "by_geometry")
+    if path is None:
+        return
+    if path.suffix.lower() == ".cxf":
+        _write_cxf(path, test, ref)
+    elif path.suffix.lower() == ".json":
+        text = json_text(doc)
+        with atomic_write(path, "w") as fh:
+            fh.write(text)
+    else:
+        write_standard_csv(path, header, rows)
 
 
-def _write_cxf(path: Path, test: tuple[str, Any], ref: tuple[str, Any] | None) -> None:
+def _write_cxf(path: Path, test: Any, ref: Any | None) -> None:
     """CxF3 of the colours: the reference as the ``Standard``, the source as the ``Target``
-    (alone: the ``Standard``), each named by its file (or ``#SAMPLE``)."""
+    (alone: the ``Standard``), each named by its short name (``#SAMPLE`` or the sample
+    picked, else its file's stem: :attr:`ColorSource.name`)."""
     from .. import __version__
     from ..color.cxf import write_cxf
-    from ..color.sources import split_sample
 
-    def name(spec: str) -> str:
-        file, sample = split_sample(spec)
-        return sample or Path(file).stem or file
-
-    objects = [(name(ref[0]), "Standard", ref[1].colors)] if ref else []
-    objects.append((name(test[0]), "Target" if ref else "Standard", test[1].colors))
+    objects = [(ref.name, "Standard", ref.colors)] if ref else []
+    objects.append((test.name, "Target" if ref else "Standard", test.colors))
     write_cxf(path, objects, creator=f"gonio {__version__}")
 
 
@@ -404,10 +334,11 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
         line += (
             f"   reference: {_fmt(doc['reference']['flop_index'])}   ΔE00 mean "
             f"{_fmt(s['dE00_mean'])}, max {_fmt(s['dE00_max'])} over {s['n']} geometries: "
-            f"{s['verdict']}"
-            + (f" (not compared: {', '.join(s['missing'])})" if s["missing"] else "")
+            f"{s['verdict']}" + _not_compared(s)
         )
     console.print(line, highlight=False)
+    if with_ref:
+        console.print(_reference_line(doc), highlight=False, soft_wrap=True)
     if "reciprocity" in doc:
         s = doc["reciprocity"]["summary"]
         console.print(
@@ -422,6 +353,30 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
         console.print(
             f"  rig {g['name']}: lamp-camera {g['lamp_camera_deg']:g} deg, {state}", highlight=False
         )
+
+
+def _not_compared(summary: dict[str, Any]) -> str:
+    """`` (not compared: 15as-45: the reference has no colour there; ...)``, or nothing."""
+    said = [
+        f"{', '.join(summary[key])}: the {side} has no colour there"
+        for key, side in (("missing_in_reference", "reference"), ("missing_in_source", "source"))
+        if summary[key]
+    ]
+    return f" (not compared: {'; '.join(said)})" if said else ""
+
+
+def _reference_line(doc: dict[str, Any]) -> str:
+    """What the sample was judged against, and by which limits: the reference (a digital
+    standard's provenance) and the ``--tolerance`` as it reads back."""
+    from ..color.standard import describe
+    from ..color.tolerance import tolerance_text
+
+    ref = doc["reference"]
+    what = describe(ref["standard"]) if "standard" in ref else repr(ref["sample"])
+    return (
+        f"judged against {ref['source']}: {ref['kind']} {what}; "
+        f"tolerance {tolerance_text(doc['tolerance'])}"
+    )
 
 
 @guarded

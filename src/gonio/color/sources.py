@@ -26,9 +26,9 @@ from typing import Any
 from ..errors import GonioError
 from .colorimetry import SRGB_CHANNELS, color_space_or_fallback
 from .geometry import AngleGeometry, parse_geometries
-from .instrument import split_sample
+from .instrument import short_name, split_sample
 from .multiangle import MultiAngleColors, material_colors
-from .standard import FORMAT
+from .standard import describe, provenance
 from .tables import DEFAULT_TOLERANCE_DEG, table_colors
 
 __all__ = ["ColorSource", "source_colors", "split_sample"]
@@ -47,6 +47,10 @@ class ColorSource:
     table: Any = None
     #: a fitted material's ``provenance["coverage"]``: where the data it was fitted to reach
     fit_coverage: dict[str, Any] | None = None
+    #: the short name of the colour set (``#SAMPLE`` or the one picked, else the file's stem)
+    name: str = ""
+    #: a digital standard's provenance (:func:`gonio.color.standard.provenance`)
+    standard: dict[str, str] | None = None
 
 
 def source_colors(
@@ -57,34 +61,38 @@ def source_colors(
     observer: str | None = None,
     characterisation: Any | None = None,
     tolerance_deg: float = DEFAULT_TOLERANCE_DEG,
+    reference: bool = False,
 ) -> ColorSource:
-    """Colours of ``spec`` at ``geometries`` (see the module docstring)."""
+    """Colours of ``spec`` at ``geometries`` (see the module docstring); ``reference``: it is
+    the standard to judge against, which a comparison file is refused as (:func:`_refuse`)."""
     from ..material import NBRDF_PREFIX, load_material
-    from .instrument import is_instrument_file, read_instrument
+    from .instrument import open_instrument
 
     geos = parse_geometries(geometries)
     text, sample = split_sample(str(spec))
     path = Path(text)
-    instrument = not text.startswith(NBRDF_PREFIX) and is_instrument_file(path)
-    if not instrument and (text.startswith(NBRDF_PREFIX) or path.suffix.lower() == ".json"):
+    inst = None if text.startswith(NBRDF_PREFIX) else open_instrument(path)
+    if inst is None and (text.startswith(NBRDF_PREFIX) or path.suffix.lower() == ".json"):
         mat = load_material(text)
         space = color_space_or_fallback(mat.channels, mat.provenance, characterisation)
         out = ColorSource(material_colors(mat, geos, space=space), "material")
+        out.name = short_name(text)
         out.notes += _space_notes(space.note, mat.channels, illuminant, observer)
         out.fit_coverage = (mat.provenance or {}).get("coverage") or None
         return out
     if not path.is_file():
         raise GonioError(f"{text}: no such file (a material JSON, nbrdf:NAME, table or export)")
-    if instrument:
-        inst = read_instrument(path)
+    if inst is not None:
+        prov = provenance(inst)
+        if reference and prov is not None and "reference" in prov:
+            _refuse(path, prov)  # before its colours: their errors would hide this one
         c = inst.colors(sample, illuminant, observer)
         kind = "instrument (spectral)" if inst.spectral else "instrument (CIELAB)"
-        if inst.header.get("format") == FORMAT:
-            kind = "digital standard (CIELAB)"
         out = ColorSource(_restrict(c, geos, inst), kind, table=inst)
-        out.notes.append(
-            f"{path.name}: sample {inst.samples[inst.index(sample)]!r}, {c.space.note}"
-        )
+        out.name = inst.samples[inst.index(sample)]
+        out.notes.append(f"{path.name}: sample {out.name!r}, {c.space.note}")
+        if prov is not None:
+            _standard(out, path, prov, c.space.note)
         return out
     if path.suffix.lower() not in TABLE_SUFFIXES:
         raise GonioError(
@@ -96,7 +104,7 @@ def source_colors(
     table = read_table(path)
     space = color_space_or_fallback(table.channels, table.meta, characterisation)
     c = table_colors(table, geos, space, tolerance_deg=tolerance_deg)
-    out = ColorSource(c, "table", table=table)
+    out = ColorSource(c, "table", table=table, name=path.stem)
     out.notes += _space_notes(space.note, table.channels, illuminant, observer)
     need = [g.name for g, m in zip(c.geometries, c.measured, strict=True) if not m]
     if _is_capture_table(table) and need:  # the samples decide, not the lamps' nominal angles
@@ -107,6 +115,27 @@ def source_colors(
             "fitted model"
         )
     return out
+
+
+def _refuse(path: Path, prov: dict[str, str]) -> None:
+    """A comparison (``gonio color SAMPLE --reference STD`` written with ``-o``/``--json``)
+    holds its sample's colours in its rows, not the standard's: no reference."""
+    raise GonioError(
+        f"{path}: a comparison ({prov['sample']!r} judged against {prov['reference']}), not a "
+        f"standard: its rows ('geometries') are the colours of {prov['sample']!r}, not of its "
+        f"reference. Give the standard itself ({prov['reference']}) as --reference, or save "
+        "one: gonio color MASTER -o standard.csv"
+    )
+
+
+def _standard(out: ColorSource, path: Path, prov: dict[str, str], note: str) -> None:
+    """A digital standard's kind and note (its provenance); a comparison (:func:`_refuse`) as
+    SOURCE is read as its sample's colours."""
+    out.kind = (
+        "comparison (CIELAB of its sample)" if "reference" in prov else "digital standard (CIELAB)"
+    )
+    out.standard = prov
+    out.notes[-1] = f"{path.name}: {out.kind} {describe(prov)}, {note}"
 
 
 def _restrict(c: MultiAngleColors, geos: tuple[AngleGeometry, ...], inst: Any) -> MultiAngleColors:

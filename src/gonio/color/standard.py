@@ -38,32 +38,47 @@ from ..errors import GonioError
 from .geometry import AngleGeometry, parse_geometries
 from .multiangle import MultiAngleColors
 
-__all__ = ["FORMAT", "is_standard", "read_standard", "standard_header", "write_standard_csv"]
+__all__ = [
+    "FORMAT",
+    "describe",
+    "is_standard",
+    "load_standard",
+    "provenance",
+    "read_standard",
+    "standard_header",
+    "write_standard_csv",
+]
 
 #: the ``format`` of a digital standard (its first header line / JSON key)
 FORMAT = "gonio color"
-_KEYS = ("format", "gonio_version", "source", "kind", "reference", "illuminant", "observer",
-         "white_xyz", "geometries")  # fmt: skip
+_KEYS = ("format", "gonio_version", "source", "sample", "kind", "reference", "illuminant",
+         "observer", "white_xyz", "geometries")  # fmt: skip
 _HEADER_RE = re.compile(rf"^#\s*({'|'.join(_KEYS)})\s*:\s*(.*?)\s*$", re.IGNORECASE)
 #: the columns an old (un-described) ``gonio color -o`` CSV has, to refuse it by name
 _ROW_COLUMNS = {"name", "illumination_deg", "aspecular_deg", "L", "a", "b"}
 
 
 def standard_header(
-    colors: MultiAngleColors, source: str, kind: str, reference: str | None = None
+    colors: MultiAngleColors,
+    source: str,
+    kind: str,
+    reference: str | None = None,
+    sample: str | None = None,
 ) -> dict[str, Any]:
-    """What makes a colour set self-describing: format, gonio version, source, kind, the CIE
-    illuminant and observer of its white (:func:`gonio.color.cxf.standard_white`; ``None`` for
-    a white no standard illuminant has), ``white_xyz`` and the geometry names."""
+    """What makes a colour set self-describing: format, gonio version, source (as given: the
+    provenance), sample (its short name, :func:`gonio.color.sources.ColorSource.name`), kind,
+    the CIE illuminant and observer of its white (:func:`gonio.color.cxf.standard_white`;
+    ``None`` for a white no standard illuminant has), ``white_xyz`` and the geometry names."""
     from .. import __version__
     from .cxf import standard_white
+    from .instrument import short_name
 
     try:
         ill, obs = standard_white(colors.space.white_xyz)
     except GonioError:
         ill = obs = None
     out: dict[str, Any] = {"format": FORMAT, "gonio_version": __version__, "source": source,
-                           "kind": kind}  # fmt: skip
+                           "sample": sample or short_name(source), "kind": kind}  # fmt: skip
     if reference is not None:
         out["reference"] = reference
     out |= {
@@ -99,13 +114,20 @@ def write_standard_csv(
 
 def is_standard(path: str | os.PathLike[str]) -> bool:
     """A CSV or JSON file written by ``gonio color`` (also one from before it described itself,
-    so that :func:`read_standard` can refuse it by name)."""
+    so that :func:`read_standard` can refuse it by name). A JSON file is parsed to tell; a
+    reader should call :func:`load_standard` instead, which parses it once."""
     p = Path(path)
-    if not p.is_file() or p.suffix.lower() not in (".csv", ".json"):
+    if p.suffix.lower() == ".json":
+        return _json_doc(p) is not None
+    return _csv_sniff(p)
+
+
+def _csv_sniff(p: Path) -> bool:
+    """A ``.csv`` whose ``# format:`` line is gonio color's (or, without one, whose first row
+    has an old ``gonio color -o`` CSV's columns); reads only up to its first row."""
+    if not p.is_file() or p.suffix.lower() != ".csv":
         return False
     try:
-        if p.suffix.lower() == ".json":
-            return _standard_json(json.loads(p.read_text(encoding="utf-8")))
         with open(p, encoding="utf-8-sig") as fh:
             for line in fh:
                 m = _HEADER_RE.match(line.strip())
@@ -113,9 +135,20 @@ def is_standard(path: str | os.PathLike[str]) -> bool:
                     return m.group(2).lower() == FORMAT
                 if line.strip() and not line.lstrip().startswith("#"):
                     return {c.strip() for c in next(csv.reader([line]))} >= _ROW_COLUMNS
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+    except (OSError, UnicodeDecodeError, ValueError):
         return False
     return False
+
+
+def _json_doc(p: Path) -> dict[str, Any] | None:
+    """The parsed document of a ``.json`` standard, None when ``p`` is not one."""
+    if not p.is_file() or p.suffix.lower() != ".json":
+        return None
+    try:
+        doc = json.loads(p.read_bytes().decode("utf-8-sig"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    return doc if _standard_json(doc) else None
 
 
 def _standard_json(doc: Any) -> bool:
@@ -127,30 +160,50 @@ def _standard_json(doc: Any) -> bool:
     )
 
 
-def read_standard(path: str | os.PathLike[str]) -> Any:
+def load_standard(path: str | os.PathLike[str]) -> Any | None:
     """The digital standard ``path`` (CSV or JSON, see the module docstring) as an
-    :class:`gonio.color.instrument.InstrumentFile` of one sample named by its source."""
+    :class:`gonio.color.instrument.InstrumentFile` of one sample, its file read and parsed
+    once; None when the file is no standard (then nothing else is read)."""
+    p = Path(path)
+    if p.suffix.lower() == ".json":
+        doc = _json_doc(p)
+        return None if doc is None else _from_json(p, doc)
+    if not _csv_sniff(p):
+        return None
+    try:
+        text = p.read_bytes().decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise GonioError(f"{p}: cannot read the colour standard: {exc}") from None
+    return _from_csv(p, text)
+
+
+def read_standard(path: str | os.PathLike[str]) -> Any:
+    """:func:`load_standard`, an error when ``path`` is no digital standard."""
+    std = load_standard(path)
+    if std is None:
+        raise GonioError(
+            f"{path}: not a gonio color standard (a .csv with '# format: {FORMAT}' or a .json "
+            "with 'geometries' and 'white_xyz'): save one with gonio color MASTER -o standard.csv"
+        )
+    return std
+
+
+def _from_json(path: Path, doc: dict[str, Any]) -> Any:
+    rows = [(f"geometries[{k}]", r) for k, r in enumerate(doc["geometries"])]
+    if not all(isinstance(r, dict) for _, r in rows):
+        raise GonioError(f"{path}: 'geometries' must be a list of objects (one per geometry)")
+    meta = {k: doc.get(k) for k in _KEYS if k not in ("geometries", "reference")}
+    ref = doc.get("reference")  # a comparison's: the block of the standard it was judged against
+    if ref is not None:
+        meta["reference"] = ref.get("source", "?") if isinstance(ref, dict) else ref
+    if isinstance(doc.get("geometry"), str):
+        meta["geometries"] = [g.name for g in _parse(path, doc["geometry"], "'geometry'")]
+    return _standard(path, meta, rows)
+
+
+def _from_csv(path: Path, text: str) -> Any:
     from .instrument import split_header
 
-    path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise GonioError(f"{path}: cannot read the colour standard: {exc}") from None
-    if path.suffix.lower() == ".json":
-        try:
-            doc = json.loads(text)
-        except (ValueError, RecursionError) as exc:
-            raise GonioError(f"{path}: not a gonio color JSON: {exc}") from None
-        if not _standard_json(doc):
-            raise GonioError(f"{path}: not a gonio color JSON (no 'geometries' and 'white_xyz')")
-        rows = [(f"geometries[{k}]", r) for k, r in enumerate(doc["geometries"])]
-        if not all(isinstance(r, dict) for _, r in rows):
-            raise GonioError(f"{path}: 'geometries' must be a list of objects (one per geometry)")
-        meta = {k: doc.get(k) for k in _KEYS if k not in ("geometries", "reference")}
-        if isinstance(doc.get("geometry"), str):
-            meta["geometries"] = [g.name for g in _parse(path, doc["geometry"], "'geometry'")]
-        return _standard(path, meta, rows)
     header, body = split_header(text, _HEADER_RE)
     if not body:
         raise GonioError(f"{path}: no header row (name,L,a,b,...)")
@@ -185,7 +238,7 @@ def _parse(path: Path, spec: str, where: str) -> tuple[AngleGeometry, ...]:
 def _standard(path: Path, meta: Mapping[str, Any], rows: list[tuple[str, Any]]) -> Any:
     """The :class:`InstrumentFile` of a standard's header ``meta`` and its rows ``(where,
     row)``; one error naming the file (and the row) per fault."""
-    from .instrument import InstrumentFile
+    from .instrument import InstrumentFile, short_name
 
     if meta.get("format") not in (None, FORMAT):
         raise GonioError(f"{path}: format {meta['format']!r} is not {FORMAT!r}")
@@ -215,7 +268,7 @@ def _standard(path: Path, meta: Mapping[str, Any], rows: list[tuple[str, Any]]) 
                 raise GonioError(f"{path}: {where}: geometry {name} is not in its header")
     return InstrumentFile(
         path=path,
-        samples=(str(meta.get("source") or path.stem),),
+        samples=(str(meta.get("sample") or short_name(str(meta.get("source") or path.stem))),),
         geometries=tuple(geos),
         illuminant=ill,
         observer=obs,
@@ -298,3 +351,23 @@ def _viewing(path: Path, ill: Any, obs: Any, white: np.ndarray | None) -> tuple[
             + (f"{named[0]}/{named[1]}'s" if named else "no CIE standard illuminant's")
         )
     return ill, obs
+
+
+def provenance(inst: Any) -> dict[str, str] | None:
+    """Where a digital standard (an :class:`InstrumentFile` that :func:`load_standard` read)
+    came from: its sample's short name, the ``source`` it was saved from, that source's
+    ``kind``, the ``gonio_version`` that saved it and, for a comparison, its ``reference``;
+    None for any other instrument file."""
+    head = getattr(inst, "header", {}) or {}
+    if head.get("format") != FORMAT:
+        return None
+    keys = ("source", "kind", "gonio_version", "reference")
+    return {"sample": inst.samples[0], **{k: head[k] for k in keys if k in head}}
+
+
+def describe(prov: Mapping[str, str]) -> str:
+    """``'standard' (saved from byk.cxf#standard, instrument (spectral), by gonio 0.1.0)``."""
+    said = [f"saved from {prov['source']}" if "source" in prov else "",
+            prov.get("kind", ""),
+            f"by gonio {prov['gonio_version']}" if "gonio_version" in prov else ""]  # fmt: skip
+    return f"{prov['sample']!r} ({', '.join(s for s in said if s)})"
