@@ -358,3 +358,57 @@ def test_a_comparison_says_what_it_was_judged_by_and_which_side_lacks_a_geometry
     assert tolerance_text({"dE00": 1.0}) == "dE00=1"
     odd = parse_tolerance("dE00=1.2345678,dH=0.1; 45as15:dL=0.30000000000000004")
     assert parse_tolerance(tolerance_text(odd)) == odd  # exact: it read '1.23457' (:g)
+
+
+def test_de00_weights_judge_with_the_parametric_factors_and_say_so(tmp_path: Path) -> None:
+    """``--de00-weights 2:1:1`` (textiles, effect coatings) judges with ΔE00 at kL = 2: each
+    geometry's ΔE00 is Eq. 22 of the same two colours at those factors (recomputed here from
+    the printed L*, a*, b* of both sides), lower where lightness differs, so a batch that fails
+    1:1:1 can pass 2:1:1; the CSV, the JSON and the summary name the factors."""
+    from gonio.color import delta_e00
+
+    master, batch = (f"{EXAMPLES / 'byk.cxf'}#{s}" for s in ("standard", "batch-1"))
+    args = ["color", batch, "--reference", master, "--json"]
+    one = _json(runner.invoke(app, args), code=1)
+    res = runner.invoke(app, [*args, "--de00-weights", "2:1:1"])
+    two = json.loads(res.stdout)
+    assert one["de00_weights"] == [1.0, 1.0, 1.0] and two["de00_weights"] == [2.0, 1.0, 1.0]
+    lab = np.array([[r[k] for k in "Lab"] for r in two["geometries"]])
+    ref = np.array([[r[k] for k in "Lab"] for r in two["reference"]["geometries"]])
+    got = np.array([r["dE00"] for r in two["geometries"]])
+    np.testing.assert_allclose(got, delta_e00(ref, lab, (2.0, 1.0, 1.0)), atol=1e-9)
+    base = np.array([r["dE00"] for r in one["geometries"]])
+    dl = np.abs([r["dL"] for r in one["geometries"]])
+    assert np.any(dl > 0.5) and np.all(got <= base + 1e-12)
+    assert np.all(got[dl > 0.5] < base[dl > 0.5] - 0.05)
+    assert [r["dL"] for r in two["geometries"]] == [r["dL"] for r in one["geometries"]]
+    # a limit between the two: FAIL at 1:1:1, PASS at 2:1:1
+    limit = f"dE00={(one['summary']['dE00_max'] + two['summary']['dE00_max']) / 2:.4f}"
+    assert two["summary"]["dE00_max"] < one["summary"]["dE00_max"]
+    out = tmp_path / "cmp.csv"
+    res = runner.invoke(
+        app, [*args[:-1], "--tolerance", limit, "--de00-weights", "2:1:1", "-o", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    assert "ΔE00(2:1:1) mean" in res.stdout and "ΔE00 kL:kC:kH 2:1:1" in res.stdout
+    head = dict(r[2:].split(": ", 1) for r in out.read_text().splitlines() if r[:1] == "#")
+    assert head["de00_weights"] == "2:1:1" and head["verdict"] == "PASS"
+    assert runner.invoke(app, [*args[:-1], "--tolerance", limit]).exit_code == 1
+
+
+@pytest.mark.parametrize("weights", ["2:1", "2:1:0", "2:x:1", "1:1:inf", "-1:1:1"])
+def test_bad_de00_weights_are_one_line_exit_2_nothing_written(tmp_path: Path, weights) -> None:
+    out = tmp_path / "c.csv"
+    args = [
+        "color",
+        "nbrdf:pearl-paint",
+        "--reference",
+        "nbrdf:blue-metallic-paint",
+        "-o",
+        str(out),
+    ]
+    res = runner.invoke(app, [*args, f"--de00-weights={weights}"])
+    assert res.exit_code == 2 and "give kL:kC:kH" in res.stderr, res.output
+    assert len(res.stderr.strip().splitlines()) == 1 and not out.exists()
+    res = runner.invoke(app, ["color", "nbrdf:pearl-paint", "--de00-weights", "2:1:1"])
+    assert res.exit_code == 2 and "--de00-weights applies only with --reference" in res.stderr

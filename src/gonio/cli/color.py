@@ -48,6 +48,12 @@ def color_command(
         help="Pass/fail against --reference: 1.0 (ΔE00, default), dE00=1,dL=..,dC=..,dH=.., "
         "per geometry of --geometry 'dE00=1; 45as15:dE00=2' (each key once)",
     ),
+    de00_weights: str | None = typer.Option(
+        None,
+        "--de00-weights",
+        help="ΔE00 parametric factors kL:kC:kH against --reference (CIE 142): 1:1:1 "
+        "(default), 2:1:1 (textiles, effect coatings: lightness weighs half).",
+    ),
     characterisation: str | None = typer.Option(None, "--characterisation", help=CHAR_HELP),
     table_tolerance: float = typer.Option(
         2.0, "--table-tolerance", help="Tables: max distance (deg) in (theta_h, theta_d)."
@@ -77,7 +83,14 @@ def color_command(
     from ..color.sources import source_colors
     from ..color.standard import standard_header
     from ..color.tables import coverage_lines
-    from ..color.tolerance import judge, parse_tolerance, tolerance_text, verdict
+    from ..color.tolerance import (
+        judge,
+        parse_tolerance,
+        parse_weights,
+        tolerance_text,
+        verdict,
+        weights_text,
+    )
     from ..errors import GonioError
     from ..sources.spectral import observer_name
 
@@ -89,6 +102,9 @@ def color_command(
     if tolerance is not None and not reference:
         raise GonioError("--tolerance applies only with --reference (pass/fail against it)")
     limits = parse_tolerance(tolerance, geos) if reference else {}
+    if de00_weights is not None and not reference:
+        raise GonioError("--de00-weights applies only with --reference (ΔE00 against it)")
+    weights = parse_weights(de00_weights)
     if not (math.isfinite(table_tolerance) and table_tolerance > 0):
         raise GonioError(f"--table-tolerance {table_tolerance}: must be a finite number > 0")
     _check_output(output, (".csv", ".json", ".cxf"), "colours")
@@ -136,15 +152,17 @@ def color_command(
     if reciprocity:
         doc["reciprocity"] = _reciprocity(source, geos, test.colors.space, rows)
     if ref is not None:
-        cmp = compare_colors(ref.colors, test.colors)
+        cmp = compare_colors(ref.colors, test.colors, weights)
         judge(rows, cmp.differences, limits)
         doc["reference"] = {"source": reference, "sample": ref.name, "kind": ref.kind}
         if ref.standard is not None:  # a digital standard: where it was saved from
             doc["reference"]["standard"] = ref.standard
         doc["reference"] |= {"flop_index": ref.colors.flop_index, "geometries": ref.colors.rows()}
         doc["tolerance"] = limits
+        doc["de00_weights"] = list(weights)
         doc["summary"] = verdict(cmp.summary(), rows, ref.colors, test.colors)
-        header |= {"tolerance": tolerance_text(limits), "verdict": doc["summary"]["verdict"]}
+        header |= {"tolerance": tolerance_text(limits), "de00_weights": weights_text(weights),
+                   "verdict": doc["summary"]["verdict"]}  # fmt: skip
     _write_output(output, doc, header, rows, test, ref)
     if plot is not None:
         _write_plot(plot, test, ref, source, reference)
@@ -304,8 +322,9 @@ def _fmt(v: Any, spec: str = ".2f") -> str:
 def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool) -> None:
     t = Table(title=f"{doc['source']} ({doc['kind']}, {doc['channels']})", title_justify="left")
     cols = ["geometry", "L*", "a*", "b*", "C*ab", "h_ab"]
+    de = _de00_name(doc) if with_ref else "ΔE00"
     if with_ref:
-        cols += ["ΔE00", "ΔL*", "ΔC*", "ΔH*", "pass"]
+        cols += [de, "ΔL*", "ΔC*", "ΔH*", "pass"]
     if any("how" in r for r in rows):
         cols.append("data")
     if any("fit_data" in r for r in rows):
@@ -332,7 +351,7 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
     if with_ref:
         s = doc["summary"]
         line += (
-            f"   reference: {_fmt(doc['reference']['flop_index'])}   ΔE00 mean "
+            f"   reference: {_fmt(doc['reference']['flop_index'])}   {de} mean "
             f"{_fmt(s['dE00_mean'])}, max {_fmt(s['dE00_max'])} over {s['n']} geometries: "
             f"{s['verdict']}" + _not_compared(s)
         )
@@ -355,6 +374,14 @@ def _print_table(doc: dict[str, Any], rows: list[dict[str, Any]], with_ref: bool
         )
 
 
+def _de00_name(doc: dict[str, Any]) -> str:
+    """``ΔE00``, or ``ΔE00(2:1:1)`` when the comparison's kL:kC:kH are not 1:1:1."""
+    from ..color.tolerance import REFERENCE_WEIGHTS, weights_text
+
+    k = tuple(doc.get("de00_weights", REFERENCE_WEIGHTS))
+    return "ΔE00" if k == REFERENCE_WEIGHTS else f"ΔE00({weights_text(k)})"
+
+
 def _not_compared(summary: dict[str, Any]) -> str:
     """`` (not compared: 15as-45: the reference has no colour there; ...)``, or nothing."""
     said = [
@@ -369,13 +396,14 @@ def _reference_line(doc: dict[str, Any]) -> str:
     """What the sample was judged against, and by which limits: the reference (a digital
     standard's provenance) and the ``--tolerance`` as it reads back."""
     from ..color.standard import describe
-    from ..color.tolerance import tolerance_text
+    from ..color.tolerance import tolerance_text, weights_text
 
     ref = doc["reference"]
     what = describe(ref["standard"]) if "standard" in ref else repr(ref["sample"])
     return (
         f"judged against {ref['source']}: {ref['kind']} {what}; "
-        f"tolerance {tolerance_text(doc['tolerance'])}"
+        f"tolerance {tolerance_text(doc['tolerance'])}; ΔE00 kL:kC:kH "
+        f"{weights_text(tuple(doc['de00_weights']))}"
     )
 
 

@@ -153,12 +153,17 @@ class ColorComparison:
                 "missing": missing}  # fmt: skip
 
 
-def compare_colors(reference: MultiAngleColors, test: MultiAngleColors) -> ColorComparison:
-    """ΔE00 (and ΔL*, ΔC*ab, ΔH*ab) of ``test`` against ``reference``, matched by geometry name."""
+def compare_colors(
+    reference: MultiAngleColors,
+    test: MultiAngleColors,
+    weights: tuple[float, float, float] = (1.0, 1.0, 1.0),
+) -> ColorComparison:
+    """ΔE00 (with the parametric factors ``weights`` kL:kC:kH, :func:`~.colorimetry.delta_e00`)
+    and ΔL*, ΔC*ab, ΔH*ab of ``test`` against ``reference``, matched by geometry name."""
     names = [g.name for g in reference.geometries]
     if names != [g.name for g in test.geometries]:
         raise GonioError(
             f"cannot compare colours at different geometries: {names} vs "
             f"{[g.name for g in test.geometries]}"
         )
-    return ColorComparison(reference, test, lab_differences(reference.lab, test.lab))
+    return ColorComparison(reference, test, lab_differences(reference.lab, test.lab, weights))

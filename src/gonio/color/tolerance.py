@@ -10,11 +10,41 @@ from typing import Any
 from ..errors import GonioError
 from .geometry import parse_geometries
 
-__all__ = ["judge", "parse_tolerance", "tolerance_text", "verdict"]
+__all__ = ["judge", "parse_tolerance", "parse_weights", "tolerance_text", "verdict", "weights_text"]
 
 #: the quantities a limit can be set on (|ΔE00|, |ΔL*|, |ΔC*ab|, |ΔH*ab|)
 QUANTITIES = ("dE00", "dL", "dC", "dH")
 DEFAULT = {"dE00": 1.0}
+#: ΔE00's parametric factors kL:kC:kH at the reference conditions (CIE 142-2001)
+REFERENCE_WEIGHTS = (1.0, 1.0, 1.0)
+
+
+def parse_weights(text: str | None) -> tuple[float, float, float]:
+    """``"2:1:1"`` -> ``(kL, kC, kH)`` for ΔE00 (:func:`gonio.color.delta_e00`); ``None`` ->
+    1:1:1. Three finite numbers > 0, separated by ``:``."""
+    if text is None:
+        return REFERENCE_WEIGHTS
+    parts = text.split(":")
+    try:
+        k = tuple(float(p) for p in parts)
+    except ValueError:
+        k = ()
+    if len(k) != 3 or not all(math.isfinite(v) and v > 0.0 for v in k):
+        raise GonioError(
+            f"--de00-weights {text!r}: give kL:kC:kH, three numbers > 0 (1:1:1, the reference "
+            "conditions; 2:1:1 for textiles and effect coatings)"
+        )
+    return k  # type: ignore[return-value]
+
+
+def weights_text(weights: tuple[float, float, float]) -> str:
+    """``(2, 1, 1)`` -> ``"2:1:1"`` (each number as its shortest exact text)."""
+    return ":".join(_num(v) for v in weights)
+
+
+def _num(v: float) -> str:
+    text = repr(float(v))
+    return text[:-2] if text.endswith(".0") else text
 
 
 def parse_tolerance(text: str | None, geos: Sequence[Any] = ()) -> dict[str, Any]:
@@ -76,12 +106,8 @@ def tolerance_text(limits: Mapping[str, Any]) -> str:
     """The limits as ``--tolerance`` reads them back: ``"dE00=1; 45as-15:dE00=2"`` (each
     number as its shortest exact text: ``1.2345678`` stays so)."""
 
-    def num(v: float) -> str:
-        text = repr(float(v))
-        return text[:-2] if text.endswith(".0") else text
-
     def one(lims: Mapping[str, Any]) -> str:
-        return ",".join(f"{q}={num(lims[q])}" for q in QUANTITIES if q in lims)
+        return ",".join(f"{q}={_num(lims[q])}" for q in QUANTITIES if q in lims)
 
     per = limits.get("by_geometry", {})
     return "; ".join([one(limits), *(f"{g}:{one(v)}" for g, v in per.items())])
