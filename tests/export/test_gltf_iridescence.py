@@ -192,7 +192,7 @@ def test_a_fitted_film_is_written_when_it_is_closer_and_the_note_says_so(tmp_pat
     assert 320.0 <= d <= 500.0 and d != 400.0  # within the search range, moved from gonio's
     worst = (max(one.de00.values()), max(res.de00.values()))
     print(f"\nmetal film, ΔE00 max: one to one {worst[0]:.1f}, fitted {worst[1]:.1f}")
-    assert max(res.de00.values()) < max(one.de00.values()) - 0.5, note  # measured 5.1 -> 4.0
+    assert max(res.de00.values()) < max(one.de00.values()) - 0.5, note  # measured 4.8 -> 1.0
     with pytest.raises(GonioError, match="film 'loose'"):
         export_to(src, "gltf", tmp_path / "x.gltf", table=table, film="loose")
     assert not (tmp_path / "x.gltf").exists()
