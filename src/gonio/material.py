@@ -251,7 +251,10 @@ def read_material_json(path: Path) -> Any:
     try:
         return json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise MaterialError(f"{path}: not a material file (invalid JSON: {exc})") from None
+        raise MaterialError(
+            f"{path}: invalid JSON, so not a whole gonio material or colour standard (cut "
+            f"short?): {exc}"
+        ) from None
     except RecursionError:
         raise MaterialError(f"{path}: not a material file (JSON nested too deeply)") from None
 

@@ -149,6 +149,8 @@ JSON_FAULTS = [
     (_json_edit(lambda d: d["geometries"][1].pop("b")), "geometries[1], column b: None"),
     (_json_edit(lambda d: d.update(observer="2")), "illuminant D65, observer 2 but"),
     (_json_edit(lambda d: d["geometries"][0].update(name="")), "geometries[0]: no geometry name"),
+    # a file cut short (a full disk, a copy interrupted): said so, not "not a material file"
+    (lambda t: t[: len(t) // 2], "invalid JSON, so not a whole gonio material or colour standard"),
 ]
 
 
