@@ -143,9 +143,17 @@ def test_tolerance_typos_repeats_and_no_reference_are_errors(
     assert res.exit_code == 2, res.output
     assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert not out.exists()
-    res = runner.invoke(app, ["color", "nbrdf:pearl-paint", "--tolerance", "1", "-o", str(out)])
+    # without --reference it is saved in a standard (-o F.csv/.json, --json), else refused
+    plot = tmp_path / "p.png"
+    res = runner.invoke(
+        app, ["color", "nbrdf:pearl-paint", "--tolerance", "1", "--plot", str(plot)]
+    )
     assert res.exit_code == 2 and "--tolerance applies only with --reference" in res.stderr
-    assert not out.exists()
+    assert not plot.exists()
+    res = runner.invoke(
+        app, ["color", "nbrdf:pearl-paint", "--tolerance", tolerance, "-o", str(out)]
+    )
+    assert res.exit_code == 2 and message in res.stderr and not out.exists()  # checked there too
 
 
 def test_color_of_a_rig_table_says_what_it_measures(tmp_path: Path) -> None:

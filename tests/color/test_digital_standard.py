@@ -347,3 +347,60 @@ def test_o_json_writes_the_json_a_standard_reads_back_from(tmp_path: Path) -> No
     assert res.exit_code == 0 and out.read_text() == res.stdout
     code, doc = _judge(MASTER, out)
     assert code == 0 and doc["summary"]["dE00_max"] == 0.0
+
+
+@pytest.mark.parametrize("ext", [".csv", ".json"])
+def test_a_standard_carries_its_tolerance_and_de00_weights(tmp_path: Path, ext: str) -> None:
+    """``gonio color MASTER -o std --tolerance ... --de00-weights 2:1:1`` saves how batches are
+    judged: a later ``--reference std`` without the options judges by them (a note says so),
+    exactly as if they were given; an option given replaces the standard's (a note says so);
+    without -o F.csv/.json the options still need --reference."""
+    tol = "dE00=1.5; 45as-15:dE00=4,dL=2"
+    std = _save(tmp_path, MASTER, ext, "--tolerance", tol, "--de00-weights", "2:1:1")
+    text = std.read_text()
+    assert ("# tolerance: dE00=1.5; 45as-15:dE00=4,dL=2" in text) == (ext == ".csv")
+    (tmp_path / "p").mkdir()
+    plain = _save(tmp_path / "p", MASTER, ext)  # the same master, saved without them
+    saved = runner.invoke(app, ["color", BATCH, "--reference", str(std), "--json"])
+    given = runner.invoke(app, ["color", BATCH, "--reference", str(plain), "--json",
+                                "--tolerance", tol, "--de00-weights", "2:1:1"])  # fmt: skip
+    assert saved.exit_code == given.exit_code and saved.exit_code in (0, 1), saved.output
+    a, b = json.loads(saved.stdout), json.loads(given.stdout)
+    assert a["tolerance"] == b["tolerance"] == {"dE00": 1.5, "by_geometry": {
+        "45as-15": {"dE00": 4.0, "dL": 2.0}}}  # fmt: skip
+    assert a["de00_weights"] == b["de00_weights"] == [2.0, 1.0, 1.0]
+    assert [r["dE00"] for r in a["geometries"]] == [r["dE00"] for r in b["geometries"]]
+    assert [r["pass"] for r in a["geometries"]] == [r["pass"] for r in b["geometries"]]
+    assert "judged by the standard's own tolerance dE00=1.5; 45as-15:dE00=4,dL=2 and ΔE00 " \
+        "kL:kC:kH 2:1:1" in saved.stderr  # fmt: skip
+    # an option replaces the standard's: 1:1:1 judges larger ΔE00 than 2:1:1 where L* differs
+    over = runner.invoke(app, ["color", BATCH, "--reference", str(std), "--json",
+                               "--de00-weights", "1:1:1", "--tolerance", "3"])  # fmt: skip
+    c = json.loads(over.stdout)
+    assert c["de00_weights"] == [1.0, 1.0, 1.0] and c["tolerance"] == {"dE00": 3.0}
+    assert "--de00-weights replaces the standard's own (2:1:1)" in over.stderr
+    assert "--tolerance replaces the standard's own" in over.stderr
+    assert max(r["dE00"] for r in c["geometries"]) > max(r["dE00"] for r in a["geometries"])
+    res = runner.invoke(app, ["color", MASTER, "--tolerance", "1", "-o", str(tmp_path / "x.cxf")])
+    assert res.exit_code == 2 and "or with -o F.csv / F.json" in res.stderr
+    assert not (tmp_path / "x.cxf").exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda t: t.replace("# tolerance: dE00=1", "# tolerance: dE00=x"), "its tolerance: "),
+        (lambda t: t.replace("# tolerance: dE00=1", "# tolerance: 15as99:dE00=1"), "its tolerance"),
+        (lambda t: t.replace("# de00_weights: 2:1:1", "# de00_weights: 2:1"), "its de00_weights"),
+    ],
+)
+def test_a_standards_own_tolerance_is_checked_like_the_options(
+    tmp_path: Path, edit: Callable[[str], str], message: str
+) -> None:
+    std = _save(tmp_path, MASTER, ".csv", "--tolerance", "dE00=1", "--de00-weights", "2:1:1")
+    bad = tmp_path / "bad.csv"
+    bad.write_text(edit(std.read_text()))
+    out = tmp_path / "verdict.csv"
+    res = runner.invoke(app, ["color", BATCH, "--reference", str(bad), "-o", str(out)])
+    assert res.exit_code == 2, res.output
+    assert f"bad.csv: {message}" in res.stderr and not out.exists(), res.stderr

@@ -99,11 +99,17 @@ def color_command(
         observer_name(observer)
     if illuminant is not None:
         _check_illuminant(illuminant)
-    if tolerance is not None and not reference:
-        raise GonioError("--tolerance applies only with --reference (pass/fail against it)")
-    limits = parse_tolerance(tolerance, geos) if reference else {}
-    if de00_weights is not None and not reference:
-        raise GonioError("--de00-weights applies only with --reference (ΔE00 against it)")
+    saving = not reference and (
+        json_out or (output is not None and output.suffix.lower() in (".csv", ".json"))
+    )
+    for given, flag, what in ((tolerance, "--tolerance", "pass/fail"), (de00_weights,
+                              "--de00-weights", "ΔE00")):  # fmt: skip
+        if given is not None and not (reference or saving):
+            raise GonioError(
+                f"{flag} applies only with --reference ({what} against it) or with -o F.csv / "
+                "F.json or --json (a digital standard that carries it for later batches)"
+            )
+    limits = parse_tolerance(tolerance, geos) if reference or tolerance else {}
     weights = parse_weights(de00_weights)
     if not (math.isfinite(table_tolerance) and table_tolerance > 0):
         raise GonioError(f"--table-tolerance {table_tolerance}: must be a finite number > 0")
@@ -137,6 +143,13 @@ def color_command(
         _same_white(source, test.colors.space, reference, ref.colors.space)
     rows = test.colors.rows()
     header = standard_header(test.colors, source, test.kind, reference, test.name)
+    if saving:  # a standard that carries how batches are judged against it
+        if tolerance is not None:
+            header["tolerance"] = tolerance_text(limits)
+        if de00_weights is not None:
+            header["de00_weights"] = weights_text(weights)
+    elif ref is not None:
+        limits, weights = _judging(reference, ref, geos, tolerance, de00_weights, limits, weights)
     doc: dict[str, Any] = {
         **{k: v for k, v in header.items() if k not in ("geometries", "reference")},
         "channels": test.colors.space.channels,
@@ -173,6 +186,40 @@ def color_command(
     if ref is not None and doc["summary"]["verdict"] != "PASS":
         return ExitCode(1)  # a QC gate: FAIL or INCOMPLETE is not a pass (errors exit 2)
     return None
+
+
+def _judging(
+    reference: str,
+    ref: Any,
+    geos: Any,
+    tolerance: str | None,
+    de00_weights: str | None,
+    limits: dict[str, Any],
+    weights: tuple[float, float, float],
+) -> tuple[dict[str, Any], tuple[float, float, float]]:
+    """The limits and ΔE00 factors to judge by: the options, else those a digital standard
+    was saved with (a note says which; an option given replaces the standard's)."""
+    from ..color.tolerance import parse_tolerance, parse_weights, tolerance_text, weights_text
+
+    std = ref.standard or {}
+    saved, said = std.get("tolerance"), []
+    if saved is not None:
+        own = tuple({g.name: g for g in (*geos, *ref.colors.geometries)}.values())
+        if tolerance is None:
+            limits = parse_tolerance(saved, own)
+            said.append(f"tolerance {tolerance_text(limits)}")
+        elif parse_tolerance(saved, own) != limits:
+            _note(f"{reference}: --tolerance replaces the standard's own ({saved})")
+    if std.get("de00_weights") is not None:
+        k = parse_weights(std["de00_weights"])
+        if de00_weights is None:
+            weights = k
+            said.append(f"ΔE00 kL:kC:kH {weights_text(k)}")
+        elif k != weights:
+            _note(f"{reference}: --de00-weights replaces the standard's own ({weights_text(k)})")
+    if said:
+        _note(f"{reference}: judged by the standard's own {' and '.join(said)}")
+    return limits, weights
 
 
 def _same_white(source: str, a: Any, reference: str, b: Any) -> None:

@@ -52,7 +52,7 @@ __all__ = [
 #: the ``format`` of a digital standard (its first header line / JSON key)
 FORMAT = "gonio color"
 _KEYS = ("format", "gonio_version", "source", "sample", "kind", "reference", "illuminant",
-         "observer", "white_xyz", "geometries")  # fmt: skip
+         "observer", "white_xyz", "geometries", "tolerance", "de00_weights")  # fmt: skip
 _HEADER_RE = re.compile(rf"^#\s*({'|'.join(_KEYS)})\s*:\s*(.*?)\s*$", re.IGNORECASE)
 #: the columns an old (un-described) ``gonio color -o`` CSV has, to refuse it by name
 _ROW_COLUMNS = {"name", "illumination_deg", "aspecular_deg", "L", "a", "b"}
@@ -198,7 +198,21 @@ def _from_json(path: Path, doc: dict[str, Any]) -> Any:
         meta["reference"] = ref.get("source", "?") if isinstance(ref, dict) else ref
     if isinstance(doc.get("geometry"), str):
         meta["geometries"] = [g.name for g in _parse(path, doc["geometry"], "'geometry'")]
+    if isinstance(meta.get("tolerance"), dict):  # the limits as --json writes them
+        from .tolerance import tolerance_text
+
+        meta["tolerance"] = _checked(path, "'tolerance'", tolerance_text, meta["tolerance"])
+    if isinstance(meta.get("de00_weights"), list):
+        meta["de00_weights"] = ":".join(str(v) for v in meta["de00_weights"])
     return _standard(path, meta, rows)
+
+
+def _checked(path: Path, where: str, parse: Any, value: Any, *args: Any) -> Any:
+    """``parse(value, *args)``, its fault one error naming the file and the key."""
+    try:
+        return parse(value, *args)
+    except (GonioError, TypeError, ValueError, KeyError) as exc:
+        raise GonioError(f"{path}: {where}: {exc}") from None
 
 
 def _from_csv(path: Path, text: str) -> Any:
@@ -258,6 +272,7 @@ def _standard(path: Path, meta: Mapping[str, Any], rows: list[tuple[str, Any]]) 
         for j, q in enumerate("Lab"):
             lab[k, j] = _number(path, f"{where}, column {q}", r.get(q))
     names = [g.name for g in geos]
+    _check_judging(path, meta, geos)
     listed = meta.get("geometries")
     if listed is not None:
         for name in listed:
@@ -353,15 +368,26 @@ def _viewing(path: Path, ill: Any, obs: Any, white: np.ndarray | None) -> tuple[
     return ill, obs
 
 
+def _check_judging(path: Path, meta: Mapping[str, Any], geos: Sequence[AngleGeometry]) -> None:
+    """A standard's own ``tolerance`` and ``de00_weights`` (saved with ``gonio color MASTER
+    -o std.csv --tolerance ... --de00-weights ...``) must read as the options would."""
+    from .tolerance import parse_tolerance, parse_weights
+
+    if meta.get("tolerance") is not None:
+        _checked(path, "its tolerance", parse_tolerance, str(meta["tolerance"]), geos)
+    if meta.get("de00_weights") is not None:
+        _checked(path, "its de00_weights", parse_weights, str(meta["de00_weights"]))
+
+
 def provenance(inst: Any) -> dict[str, str] | None:
     """Where a digital standard (an :class:`InstrumentFile` that :func:`load_standard` read)
     came from: its sample's short name, the ``source`` it was saved from, that source's
-    ``kind``, the ``gonio_version`` that saved it and, for a comparison, its ``reference``;
-    None for any other instrument file."""
+    ``kind``, the ``gonio_version`` that saved it, the ``tolerance`` and ``de00_weights`` saved
+    with it and, for a comparison, its ``reference``; None for any other instrument file."""
     head = getattr(inst, "header", {}) or {}
     if head.get("format") != FORMAT:
         return None
-    keys = ("source", "kind", "gonio_version", "reference")
+    keys = ("source", "kind", "gonio_version", "reference", "tolerance", "de00_weights")
     return {"sample": inst.samples[0], **{k: head[k] for k in keys if k in head}}
 
 
