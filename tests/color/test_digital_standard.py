@@ -381,6 +381,12 @@ def test_a_standard_carries_its_tolerance_and_de00_weights(tmp_path: Path, ext: 
     assert "--de00-weights replaces the standard's own (2:1:1)" in over.stderr
     assert "--tolerance replaces the standard's own" in over.stderr
     assert max(r["dE00"] for r in c["geometries"]) > max(r["dE00"] for r in a["geometries"])
+    # a limit at a geometry of the standard that this run does not ask for is not in the way
+    (tmp_path / "w").mkdir()
+    wide = _save(tmp_path / "w", MASTER, ext, "--geometry", "astm-e2539", "--tolerance",
+                 "dE00=1; 15as-45:dE00=3")  # fmt: skip
+    code, d = _judge(BATCH, wide)
+    assert code in (0, 1) and d["tolerance"]["by_geometry"] == {"15as-45": {"dE00": 3.0}}
     res = runner.invoke(app, ["color", MASTER, "--tolerance", "1", "-o", str(tmp_path / "x.cxf")])
     assert res.exit_code == 2 and "or with -o F.csv / F.json" in res.stderr
     assert not (tmp_path / "x.cxf").exists()

@@ -204,7 +204,8 @@ def _judging(
     std = ref.standard or {}
     saved, said = std.get("tolerance"), []
     if saved is not None:
-        own = tuple({g.name: g for g in (*geos, *ref.colors.geometries)}.values())
+        kept = getattr(ref.table, "geometries", ())  # the standard's own, beyond --geometry
+        own = tuple({g.name: g for g in (*geos, *kept)}.values())
         if tolerance is None:
             limits = parse_tolerance(saved, own)
             said.append(f"tolerance {tolerance_text(limits)}")
