@@ -367,8 +367,10 @@ class DrJitOps(Ops):
     def while_loop(
         self, state: tuple[Any, ...], cond: Any, body: Any, keep: tuple[int, ...] | None = None
     ) -> tuple[Any, ...]:
-        if not any(self.dr.is_array_v(v) for v in state):  # scalar Mitsuba variants
-            return NUMPY.while_loop(state, cond, body, keep)
+        if not any(self.dr.is_array_v(v) for v in state):  # scalar Mitsuba variants: one
+            while bool(cond(*state)):  # lane of Python floats, which this class's calls in
+                state = tuple(body(*state))  # ``body`` take (numpy lanes they do not)
+            return tuple(state)
         return tuple(self.dr.while_loop(state, cond, body))
 
     def lookup_rows(

@@ -124,6 +124,13 @@ def _mi_eval(bsdf_dict: dict, camera: np.ndarray, light: np.ndarray) -> np.ndarr
     import drjit as dr
 
     bsdf = mi.load_dict(bsdf_dict)
+    if mi.variant().startswith("scalar"):  # no LLVM (GONIO_NO_LLVM=1): one pair at a time
+        out = []
+        for c, w in zip(camera, light, strict=True):
+            si = dr.zeros(mi.SurfaceInteraction3f)
+            si.wi = mi.Vector3f(*map(float, c))
+            out.append(np.array(bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(*map(float, w)))))
+        return np.array(out)
     si = dr.zeros(mi.SurfaceInteraction3f, camera.shape[0])
     si.wi = mi.Vector3f(camera.T)
     return np.array(bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(light.T))).T
@@ -162,6 +169,8 @@ def test_mitsuba_blend_equals_mitsubas_own_eval(params: dict) -> None:
 def test_gltf_specular_lobe_equals_mitsubas_microfacet_distribution() -> None:
     """glTF's specular_brdf = Mitsuba's GGX D * G (separable Smith) / (4 cos cos)."""
     mi = use_mitsuba()
+    if mi.variant().startswith("scalar"):
+        pytest.skip("batched MicrofacetDistribution calls need Mitsuba's LLVM variant")
     roughness = 0.55
     a = roughness**2
     camera, light = _pairs(2000, 9)

@@ -18,6 +18,12 @@ from .conftest import PARAMS, material
 mi = ensure_plugins()
 import drjit as dr  # noqa: E402
 
+# batched checks (thousands of directions per call) need a vectorised variant; without LLVM
+# (scalar_rgb) the same plugin code is checked one direction at a time in test_variant.py
+pytestmark = pytest.mark.skipif(
+    mi.variant().startswith("scalar"), reason="batched plugin checks need Mitsuba's LLVM variant"
+)
+
 
 def _directions(rng: np.random.Generator, n: int, upper: bool = True) -> np.ndarray:
     v = rng.normal(size=(n, 3))
