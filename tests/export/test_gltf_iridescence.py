@@ -180,7 +180,11 @@ def test_a_fitted_film_is_written_when_it_is_closer_and_the_note_says_so(tmp_pat
     near gonio's: glTF draws a film with Schlick interfaces, two orders and no base extinction,
     so on a metal other values are closer in colour. The closest of the three fits is written
     (never farther than one to one), and the note gives gonio's film and the others' figures.
-    An unknown mode is refused before any file."""
+    An unknown mode is refused before any file. Which fit is closer here is the default Dr.Jit
+    LLVM path's (on numpy float64 the refined film is farther, 9.9 against 5.1, and is left
+    out, as test_a_film_the_extension_draws_worse_is_left_out_and_said_so checks)."""
+    if not has_llvm():
+        pytest.skip("the refined film is the closer one on the Dr.Jit LLVM path's fits")
     src = _source(eta=0.3, kappa=3.0, kd=[0.0, 0.0, 0.0])  # the film on a metal
     table = sample_material(src, theta_i=(0.0, 20.0, 40.0, 60.0), step=2.0)
     one = export_to(src, "gltf", tmp_path / "one.gltf", table=table)

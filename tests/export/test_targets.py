@@ -376,8 +376,11 @@ def test_a_film_fit_is_chosen_by_what_its_file_draws(tmp_path: Path) -> None:
     src = Material(get_model("thin_film"), film, name="glass-film", channels="srgb_linear")
     r = export_to(src, "openpbr", tmp_path / "f.mtlx", film="fitted")
     row = r.row()
-    others = [float(v) for v in re.findall(r"ΔE00 max ([0-9.]+)", row["cannot_hold"])]
+    # the two fits not written, as the note gives them (which is written is the engine's:
+    # one to one on Dr.Jit LLVM, the refined film, 2.9 as written, on numpy float64)
+    found = re.findall(r"(?:ΔE00 max|without the film) ([0-9.]+)", row["cannot_hold"])
+    others = [float(v) for v in found]
     print(f"written ΔE00 max {row['dE00_max']:.2f}; note: {row['cannot_hold'][-120:]}")
-    assert len(others) == 2, row["cannot_hold"]  # without the film, and the film fitted
+    assert len(others) == 2, row["cannot_hold"]
     assert row["dE00_max"] <= min(others) + 0.05, row["cannot_hold"]
     assert row["dE00_max"] < 3.5  # the one-to-one film's 3.1, not the edge's 27.6
