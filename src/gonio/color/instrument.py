@@ -42,9 +42,7 @@ from .multiangle import MultiAngleColors
 __all__ = [
     "InstrumentFile",
     "fit_table",
-    "instrument_spec",
     "is_instrument_csv",
-    "is_instrument_file",
     "open_instrument",
     "read_instrument",
     "read_instrument_csv",
@@ -371,17 +369,6 @@ def _column_groups(path: Path, cols: list[str]) -> dict[str, dict[str, int]]:
     return groups
 
 
-def is_instrument_file(path: str | os.PathLike[str]) -> bool:
-    """An instrument CSV (``IasA_...`` columns), a CxF3 XML file (:mod:`.cxf`) or a digital
-    standard written by ``gonio color`` (CSV or JSON, :mod:`.standard`)."""
-    from .cxf import is_cxf
-    from .standard import is_standard
-
-    p = Path(path)
-    csv_ = p.suffix.lower() == ".csv" and p.is_file() and is_instrument_csv(p)
-    return csv_ or is_cxf(p) or is_standard(p)
-
-
 def open_instrument(path: str | os.PathLike[str]) -> InstrumentFile | None:
     """The instrument CSV, CxF3 file (:func:`gonio.color.cxf.read_cxf`) or digital standard
     (:func:`gonio.color.standard.load_standard`, parsed once) at ``path``; None when it is
@@ -433,13 +420,6 @@ def short_name(spec: str | os.PathLike[str]) -> str:
     return sample or Path(file).stem or file
 
 
-def instrument_spec(spec: str | os.PathLike[str]) -> tuple[Path, str | None] | None:
-    """``"file.csv#SAMPLE"`` (or a plain path) of an instrument file, else None (not one)."""
-    path, sample = split_sample(spec)
-    p = Path(path)
-    return (p, sample) if is_instrument_file(p) else None
-
-
 def fit_table(spec: str | os.PathLike[str], model: str) -> tuple[Any, list[str]] | None:
     """The sample table to fit from an instrument file, and the warnings to print; None when
     ``spec`` is no instrument file (:func:`open_instrument`: it is read and parsed once).
@@ -453,16 +433,16 @@ def fit_table(spec: str | os.PathLike[str], model: str) -> tuple[Any, list[str]]
     inst = open_instrument(path)
     if inst is None:
         return None
-    found = (Path(path), sample)
+    name = Path(path).name
     table = inst.to_table(sample)
     notes = []
     missed = table.meta["instrument"].get("not_measured")
     if missed:
-        notes.append(f"{found[0].name}: {', '.join(missed)} not measured: left out of the fit")
+        notes.append(f"{name}: {', '.join(missed)} not measured: left out of the fit")
     n_par, n_geo = len(get_model(model).flat_names()), len(table.rgb)
     if n_par > n_geo:
         notes.append(
-            f"{found[0].name}: model {model} has {n_par} free parameters but the file has "
+            f"{name}: model {model} has {n_par} free parameters but the file has "
             f"{n_geo} independent geometries: the fit is under-determined (its angular shape "
             "between them is a guess)"
         )

@@ -41,7 +41,6 @@ from .multiangle import MultiAngleColors
 __all__ = [
     "FORMAT",
     "describe",
-    "is_standard",
     "load_standard",
     "provenance",
     "read_standard",
@@ -110,16 +109,6 @@ def write_standard_csv(
         w.writerow([("" if r[k] is None else r[k]) for k in keys] + r["wi"] + r["wo"])
     with atomic_write(path, "w", newline="") as fh:
         fh.write(buf.getvalue())
-
-
-def is_standard(path: str | os.PathLike[str]) -> bool:
-    """A CSV or JSON file written by ``gonio color`` (also one from before it described itself,
-    so that :func:`read_standard` can refuse it by name). A JSON file is parsed to tell; a
-    reader should call :func:`load_standard` instead, which parses it once."""
-    p = Path(path)
-    if p.suffix.lower() == ".json":
-        return _json_doc(p) is not None
-    return _csv_sniff(p)
 
 
 def _csv_sniff(p: Path) -> bool:
