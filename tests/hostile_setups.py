@@ -13,22 +13,19 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).parent / "measure"))  # measure_helpers, beside its tests
+from measure_helpers import RIG_TEXT, lambert_image
+
 W, H = 200, 140  # photographs of the rig (fov chosen so the cylinder spans the image)
 
-RIG_HEAD = """[cylinder]
-radius_mm = 56.0
-[camera]
-distance_mm = 1000.0
-fov_deg = 8.5
-[white]
-reflectance = 0.7866
-"""
+RIG_HEAD = RIG_TEXT.lstrip("\n")  # the measurement tests' rig, as the head of rig.toml
 CAPTURE = """[[capture]]
 theta_l_deg = -20.0
 phi_l_deg = 0.0
@@ -52,11 +49,6 @@ class Case:
 def measure_files(d: Path) -> None:
     """Write ``s.tiff``/``w.tiff`` (16-bit Lambertian photographs of sample and white, which
     ``gonio measure`` accepts) and ``rig.toml`` into ``d``."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).parent / "measure"))
-    from measure_helpers import lambert_image
-
     from gonio.measure.images import write_tiff16
     from gonio.measure.rig import Rig
 
