@@ -169,12 +169,7 @@ def test_eval_shows_de00_and_warns_once_for_uncharacterised_camera_rgb(tmp_path:
     np.testing.assert_allclose([rows[g.name] for g in geos], de, rtol=1e-4)
     # the same numbers declared camera RGB without a characterisation: one warning, no ΔE00
     t.with_rgb(data, channels="camera_rgb").write(tmp_path / "cam.csv")
-    cam = Material(
-        get_model("abc"),
-        published_fit("abc", "blue-metallic-paint"),
-        name="bmp",
-        channels="camera_rgb",
-    )
+    cam = Material(mat.model, mat.params, name="bmp", channels="camera_rgb")
     cam.save(tmp_path / "cam.json")
     res = runner.invoke(app, ["eval", str(tmp_path / "cam.json"), str(tmp_path / "cam.csv")])
     assert res.exit_code == 0, res.output
