@@ -36,6 +36,11 @@ writes ``benchmarks/results/bench_goniochromatic.json`` with the per-geometry Δ
 table draws none: it is fitted once and its rows repeated) and adds
 a table of the worst ΔE00 mean / max over the draws, with the model whose worst max is least.
 
+``--select`` also chooses each table's model from the table alone, by leave-one-capture-out
+(:mod:`gonio.fit.selection`, ``gonio select``), among the run's models, and prints its worst
+ΔE00 over the draws beside the best model's, which is chosen with the truth in hand
+(:mod:`selection_report`).
+
 ``--line A`` adds, per fit, the ΔE00 along one aspecular line: the geometries ``I as A`` for
 ``I`` = 20, 22.5, ... 60 deg (``--line -15``: the line ``theta_h`` = 7.5 deg through 45as-15,
 ``theta_d = I + 7.5``; the in-plane sweeps reach it up to ``I`` = 40), and a table of each
@@ -87,6 +92,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
 from record import write_result
 from seeds import parse_seeds
+from selection_report import score_models, selection_report
 
 GCMS = Path(__file__).parents[1] / "examples" / "gcms_example.csv"
 SHARED = next(
@@ -139,6 +145,7 @@ class Options:
     theta_i: tuple[float, ...] = PAPER_THETA_I
     line: float | None = None
     geometries: str = "astm-e2194"
+    select: bool = False
 
 
 class _SpectrumAsMaterial:
@@ -384,9 +391,10 @@ def fit_all(
     fit_one(table, truth, channels, "abc")  # warm-up: imports and compiled kernels are not fit time
     abc_s = fit_one(table, truth, channels, "abc")["fit_s"] if "abc" not in models else None
     rows = []
+    held_out = score_models(table, models) if opts.select else {}
     for model in models:
         row = {"material": name, "truth": kind, **fit_one(table, truth, channels, model, on_line)}
-        rows.append({**row, "extrapolated": outside})
+        rows.append({**row, "extrapolated": outside, "cv": held_out.get(model)})
         r = rows[-1]
         abc_s = r["fit_s"] if model == "abc" else abc_s
         r["abc_s"], r["ratio"] = abc_s, r["fit_s"] / abc_s
@@ -520,13 +528,21 @@ def main() -> None:
         help="judge at these: astm-e2194 (default), astm-e2539 (adds 15 deg illumination), ...",
     )
     ap.add_argument(
+        "--select",
+        action="store_true",
+        help="also choose each table's model by leave-one-capture-out (gonio select) and "
+        "compare it with the best model (chosen with the truth)",
+    )
+    ap.add_argument(
         "--line", type=float, default=None, help="aspecular A (deg): ΔE00 along I as A, I 20..60"
     )
     args = ap.parse_args()
     print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     materials = [m for v in args.materials.split(",") for m in MATERIAL_SETS.get(v, (v,))]
     truths = ["raw", "reciprocal"] if args.truth == "both" else [args.truth]
-    opts = Options(tuple(float(v) for v in args.theta_i.split(",")), args.line, args.geometries)
+    opts = Options(
+        tuple(float(v) for v in args.theta_i.split(",")), args.line, args.geometries, args.select
+    )
     floors = {name: reciprocity_floor(name, opts) for name in materials}
     seeds = parse_seeds(args.noise_seed)
     models = args.models.split(",")
@@ -537,7 +553,14 @@ def main() -> None:
     reach_summary(rows)
     if args.line is not None:
         line_report(rows)
-    doc = {"rows": rows, "reciprocity_floor": floors, "noise_seeds": seeds, "theta_i": opts.theta_i}
+    selected = selection_report(rows) if args.select else None
+    doc = {
+        "selection": selected,
+        "rows": rows,
+        "reciprocity_floor": floors,
+        "noise_seeds": seeds,
+        "theta_i": opts.theta_i,
+    }
     write_result("bench_goniochromatic", {**doc, "numpy": np.__version__})
 
 

@@ -224,6 +224,10 @@ MERGED_CASES: list[Case] = [
         ("o/index.html", OVERWRITE, "mat.json"),
         lambda d: (d / "o").mkdir() or (d / "o" / "index.html").symlink_to("../mat.json"),
     ),
+    # ---- gonio select: candidates and outputs checked before any fit
+    Case("select-unknown-model", ("select", "t.csv", "-m", "abc,bogus"), ("'bogus'",)),
+    Case("select-model-twice", ("select", "t.csv", "-m", "abc,abc"), ("named twice",)),
+    Case("select-out-is-table", ("select", "t.csv", "-m", "abc", "-o", "t.csv"), ("t.csv",)),
     # ---- outputs into a folder that may not be written
     *[
         Case(f"unwritable-{name}", args, ("ro", UNWRITABLE), readonly=True)
@@ -236,6 +240,7 @@ MERGED_CASES: list[Case] = [
             ("plan-plot", ("plan", "rig.toml", "--plot", "ro/p.png")),
             ("export-all", ("export", "mat.json", "--all", "-o", "ro")),
             ("export-to", ("export", "mat.json", "--to", "gltf", "-o", "ro/s.gltf")),
+            ("select", ("select", "t.csv", "-m", "abc", "-o", "ro/m.json")),
         )
     ],
 ]

@@ -17,6 +17,7 @@ from .common import guard_stdout
 COMMAND_MODULES = [
     "core",
     "fit",
+    "select",
     "gcms",
     "merl",
     "report",

@@ -1,0 +1,72 @@
+"""``bench_goniochromatic.py --select``: the model the data choose, against the best one.
+
+The benchmark's "best model" is chosen with the truth in hand (an oracle no user has). Here
+each table's model is chosen by leave-one-capture-out on the table alone
+(:func:`gonio.fit.selection.cross_validate`, :func:`~gonio.fit.selection.rank`), and judged,
+like every fit of the run, by its ΔE00 at the multi-angle geometries. Per material: the
+selected model's worst mean / max over the noise draws (each draw selects again), the
+oracle's (the model whose worst max is least) and ABC's, and how often selection picked the
+oracle's model.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from gonio.fit.selection import ModelScore, cross_validate, rank
+
+
+def score_models(table: Any, models: list[str]) -> dict[str, dict[str, Any]]:
+    """Every model's held-out score on ``table`` (the fits of the run: hybrid, M2, seed 1)."""
+    return {m: cross_validate(table, m, seed=1).to_dict() for m in models}
+
+
+def _chosen(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The row whose model :func:`gonio.fit.selection.rank` puts first."""
+    by_model = {r["model"]: r for r in rows}
+    return by_model[rank([ModelScore.from_dict(r["cv"]) for r in rows])[0].model]
+
+
+def selection_report(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Print the comparison; return it (for the run's JSON)."""
+    out: dict[str, Any] = {}
+    for kind in dict.fromkeys(r["truth"] for r in rows):
+        print(f"\nModel chosen by leave-one-capture-out, worst over the noise draws; truth: {kind}")
+        print(
+            f"{'material':20s}{'selected (picks)':>34s}{'mean':>7s}{'max':>7s}"
+            f"{'oracle':>14s}{'mean':>7s}{'max':>7s}{'abc':>14s}"
+        )
+        met = {"selected": 0, "oracle": 0}
+        materials = list(dict.fromkeys(r["material"] for r in rows if r["truth"] == kind))
+        for mat in materials:
+            rs = [r for r in rows if (r["truth"], r["material"]) == (kind, mat)]
+            seeds = sorted({r["noise_seed"] for r in rs})
+            picks = [_chosen([r for r in rs if r["noise_seed"] == s]) for s in seeds]
+            sel = (max(p["dE00_mean"] for p in picks), max(p["dE00_max"] for p in picks))
+            worst = {}
+            for m in dict.fromkeys(r["model"] for r in rs):
+                mr = [r for r in rs if r["model"] == m]
+                worst[m] = (max(r["dE00_mean"] for r in mr), max(r["dE00_max"] for r in mr))
+            oracle = min(worst, key=lambda m: (worst[m][1], worst[m][0]))
+            names = sorted({p["model"] for p in picks})
+            pick = f"{','.join(names)} ({sum(p['model'] == oracle for p in picks)}/{len(picks)})"
+            abc = worst.get("abc")
+            abc_cell = f"{abc[0]:6.2f}/{abc[1]:6.2f}" if abc else "-"
+            print(
+                f"{mat:20s}{pick:>34s}{sel[0]:7.2f}{sel[1]:7.2f}"
+                f"{oracle:>14s}{worst[oracle][0]:7.2f}{worst[oracle][1]:7.2f}{abc_cell:>14s}"
+            )
+            met["selected"] += sel[0] <= 1.0 and sel[1] <= 2.0
+            met["oracle"] += worst[oracle][0] <= 1.0 and worst[oracle][1] <= 2.0
+            out.setdefault(kind, {})[mat] = {
+                "picks": [p["model"] for p in picks],
+                "selected_worst": sel,
+                "oracle": oracle,
+                "oracle_worst": worst[oracle],
+            }
+        print(
+            f"  mean <= 1 and max <= 2 at every draw: selected on {met['selected']} of "
+            f"{len(materials)}, oracle on {met['oracle']} of {len(materials)}; "
+            "(picks): the oracle's model picked on k of the draws"
+        )
+    return out

@@ -1,0 +1,290 @@
+"""Which model to trust on a table: chosen by the data alone, by leave-one-capture-out.
+
+A model is judged by what it predicts where it was not fitted. For each capture (a lamp
+angle on rig tables, a sweep's incidence on MERL and goniospectrophotometer tables) the model
+is fitted to the other captures and predicts the held-out one; rows without a capture key
+(the retro-reflective slice) stay in every training set. The held-out capture is compared in
+CIELAB of the table's channel space (Eq. SEL.1): data and prediction, as ``beta = pi fr``, are
+averaged over bins of :data:`BIN_DEG` of ``theta_r`` (the neighbourhood the multi-angle
+colours average, :func:`gonio.color.tables.table_colors`) and the bins' ΔE00 summarised (mean,
+max). Per sample, 2 % noise alone is ΔE00 ~2 on a good fit and hides the model's error; a
+4° bin of a 0.5° sweep averages 8 samples. A table whose channels have no colour space is
+compared by its held-out M2 (Eq. 9) instead, and the selection says so.
+
+Rule (fixed before it was run on any benchmark): the model whose *worst* held-out capture has
+the least mean ΔE00 wins; ties go to the lower mean over the captures. The worst capture is
+usually an outer one (the last sweep predicted from the others), so the rule favours models
+that extrapolate gently, which is where the paper's sweeps leave the multi-angle geometries
+(45as-15 lies 5° past the 40° sweep; ``gonio.color.tables.geometry_coverage``). Holding out a
+whole sweep extrapolates further (10° from the 30° sweep) than any E2194 geometry needs, so
+the held-out figure is an upper bound of the model's colour error, not a prediction of it
+(``benchmarks/bench_goniochromatic.py --select`` compares the chosen model with the best one).
+
+Every fit is the hybrid GA + Levenberg-Marquardt fit of :func:`gonio.fit.fit` under M2 with
+one ``seed``, so a seed gives the same selection, bit for bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import GonioError
+from ..samples import SampleTable
+from .result import FitResult
+
+__all__ = [
+    "DEFAULT_CANDIDATES",
+    "CaptureScore",
+    "ModelScore",
+    "Selection",
+    "cross_validate",
+    "rank",
+    "select_model",
+]
+
+#: the models ``gonio select`` compares by default: the paper's, the per-channel lobes, the
+#: thin film and the colour tables (``gonio models`` lists them); the spread film is left out
+#: (it holds ``thin_film`` and takes 3-5x its time) and so are the coarse ``*_table``
+DEFAULT_CANDIDATES = (
+    "abc",
+    "ggx",
+    "abc_rgb",
+    "ggx_rgb",
+    "thin_film",
+    "abc_table2",
+    "ggx_table2",
+    "abc_table2f",
+    "ggx_table2f",
+    "abc_table2c",
+    "ggx_table2c",
+)
+MIN_CAPTURES = 3  #: a held-out capture leaves at least two to fit
+#: deg of theta_r over which a held-out capture's data and prediction are averaged before
+#: ΔE00 (Eq. SEL.1): the 2 deg radius of the multi-angle colours' neighbourhood
+#: (:data:`gonio.color.tables.DEFAULT_TOLERANCE_DEG`) as a diameter
+BIN_DEG = 4.0
+RULE = "least worst held-out capture mean ΔE00, then least mean over the captures"
+RULE_M2 = "least worst held-out capture M2, then least mean over the captures"
+
+
+@dataclass(frozen=True)
+class CaptureScore:
+    """One held-out capture: its key (deg), samples, and the prediction's error there."""
+
+    theta_l: float
+    n: int
+    dE00_mean: float | None = None
+    dE00_max: float | None = None
+    m2: float | None = None
+
+    @property
+    def value(self) -> float:
+        """The figure the rule compares: mean ΔE00, or M2 without colour."""
+        v = self.dE00_mean if self.dE00_mean is not None else self.m2
+        return float("inf") if v is None or not np.isfinite(v) else float(v)
+
+
+@dataclass(frozen=True)
+class ModelScore:
+    """One model's held-out captures; ``error`` when a fold's fit failed (then it ranks last)."""
+
+    model: str
+    captures: tuple[CaptureScore, ...] = ()
+    error: str | None = None
+    time_s: float = 0.0
+
+    @property
+    def worst(self) -> float:
+        """The rule's first key: the worst held-out capture's figure (inf on an error)."""
+        return (
+            max((c.value for c in self.captures), default=float("inf"))
+            if not self.error
+            else float("inf")
+        )
+
+    @property
+    def mean(self) -> float:
+        """The rule's second key: the mean of the captures' figures."""
+        if self.error or not self.captures:
+            return float("inf")
+        return float(np.mean([c.value for c in self.captures]))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: the captures, both keys and the error (None when every fold fitted)."""
+        worst, mean = self.worst, self.mean
+        return {
+            "model": self.model,
+            "worst": worst if np.isfinite(worst) else None,
+            "mean": mean if np.isfinite(mean) else None,
+            "error": self.error,
+            "time_s": self.time_s,
+            "captures": [asdict(c) for c in self.captures],
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ModelScore:
+        """The score :meth:`to_dict` wrote (a material's provenance, a benchmark's JSON)."""
+        caps = tuple(CaptureScore(**c) for c in d.get("captures", ()))
+        return cls(str(d["model"]), caps, d.get("error"), float(d.get("time_s", 0.0)))
+
+
+@dataclass
+class Selection:
+    """The ranked scores (best first), the rule, and the winner fitted to the whole table."""
+
+    scores: list[ModelScore]
+    rule: str
+    result: FitResult | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def best(self) -> str:
+        """The winning model's name."""
+        return self.scores[0].model
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready (the material's provenance ``selection``, ``gonio select --json``)."""
+        return {
+            "best": self.best,
+            "rule": self.rule,
+            "notes": list(self.notes),
+            "scores": [s.to_dict() for s in self.scores],
+        }
+
+
+def _captures(table: SampleTable) -> list[float]:
+    values = table.theta_l_values()
+    if len(values) < MIN_CAPTURES:
+        have = ", ".join(f"{v:g}" for v in values) or "none"
+        raise GonioError(
+            f"model selection holds out one capture at a time and needs at least {MIN_CAPTURES}"
+            f" captures (theta_l values); the table has {len(values)} ({have})"
+        )
+    return values
+
+
+def _fold_fit(table: SampleTable, model: str, seed: int | None, options: dict[str, Any]) -> Any:
+    from . import fit
+
+    return fit(table, model, "m2", "hybrid", seed=seed, uncertainty=False, **options).material
+
+
+def _bin_means(table: SampleTable, values: np.ndarray) -> np.ndarray:
+    """``values`` ``(N, 3)`` averaged over bins of :data:`BIN_DEG` of ``theta_r`` (valid rows)."""
+    ok = np.asarray(table.mask, dtype=bool)
+    key = np.floor(table.theta_r[ok] / BIN_DEG).astype(np.int64)
+    _, inverse, count = np.unique(key, return_inverse=True, return_counts=True)
+    sums = np.zeros((count.size, 3))
+    np.add.at(sums, inverse, values[ok])
+    return sums / count[:, None]
+
+
+def _held_out(material: Any, table: SampleTable, key: float) -> CaptureScore:
+    """The prediction of one held-out capture against its data, averaged per bin (Eq. SEL.1)."""
+    from ..color.colorimetry import color_space, delta_e00
+    from ..metrics import score
+
+    try:
+        space = color_space(table.channels, table.meta)
+    except GonioError:
+        return CaptureScore(key, len(table), m2=float(score(material, table)["M2"]))
+    data = _bin_means(table, np.pi * table.rgb)
+    fit = _bin_means(table, np.pi * np.asarray(material.evaluate(table.wi, table.wo)))
+    de = np.asarray(delta_e00(space.to_lab(data), space.to_lab(fit)), dtype=np.float64)
+    de = de[np.isfinite(de)]
+    if not de.size:
+        return CaptureScore(key, len(table), m2=float(score(material, table)["M2"]))
+    return CaptureScore(key, len(table), float(de.mean()), float(de.max()))
+
+
+def cross_validate(
+    table: SampleTable,
+    model: str,
+    *,
+    seed: int | None = 1,
+    fit_options: dict[str, Any] | None = None,
+    progress: Callable[[dict[str, Any]], Any] | None = None,
+) -> ModelScore:
+    """``model`` fitted without each capture in turn, judged on the capture it did not see.
+
+    ``fit_options``: keyword arguments of :func:`gonio.fit.fit` (engine, population, ...).
+    A fold whose fit raises :class:`GonioError` makes the whole score an ``error`` (it ranks
+    last) rather than a partial one. ``progress`` is called after each fold with
+    ``{"model", "theta_l", "done"}``.
+    """
+    import time
+
+    options = dict(fit_options or {})
+    t0 = time.perf_counter()
+    keys = _captures(table)
+    scores = []
+    for key in keys:
+        held = np.abs(table.theta_l - key) <= 0.5
+        try:
+            material = _fold_fit(table.select(~held), model, seed, options)
+        except GonioError as exc:
+            return ModelScore(model, tuple(scores), f"without theta_l {key:g}: {exc}")
+        scores.append(_held_out(material, table.select(held), key))
+        if progress is not None:
+            progress({"model": model, "theta_l": key, "done": len(scores)})
+    return ModelScore(model, tuple(scores), None, time.perf_counter() - t0)
+
+
+def rank(scores: Iterable[ModelScore]) -> list[ModelScore]:
+    """Best first by the module's rule (worst capture, then mean; ties keep the given order)."""
+    return sorted(scores, key=lambda s: (s.worst, s.mean))
+
+
+def select_model(
+    table: SampleTable,
+    models: Sequence[str] = DEFAULT_CANDIDATES,
+    *,
+    seed: int | None = 1,
+    fit_options: dict[str, Any] | None = None,
+    progress: Callable[[dict[str, Any]], Any] | None = None,
+) -> Selection:
+    """Cross-validate every model of ``models`` on ``table`` and fit the winner to all of it.
+
+    The winner's material carries the selection in its provenance (``selection``: the rule
+    and every model's held-out scores). Unknown model names and duplicate ones raise
+    :class:`GonioError` before any fit; so does a table with fewer than three captures.
+    """
+    from ..models import get_model
+    from . import fit
+
+    names = [str(m).strip() for m in models]
+    if not names or any(not n for n in names):
+        raise GonioError("model selection: give at least one model name (e.g. abc,ggx_table2c)")
+    if len(set(names)) != len(names):
+        raise GonioError(f"model selection: a model is named twice in {','.join(names)}")
+    for n in names:
+        get_model(n)  # an unknown name fails here, before minutes of fits
+    _captures(table)
+    scores = [
+        cross_validate(table, n, seed=seed, fit_options=fit_options, progress=progress)
+        for n in names
+    ]
+    ranked = rank(scores)
+    if all(s.error for s in ranked):
+        raise GonioError(
+            "model selection: no model could be fitted without a capture: "
+            + "; ".join(f"{s.model}: {s.error}" for s in ranked)
+        )
+    colour = any(c.dE00_mean is not None for s in ranked for c in s.captures)
+    notes = (
+        []
+        if colour
+        else [
+            f"the table's channels ({table.channels}) have no colour space: models are compared "
+            "by their held-out M2 (Eq. 9), not ΔE00"
+        ]
+    )
+    sel = Selection(ranked, RULE if colour else RULE_M2, notes=notes)
+    options = dict(fit_options or {})
+    sel.result = fit(table, sel.best, "m2", "hybrid", seed=seed, **options)
+    sel.result.material.provenance["selection"] = sel.to_dict()
+    return sel
