@@ -71,3 +71,19 @@ def test_a_table_of_two_captures_is_refused(table: Path, tmp_path: Path) -> None
     res = runner.invoke(app, ["select", str(path), "-m", "abc", "-o", str(tmp_path / "b.json")])
     assert res.exit_code == 2 and "at least 3 captures" in res.output
     assert not (tmp_path / "b.json").exists()
+
+
+def test_the_report_shows_the_selection(table: Path, tmp_path: Path) -> None:
+    """`gonio report` of the chosen material: the held-out table, its models in the ranked
+    order, the winner marked, one column per capture."""
+    out = tmp_path / "best.json"
+    assert (
+        runner.invoke(app, ["select", str(table), "-m", "lafortune,abc", "-o", str(out)]).exit_code
+        == 0
+    )
+    res = runner.invoke(app, ["report", str(out), str(table), "-o", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    page = (tmp_path / "r" / "index.html").read_text(encoding="utf-8")
+    block = page[page.index("Model selection") :]
+    assert block.index("abc (chosen)") < block.index("lafortune")
+    assert block.count("<th>without ") == len(read_table(table).theta_l_values())

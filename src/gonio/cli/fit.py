@@ -32,7 +32,12 @@ def fit_command(
         help="Material JSON to write. Without it the material JSON is printed on stdout "
         "(with --json: in the summary's 'material'), so a fit is never lost.",
     ),
-    model: str = typer.Option("abc", "--model", "-m", help="Model name (see `gonio models`)."),
+    model: str = typer.Option(
+        "abc",
+        "--model",
+        "-m",
+        help="Model name (see `gonio models`; `gonio select` chooses one from the data).",
+    ),
     metric: str = typer.Option("m2", "--metric", help="Cost metric: m1, m2, err, rmse, cbrt."),
     optimizer: str = typer.Option(
         "ga",

@@ -20,6 +20,7 @@ from . import plots
 from .color_plots import color_figure_html, color_scores_html
 from .entries import FitEntry
 from .page import DASH, Page, esc, figure_png, num
+from .selection import selection_html
 from .uncertainty import uncertainty_html
 
 __all__ = [
@@ -225,6 +226,7 @@ def fit_section(
         color_scores_html(e.material, e.table),
         "</div>",
         uncertainty_html(e.material.provenance),
+        selection_html(e.material.provenance),
     ]
     fig, _ = plots.plot_slices(
         e.table,
