@@ -48,6 +48,7 @@ def selection_report(rows: list[dict[str, Any]]) -> dict[str, Any]:
                 mr = [r for r in rs if r["model"] == m]
                 worst[m] = (max(r["dE00_mean"] for r in mr), max(r["dE00_max"] for r in mr))
             oracle = min(worst, key=lambda m: (worst[m][1], worst[m][0]))
+            spent = [sum(r["cv"]["time_s"] for r in rs if r["noise_seed"] == s) for s in seeds]
             names = sorted({p["model"] for p in picks})
             pick = f"{','.join(names)} ({sum(p['model'] == oracle for p in picks)}/{len(picks)})"
             abc = worst.get("abc")
@@ -63,7 +64,13 @@ def selection_report(rows: list[dict[str, Any]]) -> dict[str, Any]:
                 "selected_worst": sel,
                 "oracle": oracle,
                 "oracle_worst": worst[oracle],
+                "cross_validation_s": spent,
             }
+        spent_all = [t for v in out.get(kind, {}).values() for t in v["cross_validation_s"]]
+        print(
+            f"  held-out fits per table: {min(spent_all):.1f}-{max(spent_all):.1f} s "
+            f"(all models, every capture held out once)"
+        )
         print(
             f"  mean <= 1 and max <= 2 at every draw: selected on {met['selected']} of "
             f"{len(materials)}, oracle on {met['oracle']} of {len(materials)}; "
