@@ -141,3 +141,21 @@ def test_too_few_captures_is_a_clear_error(table) -> None:
     two = table.subset_theta_l([0.0, 20.0])
     with pytest.raises(GonioError, match=r"at least 3 captures .* has 2 \(0, 20\)"):
         select_model(two, ["abc"])
+
+
+def test_a_prediction_without_colour_ranks_last(truth, table) -> None:
+    """A NaN prediction has no ΔE00: the capture has no figure and counts as infinite, and
+    is not silently replaced by another unit."""
+
+    class Broken:
+        channels = "srgb_linear"
+
+        def evaluate(self, wi, wo):
+            out = np.asarray(truth.evaluate(wi, wo)).copy()
+            out[3] = np.nan
+            return out
+
+    held = table.select(np.abs(table.theta_l - 20.0) <= 0.5)
+    s = selection._held_out(Broken(), held, 20.0)
+    assert s.dE00_mean is None and s.m2 is None and s.value == float("inf")
+    assert selection._held_out(truth, held, 20.0).value < 1.0

@@ -73,7 +73,8 @@ RULE_M2 = "least worst held-out capture M2, then least mean over the captures"
 
 @dataclass(frozen=True)
 class CaptureScore:
-    """One held-out capture: its key (deg), samples, and the prediction's error there."""
+    """One held-out capture: its key (deg), samples, and the prediction's error there (no
+    figure at all when a prediction has no colour, e.g. NaN: it then ranks last)."""
 
     theta_l: float
     n: int
@@ -100,11 +101,9 @@ class ModelScore:
     @property
     def worst(self) -> float:
         """The rule's first key: the worst held-out capture's figure (inf on an error)."""
-        return (
-            max((c.value for c in self.captures), default=float("inf"))
-            if not self.error
-            else float("inf")
-        )
+        if self.error:
+            return float("inf")
+        return max((c.value for c in self.captures), default=float("inf"))
 
     @property
     def mean(self) -> float:
@@ -195,9 +194,8 @@ def _held_out(material: Any, table: SampleTable, key: float) -> CaptureScore:
     data = _bin_means(table, np.pi * table.rgb)
     fit = _bin_means(table, np.pi * np.asarray(material.evaluate(table.wi, table.wo)))
     de = np.asarray(delta_e00(space.to_lab(data), space.to_lab(fit)), dtype=np.float64)
-    de = de[np.isfinite(de)]
-    if not de.size:
-        return CaptureScore(key, len(table), m2=float(score(material, table)["M2"]))
+    if not np.all(np.isfinite(de)):  # a prediction without a colour: no figure, ranks last
+        return CaptureScore(key, len(table))
     return CaptureScore(key, len(table), float(de.mean()), float(de.max()))
 
 
