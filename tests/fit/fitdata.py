@@ -11,6 +11,16 @@ from gonio.material import Material
 from gonio.models import get_model
 from gonio.samples import SampleTable, capture_geometry
 
+#: a hue-shifting per-channel ABC truth (Eq. PC.1): each channel's lobe has its own width, so
+#: no shared-lobe model holds it
+PER_CHANNEL_ABC = {
+    "kd": [0.05, 0.1, 0.08],
+    "A": [8.0, 3.0, 1.0],
+    "B": [2000.0, 200.0, 30.0],
+    "C": [0.7, 1.2, 0.5],
+    "eta": [1.4, 1.6, 2.5],
+}
+
 
 def published(model: str, material: str) -> dict[str, Any]:
     """A published MERL fit shipped in ``gonio/data/fits`` as a gonio parameter set."""

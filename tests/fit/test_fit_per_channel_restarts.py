@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from fitdata import PER_CHANNEL_ABC
 
 from gonio.fit import fit
 from gonio.fit.problem import FitProblem
@@ -11,13 +12,7 @@ from gonio.fit.search import channel_composite
 from gonio.material import Material, sample_material
 from gonio.models import get_model
 
-TRUTH = {
-    "kd": [0.05, 0.1, 0.08],
-    "A": [8.0, 3.0, 1.0],
-    "B": [2000.0, 200.0, 30.0],
-    "C": [0.7, 1.2, 0.5],
-    "eta": [1.4, 1.6, 2.5],
-}
+TRUTH = PER_CHANNEL_ABC
 
 
 @pytest.fixture(scope="module")

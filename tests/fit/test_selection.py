@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from fitdata import PER_CHANNEL_ABC
 
 from gonio.color.colorimetry import color_space, delta_e00
 from gonio.color.evaluation import color_summary
@@ -21,14 +22,7 @@ from gonio.fit.selection import (
 from gonio.material import Material, sample_material
 from gonio.models import get_model
 
-#: a hue-shifting truth: each channel's lobe has its own width (no shared-lobe model holds it)
-TRUTH = {
-    "kd": [0.05, 0.1, 0.08],
-    "A": [8.0, 3.0, 1.0],
-    "B": [2000.0, 200.0, 30.0],
-    "C": [0.7, 1.2, 0.5],
-    "eta": [1.4, 1.6, 2.5],
-}
+TRUTH = PER_CHANNEL_ABC
 
 
 @pytest.fixture(scope="module")
