@@ -92,7 +92,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
 from record import write_result
 from seeds import parse_seeds
-from selection_report import score_models, selection_report
+from selection_report import score_models, selection_report, spread_report
 
 GCMS = Path(__file__).parents[1] / "examples" / "gcms_example.csv"
 SHARED = next(
@@ -436,6 +436,7 @@ def fit_one(
     return {
         "line": line,
         "model": model,
+        "channels": channels,
         "n_samples": len(table),
         "m2": float(fun),
         "fit_s": seconds,
@@ -554,6 +555,8 @@ def main() -> None:
     if args.line is not None:
         line_report(rows)
     selected = selection_report(rows) if args.select else None
+    if args.select:
+        selected["spread"] = spread_report(rows)
     doc = {
         "selection": selected,
         "rows": rows,

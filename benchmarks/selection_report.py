@@ -6,14 +6,26 @@ each table's model is chosen by leave-one-capture-out on the table alone
 like every fit of the run, by its ΔE00 at the multi-angle geometries. Per material: the
 selected model's worst mean / max over the noise draws (each draw selects again), the
 oracle's (the model whose worst max is least) and ABC's, and how often selection picked the
-oracle's model.
+oracle's model. Then Eq. SEL.2: at each geometry, the spread of the best-ranked models'
+predictions (:func:`gonio.fit.selection.prediction_spread`) against the chosen model's error
+there: does the spread flag the colours the data do not decide?
+
+``python benchmarks/selection_report.py benchmarks/results/bench_goniochromatic.json`` prints
+both again from a ``--select`` run's JSON.
 """
 
 from __future__ import annotations
 
+import json
+import sys
+from pathlib import Path
 from typing import Any
 
-from gonio.fit.selection import ModelScore, cross_validate, rank
+import numpy as np
+
+from gonio.fit.selection import SPREAD_MODELS, ModelScore, cross_validate, prediction_spread, rank
+from gonio.material import Material
+from gonio.models import get_model
 
 
 def score_models(table: Any, models: list[str]) -> dict[str, dict[str, Any]]:
@@ -77,3 +89,48 @@ def selection_report(rows: list[dict[str, Any]]) -> dict[str, Any]:
             "(picks): the oracle's model picked on k of the draws"
         )
     return out
+
+
+def _material(row: dict[str, Any]) -> Material:
+    params = {k: np.asarray(v) if isinstance(v, list) else v for k, v in row["params"].items()}
+    return Material(get_model(row["model"]), params, channels=row.get("channels", "model_rgb"))
+
+
+def spread_report(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per geometry of every table: Eq. SEL.2 over the :data:`SPREAD_MODELS` best-ranked
+    models, and the chosen model's ΔE00 against the truth; printed binned by the spread."""
+    spread, error = [], []
+    for kind in dict.fromkeys(r["truth"] for r in rows):
+        for mat in dict.fromkeys(r["material"] for r in rows if r["truth"] == kind):
+            rs = [r for r in rows if (r["truth"], r["material"]) == (kind, mat)]
+            for seed in sorted({r["noise_seed"] for r in rs}):
+                draw = {r["model"]: r for r in rs if r["noise_seed"] == seed}
+                ranked = rank([ModelScore.from_dict(r["cv"]) for r in draw.values()])
+                top = [draw[s.model] for s in ranked if not s.error][:SPREAD_MODELS]
+                sp = prediction_spread([_material(r) for r in top], top[0]["geometries"])
+                spread += sp["dE00"]
+                error += top[0]["dE00"]
+    sp, er = np.asarray(spread), np.asarray(error)
+    print(f"\nEq. SEL.2: spread of the {SPREAD_MODELS} best-ranked models' predictions against")
+    print("the chosen model's ΔE00 (truth), per geometry of every table and draw")
+    print(f"{'spread':>12s}{'n':>6s}{'error mean':>12s}{'max':>7s}{'error > 2':>11s}")
+    out = {}
+    for lo, hi in ((0.0, 1.0), (1.0, 2.0), (2.0, np.inf)):
+        sel = (sp >= lo) & (sp < hi)
+        if sel.any():
+            key = f"{lo:g}-{hi:g}"
+            out[key] = {
+                "n": int(sel.sum()),
+                "mean": float(er[sel].mean()),
+                "max": float(er[sel].max()),
+                "above_2": float(np.mean(er[sel] > 2.0)),
+            }
+            v = out[key]
+            print(f"{key:>12s}{v['n']:6d}{v['mean']:12.2f}{v['max']:7.2f}{v['above_2']:11.0%}")
+    return out
+
+
+if __name__ == "__main__":
+    doc = json.loads(Path(sys.argv[1]).read_text(encoding="utf-8"))
+    selection_report(doc["rows"])
+    spread_report(doc["rows"])

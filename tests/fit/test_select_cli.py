@@ -28,6 +28,7 @@ def test_select_writes_the_winner_and_prints_the_held_out_table(table: Path, tmp
     res = runner.invoke(app, ["select", str(table), "-m", "lafortune,abc", "-o", str(out)])
     assert res.exit_code == 0, res.output
     assert "without -40°" in res.output and "* abc" in res.output
+    assert "ΔE00 between the predictions of abc, lafortune (Eq. SEL.2): 45as-15" in res.output
     mat = load_material(out)
     assert mat.model.name == "abc"
     sel = mat.provenance["selection"]
@@ -87,3 +88,4 @@ def test_the_report_shows_the_selection(table: Path, tmp_path: Path) -> None:
     block = page[page.index("Model selection") :]
     assert block.index("abc (chosen)") < block.index("lafortune")
     assert block.count("<th>without ") == len(read_table(table).theta_l_values())
+    assert "ΔE00 between the predictions of abc, lafortune (Eq. SEL.2" in block

@@ -86,6 +86,10 @@ def test_the_data_choose_the_model_that_can_shift_hue(table) -> None:
     assert sel.result.model == "abc_rgb"
     prov = sel.result.material.provenance["selection"]
     assert prov["best"] == "abc_rgb" and prov["rule"] == selection.RULE
+    # Eq. SEL.2 over the two: both fitted to the whole table, so ABC's missing hue shift
+    # shows as a spread at every geometry
+    assert prov["spread"]["models"] == ["abc_rgb", "abc"]
+    assert len(prov["spread"]["dE00"]) == 6 and min(prov["spread"]["dE00"]) > 0.5
     again = cross_validate(table, "abc_rgb", seed=1)
     assert [c.dE00_mean for c in again.captures] == [c.dE00_mean for c in by["abc_rgb"].captures]
     assert ModelScore.from_dict(json.loads(json.dumps(by["abc"].to_dict()))).captures == (
@@ -153,3 +157,28 @@ def test_a_prediction_without_colour_ranks_last(truth, table) -> None:
     s = selection._held_out(Broken(), held, 20.0)
     assert s.dE00_mean is None and s.m2 is None and s.value == float("inf")
     assert selection._held_out(truth, held, 20.0).value < 1.0
+
+
+def test_the_spread_is_the_largest_pairwise_de00_of_the_predictions(truth) -> None:
+    """Eq. SEL.2 against compare_colors, pair by pair: one material against itself is 0; of
+    three, the spread is each geometry's largest pairwise ΔE00."""
+    from gonio.color import compare_colors, material_colors
+
+    other = Material(get_model("abc_rgb"), {**TRUTH, "B": [900.0, 300.0, 30.0]}, "srgb_linear")
+    third = Material(
+        get_model("abc"),
+        {"kd": [0.05, 0.1, 0.08], "A": [4.0, 3.0, 2.0], "B": 300.0, "C": 0.8, "eta": 1.5},
+        "srgb_linear",
+    )
+    assert max(selection.prediction_spread([truth, truth])["dE00"]) == 0.0
+    mats = [truth, other, third]
+    pairs = [
+        compare_colors(material_colors(a), material_colors(b)).de00
+        for i, a in enumerate(mats)
+        for b in mats[i + 1 :]
+    ]
+    got = selection.prediction_spread(mats)
+    np.testing.assert_allclose(got["dE00"], np.max(pairs, axis=0), rtol=1e-12)
+    assert got["geometries"][0] == "45as-15" and min(got["dE00"]) > 0.1
+    with pytest.raises(GonioError, match="two materials or more"):
+        selection.prediction_spread([truth])

@@ -11,6 +11,8 @@ from ..errors import GonioError
 from .common import check_counts, console, err_console, guarded, print_json, progress_bar
 from .intervals import print_coverage, print_intervals, print_warnings
 
+SPREAD_FLAG = 1.0  #: ΔE00 between the best models' predictions above which a colour is "open"
+
 
 @guarded
 def select_command(
@@ -113,6 +115,20 @@ def _print_scores(sel: Any, say: Any) -> None:
     say.print(tab)
     for n in sel.notes:
         say.print(f"  note: {n}", highlight=False)
+    if sel.spread:
+        sp = sel.spread
+        cells = ", ".join(f"{g} {v:.2f}" for g, v in zip(sp["geometries"], sp["dE00"], strict=True))
+        say.print(
+            f"ΔE00 between the predictions of {', '.join(sp['models'])} (Eq. SEL.2): {cells}",
+            highlight=False,
+        )
+        open_ = [g for g, v in zip(sp["geometries"], sp["dE00"], strict=True) if v > SPREAD_FLAG]
+        if open_:
+            say.print(
+                f"  the data do not decide {', '.join(open_)}: the best models differ there by "
+                f"more than ΔE00 {SPREAD_FLAG:g}",
+                highlight=False,
+            )
 
 
 def register(app: typer.Typer) -> None:

@@ -20,6 +20,10 @@ whole sweep extrapolates further (10° from the 30° sweep) than any E2194 geome
 the held-out figure is an upper bound of the model's colour error, not a prediction of it
 (``benchmarks/bench_goniochromatic.py --select`` compares the chosen model with the best one).
 
+Eq. SEL.2 (:func:`prediction_spread`): the winner and the next best models (three in all,
+:data:`SPREAD_MODELS`), each fitted to the whole table, predict the multi-angle colours; the
+largest ΔE00 between two of them, per geometry, says where the data do not decide the colour.
+
 Every fit is the hybrid GA + Levenberg-Marquardt fit of :func:`gonio.fit.fit` under M2 with
 one ``seed``, so a seed gives the same selection, bit for bit.
 """
@@ -42,6 +46,7 @@ __all__ = [
     "ModelScore",
     "Selection",
     "cross_validate",
+    "prediction_spread",
     "rank",
     "select_model",
 ]
@@ -67,6 +72,7 @@ MIN_CAPTURES = 3  #: a held-out capture leaves at least two to fit
 #: ΔE00 (Eq. SEL.1): the 2 deg radius of the multi-angle colours' neighbourhood
 #: (:data:`gonio.color.tables.DEFAULT_TOLERANCE_DEG`) as a diameter
 BIN_DEG = 4.0
+SPREAD_MODELS = 3  #: how many of the ranked models' predictions Eq. SEL.2 compares
 RULE = "least worst held-out capture mean ΔE00, then least mean over the captures"
 RULE_M2 = "least worst held-out capture M2, then least mean over the captures"
 
@@ -139,6 +145,7 @@ class Selection:
     rule: str
     result: FitResult | None = None
     notes: list[str] = field(default_factory=list)
+    spread: dict[str, Any] | None = None
 
     @property
     def best(self) -> str:
@@ -152,6 +159,7 @@ class Selection:
             "rule": self.rule,
             "notes": list(self.notes),
             "scores": [s.to_dict() for s in self.scores],
+            "spread": self.spread,
         }
 
 
@@ -232,6 +240,30 @@ def cross_validate(
     return ModelScore(model, tuple(scores), None, time.perf_counter() - t0)
 
 
+def prediction_spread(materials: Sequence[Any], geometries: Any = "astm-e2194") -> dict[str, Any]:
+    """Eq. SEL.2: per multi-angle geometry, the largest ΔE00 between any two of ``materials``'
+    predicted colours (each in its own channel space, :func:`gonio.color.material_colors`).
+
+    Where the best-ranked models, each fitted to the same table, disagree, the table does not
+    decide the colour: the spread flags it. It is no bound on the error (models can share a
+    bias), and measured on the paints of ``bench_goniochromatic.py --select`` it is not one:
+    README, "Chosen from the data".
+    """
+    from ..color import material_colors
+    from ..color.colorimetry import delta_e00
+
+    if len(materials) < 2:
+        raise GonioError(f"a prediction spread needs two materials or more, got {len(materials)}")
+    colors = [material_colors(m, geometries) for m in materials]
+    labs = [c.lab for c in colors]
+    pairs = [delta_e00(a, b) for i, a in enumerate(labs) for b in labs[i + 1 :]]
+    spread = np.max(np.asarray(pairs, dtype=np.float64), axis=0)
+    return {
+        "geometries": [g.name for g in colors[0].geometries],
+        "dE00": [float(v) for v in spread],
+    }
+
+
 def rank(scores: Iterable[ModelScore]) -> list[ModelScore]:
     """Best first by the module's rule (worst capture, then mean; ties keep the given order)."""
     return sorted(scores, key=lambda s: (s.worst, s.mean))
@@ -284,5 +316,25 @@ def select_model(
     sel = Selection(ranked, RULE if colour else RULE_M2, notes=notes)
     options = dict(fit_options or {})
     sel.result = fit(table, sel.best, "m2", "hybrid", seed=seed, **options)
+    if colour:
+        sel.spread = _top_spread(table, sel, seed, options)
     sel.result.material.provenance["selection"] = sel.to_dict()
     return sel
+
+
+def _top_spread(
+    table: SampleTable, sel: Selection, seed: int | None, options: dict[str, Any]
+) -> dict[str, Any] | None:
+    """Eq. SEL.2 over the :data:`SPREAD_MODELS` best-ranked models fitted to the whole table
+    (the winner's own fit, the others without intervals); None with fewer than two."""
+    from . import fit
+
+    top = [s.model for s in sel.scores if not s.error][:SPREAD_MODELS]
+    if len(top) < 2:
+        return None
+    assert sel.result is not None
+    mats = [sel.result.material] + [
+        fit(table, m, "m2", "hybrid", seed=seed, uncertainty=False, **options).material
+        for m in top[1:]
+    ]
+    return {"models": top, **prediction_spread(mats)}

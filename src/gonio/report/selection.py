@@ -44,6 +44,15 @@ def selection_html(provenance: Mapping[str, Any]) -> str:
         rows.append(f"<tr><th>{_e(s['model'])}{mark}</th>{cells}{tail}</tr>")
     what = "mean ΔE00 of 4° bins" if colour else "M2"
     notes = "".join(f"<p class=note>{_e(n)}</p>" for n in sel.get("notes") or [])
+    spread = sel.get("spread") or {}
+    if spread.get("dE00"):
+        cells = ", ".join(
+            f"{_e(g)} {v:.2f}" for g, v in zip(spread["geometries"], spread["dE00"], strict=True)
+        )
+        notes += (
+            f"<p class=note>ΔE00 between the predictions of {_e(', '.join(spread['models']))} "
+            f"(Eq. SEL.2; above 1 the data do not decide the colour): {cells}</p>"
+        )
     return (
         f'<table class="params"><caption>Model selection: each model fitted without one '
         f"capture, {what} on it (Eq. SEL.1; rule: {_e(sel.get('rule', ''))})</caption>"
