@@ -38,13 +38,20 @@ def test_select_writes_the_winner_and_prints_the_held_out_table(table: Path, tmp
 
 
 def test_select_json_holds_the_scores_and_the_material(table: Path) -> None:
-    res = runner.invoke(app, ["select", str(table), "-m", "abc,ggx", "--json"])
+    res = runner.invoke(
+        app, ["select", str(table), "-m", "abc,ggx", "--json", "--geometries", "astm-e2539"]
+    )
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
     assert doc["best"] in ("abc", "ggx") and doc["output"] is None
     assert doc["material"]["model"] == doc["best"]
     keys = [c["theta_l"] for c in doc["scores"][0]["captures"]]
     assert keys == read_table(table).theta_l_values()
+    spread = doc["spread"]  # Eq. SEL.2 at the eleven E2539 geometries, both models
+    assert spread["models"] == [s["model"] for s in doc["scores"]]
+    assert (
+        len(spread["dE00"]) == len(spread["geometries"]) == 11 and "15as-45" in spread["geometries"]
+    )
 
 
 @pytest.mark.parametrize(
@@ -53,6 +60,7 @@ def test_select_json_holds_the_scores_and_the_material(table: Path) -> None:
         (["-m", "abc,nope"], "unknown model 'nope'"),
         (["-m", "abc,abc"], "named twice"),
         (["-m", "abc", "-o", "best.csv"], "written as .json"),
+        (["-m", "abc,ggx", "--geometries", "bogus"], "unknown geometry 'bogus'"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_no_file(table: Path, tmp_path: Path, args, message):

@@ -33,6 +33,12 @@ def select_command(
         help="Material JSON of the winner, fitted to the whole table. Without it the material "
         "JSON is printed on stdout (with --json: in the summary's 'material').",
     ),
+    geometries: str = typer.Option(
+        "astm-e2194",
+        "--geometries",
+        help="Where Eq. SEL.2 compares the best models' predictions: astm-e2194, astm-e2539, "
+        "din6175-2 or 45as15,...",
+    ),
     seed: int = typer.Option(
         1, "--seed", help="Random seed of every fit (same seed, same choice)."
     ),
@@ -65,7 +71,12 @@ def select_command(
             bar.update(advance=1, status=f"{info['model']} without {info['theta_l']:g}°")
 
         sel = select_model(
-            data, names, seed=seed, fit_options={"engine": engine}, progress=progress
+            data,
+            names,
+            seed=seed,
+            fit_options={"engine": engine},
+            progress=progress,
+            geometries=geometries,
         )
     result = sel.result
     assert result is not None

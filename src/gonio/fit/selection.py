@@ -276,13 +276,17 @@ def select_model(
     seed: int | None = 1,
     fit_options: dict[str, Any] | None = None,
     progress: Callable[[dict[str, Any]], Any] | None = None,
+    geometries: Any = "astm-e2194",
 ) -> Selection:
     """Cross-validate every model of ``models`` on ``table`` and fit the winner to all of it.
 
     The winner's material carries the selection in its provenance (``selection``: the rule
-    and every model's held-out scores). Unknown model names and duplicate ones raise
-    :class:`GonioError` before any fit; so does a table with fewer than three captures.
+    and every model's held-out scores) and Eq. SEL.2's spread at ``geometries`` (a set name or
+    a list, as :func:`gonio.color.geometry.parse_geometries` reads it). Unknown model names,
+    duplicate ones and unknown geometries raise :class:`GonioError` before any fit; so does a
+    table with fewer than three captures.
     """
+    from ..color.geometry import parse_geometries
     from ..models import get_model
     from . import fit
 
@@ -293,6 +297,7 @@ def select_model(
         raise GonioError(f"model selection: a model is named twice in {','.join(names)}")
     for n in names:
         get_model(n)  # an unknown name fails here, before minutes of fits
+    geos = parse_geometries(geometries)
     _captures(table)
     scores = [
         cross_validate(table, n, seed=seed, fit_options=fit_options, progress=progress)
@@ -317,13 +322,13 @@ def select_model(
     options = dict(fit_options or {})
     sel.result = fit(table, sel.best, "m2", "hybrid", seed=seed, **options)
     if colour:
-        sel.spread = _top_spread(table, sel, seed, options)
+        sel.spread = _top_spread(table, sel, seed, options, geos)
     sel.result.material.provenance["selection"] = sel.to_dict()
     return sel
 
 
 def _top_spread(
-    table: SampleTable, sel: Selection, seed: int | None, options: dict[str, Any]
+    table: SampleTable, sel: Selection, seed: int | None, options: dict[str, Any], geos: Any
 ) -> dict[str, Any] | None:
     """Eq. SEL.2 over the :data:`SPREAD_MODELS` best-ranked models fitted to the whole table
     (the winner's own fit, the others without intervals); None with fewer than two."""
@@ -337,4 +342,4 @@ def _top_spread(
         fit(table, m, "m2", "hybrid", seed=seed, uncertainty=False, **options).material
         for m in top[1:]
     ]
-    return {"models": top, **prediction_spread(mats)}
+    return {"models": top, **prediction_spread(mats, geos)}
