@@ -29,6 +29,13 @@ def test_select_writes_the_winner_and_prints_the_held_out_table(table: Path, tmp
     assert res.exit_code == 0, res.output
     assert "without -40°" in res.output and "* abc" in res.output
     assert "ΔE00 between the predictions of abc, lafortune (Eq. SEL.2): 45as-15" in res.output
+    # the rig's captures reach theta_d <= 21 deg: 45as-15 (52.5) is named beyond the data,
+    # whatever the spread says, as the fit's coverage calls it
+    from gonio.color.tables import geometry_coverage
+
+    reach = geometry_coverage(read_table(table))
+    assert reach[0] == "extrapolated" and "beyond the data's reach: 45as-15" in res.output
+    assert load_material(out).provenance["selection"]["spread"]["reach"] == reach
     mat = load_material(out)
     assert mat.model.name == "abc"
     sel = mat.provenance["selection"]

@@ -140,6 +140,17 @@ def _print_scores(sel: Any, say: Any) -> None:
                 f"more than ΔE00 {SPREAD_FLAG:g}",
                 highlight=False,
             )
+        beyond = [
+            g
+            for g, r in zip(sp["geometries"], sp.get("reach", ()), strict=False)
+            if r == "extrapolated"
+        ]
+        if beyond:
+            say.print(
+                f"  beyond the data's reach: {', '.join(beyond)}: there every model's colour "
+                "is its own extrapolation, however closely the models agree",
+                highlight=False,
+            )
 
 
 def register(app: typer.Typer) -> None:

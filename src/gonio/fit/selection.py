@@ -331,7 +331,9 @@ def _top_spread(
     table: SampleTable, sel: Selection, seed: int | None, options: dict[str, Any], geos: Any
 ) -> dict[str, Any] | None:
     """Eq. SEL.2 over the :data:`SPREAD_MODELS` best-ranked models fitted to the whole table
-    (the winner's own fit, the others without intervals); None with fewer than two."""
+    (the winner's own fit, the others without intervals), with each geometry's reach in the
+    table (:func:`gonio.color.tables.geometry_coverage`: where it is ``extrapolated`` the
+    models can agree and all be wrong); None with fewer than two."""
     from . import fit
 
     top = [s.model for s in sel.scores if not s.error][:SPREAD_MODELS]
@@ -342,4 +344,10 @@ def _top_spread(
         fit(table, m, "m2", "hybrid", seed=seed, uncertainty=False, **options).material
         for m in top[1:]
     ]
-    return {"models": top, **prediction_spread(mats, geos)}
+    from ..color.tables import geometry_coverage
+
+    return {
+        "models": top,
+        **prediction_spread(mats, geos),
+        "reach": geometry_coverage(table, geos),
+    }

@@ -53,6 +53,16 @@ def selection_html(provenance: Mapping[str, Any]) -> str:
             f"<p class=note>ΔE00 between the predictions of {_e(', '.join(spread['models']))} "
             f"(Eq. SEL.2; above 1 the data do not decide the colour): {cells}</p>"
         )
+        beyond = [
+            g
+            for g, r in zip(spread["geometries"], spread.get("reach", ()), strict=False)
+            if r == "extrapolated"
+        ]
+        if beyond:
+            notes += (
+                f"<p class=note>Beyond the data's reach: {_e(', '.join(beyond))}; there every "
+                "model's colour is its own extrapolation, however closely the models agree.</p>"
+            )
     return (
         f'<table class="params"><caption>Model selection: each model fitted without one '
         f"capture, {what} on it (Eq. SEL.1; rule: {_e(sel.get('rule', ''))})</caption>"
