@@ -108,6 +108,8 @@ def _print_scores(sel: Any, say: Any) -> None:
     """The ranked held-out figures: one column per capture, then the rule's two keys."""
     from rich.table import Table
 
+    from ..fit.selection import beyond_reach
+
     colour = "M2" not in sel.rule
     what = "mean ΔE00" if colour else "M2"
     keys = [c.theta_l for c in next(s for s in sel.scores if s.captures).captures]
@@ -140,11 +142,7 @@ def _print_scores(sel: Any, say: Any) -> None:
                 f"more than ΔE00 {SPREAD_FLAG:g}",
                 highlight=False,
             )
-        beyond = [
-            g
-            for g, r in zip(sp["geometries"], sp.get("reach", ()), strict=False)
-            if r == "extrapolated"
-        ]
+        beyond = beyond_reach(sp)
         if beyond:
             say.print(
                 f"  beyond the data's reach: {', '.join(beyond)}: there every model's colour "

@@ -45,6 +45,7 @@ __all__ = [
     "CaptureScore",
     "ModelScore",
     "Selection",
+    "beyond_reach",
     "cross_validate",
     "prediction_spread",
     "rank",
@@ -262,6 +263,14 @@ def prediction_spread(materials: Sequence[Any], geometries: Any = "astm-e2194") 
         "geometries": [g.name for g in colors[0].geometries],
         "dE00": [float(v) for v in spread],
     }
+
+
+def beyond_reach(spread: dict[str, Any] | None) -> list[str]:
+    """The geometries of a recorded spread that lie beyond the table's reach (extrapolated)."""
+    if not spread:
+        return []
+    reach = spread.get("reach") or ()
+    return [g for g, r in zip(spread["geometries"], reach, strict=False) if r == "extrapolated"]
 
 
 def rank(scores: Iterable[ModelScore]) -> list[ModelScore]:

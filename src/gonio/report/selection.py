@@ -7,6 +7,8 @@ import html
 from collections.abc import Mapping
 from typing import Any
 
+from ..fit.selection import beyond_reach
+
 __all__ = ["selection_html"]
 
 
@@ -53,11 +55,7 @@ def selection_html(provenance: Mapping[str, Any]) -> str:
             f"<p class=note>ΔE00 between the predictions of {_e(', '.join(spread['models']))} "
             f"(Eq. SEL.2; above 1 the data do not decide the colour): {cells}</p>"
         )
-        beyond = [
-            g
-            for g, r in zip(spread["geometries"], spread.get("reach", ()), strict=False)
-            if r == "extrapolated"
-        ]
+        beyond = beyond_reach(spread)
         if beyond:
             notes += (
                 f"<p class=note>Beyond the data's reach: {_e(', '.join(beyond))}; there every "
