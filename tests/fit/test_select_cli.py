@@ -104,7 +104,4 @@ def test_the_report_shows_the_selection(table: Path, tmp_path: Path) -> None:
     assert block.index("abc (chosen)") < block.index("lafortune")
     assert block.count("<th>without ") == len(read_table(table).theta_l_values())
     assert "ΔE00 between the predictions of abc, lafortune (Eq. SEL.2" in block
-    assert (
-        "Beyond the data&#x27;s reach: 45as-15" in block
-        or "Beyond the data's reach: 45as-15" in block
-    )
+    assert "Beyond the data's reach: 45as-15" in block
