@@ -182,3 +182,15 @@ def test_the_spread_is_the_largest_pairwise_de00_of_the_predictions(truth) -> No
     assert got["geometries"][0] == "45as-15" and min(got["dE00"]) > 0.1
     with pytest.raises(GonioError, match="two materials or more"):
         selection.prediction_spread([truth])
+
+
+def test_a_capture_masked_whole_is_not_held_out(table) -> None:
+    """All of the 40° sweep invalid (e.g. clipped): only the other captures are held out,
+    and with two left the selection says it cannot run."""
+    valid = np.abs(table.theta_l - 40.0) > 0.5
+    masked = table.select(np.ones(len(table), dtype=bool))
+    masked.valid = valid
+    assert selection._captures(masked) == [0.0, 20.0, 30.0]
+    masked.valid = valid & (np.abs(table.theta_l - 30.0) > 0.5)
+    with pytest.raises(GonioError, match=r"with valid samples; the table has 2 \(0, 20\)"):
+        selection._captures(masked)

@@ -165,12 +165,14 @@ class Selection:
 
 
 def _captures(table: SampleTable) -> list[float]:
-    values = table.theta_l_values()
+    """The captures to hold out: those with valid rows (a capture masked whole, e.g. all
+    clipped, has nothing to judge a prediction on)."""
+    values = table.select(table.mask).theta_l_values()
     if len(values) < MIN_CAPTURES:
         have = ", ".join(f"{v:g}" for v in values) or "none"
         raise GonioError(
             f"model selection holds out one capture at a time and needs at least {MIN_CAPTURES}"
-            f" captures (theta_l values); the table has {len(values)} ({have})"
+            f" captures (theta_l values) with valid samples; the table has {len(values)} ({have})"
         )
     return values
 
