@@ -190,7 +190,7 @@ def test_a_capture_masked_whole_is_not_held_out(table) -> None:
     valid = np.abs(table.theta_l - 40.0) > 0.5
     masked = table.select(np.ones(len(table), dtype=bool))
     masked.valid = valid
-    assert selection._captures(masked) == [0.0, 20.0, 30.0]
+    assert selection.held_out_captures(masked) == [0.0, 20.0, 30.0]
     masked.valid = valid & (np.abs(table.theta_l - 30.0) > 0.5)
     with pytest.raises(GonioError, match=r"with valid samples; the table has 2 \(0, 20\)"):
-        selection._captures(masked)
+        selection.held_out_captures(masked)

@@ -11,8 +11,6 @@ from ..errors import GonioError
 from .common import check_counts, console, err_console, guarded, print_json, progress_bar
 from .intervals import print_coverage, print_intervals, print_warnings
 
-SPREAD_FLAG = 1.0  #: ΔE00 between the best models' predictions above which a colour is "open"
-
 
 @guarded
 def select_command(
@@ -51,7 +49,7 @@ def select_command(
     is least; the winner is then fitted to the whole table (hybrid GA + LM, M2)."""
     from ..atomic import check_outputs, table_files
     from ..color.instrument import fit_table
-    from ..fit.selection import DEFAULT_CANDIDATES, select_model
+    from ..fit.selection import DEFAULT_CANDIDATES, held_out_captures, select_model
     from ..samples import read_table
 
     if output is not None and output.suffix.lower() != ".json":
@@ -64,7 +62,7 @@ def select_command(
     found = fit_table(table, "abc")  # a multi-angle instrument export (file.csv#SAMPLE)
     data = read_table(table) if found is None else found[0]
     data.meta.setdefault("path", str(table))
-    total = len(names) * len(data.theta_l_values())
+    total = len(names) * len(held_out_captures(data))
     with progress_bar("select: held-out captures", total, quiet or json_out) as bar:
 
         def progress(info: dict[str, Any]) -> None:
@@ -108,9 +106,9 @@ def _print_scores(sel: Any, say: Any) -> None:
     """The ranked held-out figures: one column per capture, then the rule's two keys."""
     from rich.table import Table
 
-    from ..fit.selection import beyond_reach
+    from ..fit.selection import SPREAD_FLAG, beyond_reach, open_geometries
 
-    colour = "M2" not in sel.rule
+    colour = sel.in_colour
     what = "mean ΔE00" if colour else "M2"
     keys = [c.theta_l for c in next(s for s in sel.scores if s.captures).captures]
     tab = Table(title=f"held-out capture, {what} (rule: {sel.rule})", title_justify="left")
@@ -135,7 +133,7 @@ def _print_scores(sel: Any, say: Any) -> None:
             f"ΔE00 between the predictions of {', '.join(sp['models'])} (Eq. SEL.2): {cells}",
             highlight=False,
         )
-        open_ = [g for g, v in zip(sp["geometries"], sp["dE00"], strict=True) if v > SPREAD_FLAG]
+        open_ = open_geometries(sp)
         if open_:
             say.print(
                 f"  the data do not decide {', '.join(open_)}: the best models differ there by "

@@ -47,6 +47,8 @@ __all__ = [
     "Selection",
     "beyond_reach",
     "cross_validate",
+    "held_out_captures",
+    "open_geometries",
     "prediction_spread",
     "rank",
     "select_model",
@@ -74,6 +76,7 @@ MIN_CAPTURES = 3  #: a held-out capture leaves at least two to fit
 #: (:data:`gonio.color.tables.DEFAULT_TOLERANCE_DEG`) as a diameter
 BIN_DEG = 4.0
 SPREAD_MODELS = 3  #: how many of the ranked models' predictions Eq. SEL.2 compares
+SPREAD_FLAG = 1.0  #: ΔE00 of Eq. SEL.2 above which the data do not decide a colour
 RULE = "least worst held-out capture mean ΔE00, then least mean over the captures"
 RULE_M2 = "least worst held-out capture M2, then least mean over the captures"
 
@@ -153,18 +156,24 @@ class Selection:
         """The winning model's name."""
         return self.scores[0].model
 
+    @property
+    def in_colour(self) -> bool:
+        """Whether the held-out captures were judged in ΔE00 (else by M2)."""
+        return self.rule == RULE
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready (the material's provenance ``selection``, ``gonio select --json``)."""
         return {
             "best": self.best,
             "rule": self.rule,
+            "judged_by": "dE00" if self.in_colour else "M2",
             "notes": list(self.notes),
             "scores": [s.to_dict() for s in self.scores],
             "spread": self.spread,
         }
 
 
-def _captures(table: SampleTable) -> list[float]:
+def held_out_captures(table: SampleTable) -> list[float]:
     """The captures to hold out: those with valid rows (a capture masked whole, e.g. all
     clipped, has nothing to judge a prediction on)."""
     values = table.select(table.mask).theta_l_values()
@@ -229,7 +238,7 @@ def cross_validate(
 
     options = dict(fit_options or {})
     t0 = time.perf_counter()
-    keys = _captures(table)
+    keys = held_out_captures(table)
     scores = []
     for key in keys:
         held = np.abs(table.theta_l - key) <= 0.5
@@ -265,6 +274,13 @@ def prediction_spread(materials: Sequence[Any], geometries: Any = "astm-e2194") 
         "geometries": [g.name for g in colors[0].geometries],
         "dE00": [float(v) for v in spread],
     }
+
+
+def open_geometries(spread: dict[str, Any] | None) -> list[str]:
+    """The geometries of a recorded spread where it exceeds :data:`SPREAD_FLAG`."""
+    if not spread:
+        return []
+    return [g for g, v in zip(spread["geometries"], spread["dE00"], strict=True) if v > SPREAD_FLAG]
 
 
 def beyond_reach(spread: dict[str, Any] | None) -> list[str]:
@@ -309,7 +325,7 @@ def select_model(
     for n in names:
         get_model(n)  # an unknown name fails here, before minutes of fits
     geos = parse_geometries(geometries)
-    _captures(table)
+    held_out_captures(table)
     scores = [
         cross_validate(table, n, seed=seed, fit_options=fit_options, progress=progress)
         for n in names

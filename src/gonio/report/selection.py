@@ -3,17 +3,13 @@ provenance (``selection``, :mod:`gonio.fit.selection`), as a table of held-out c
 
 from __future__ import annotations
 
-import html
 from collections.abc import Mapping
 from typing import Any
 
-from ..fit.selection import beyond_reach
+from ..fit.selection import SPREAD_FLAG, beyond_reach
+from .page import esc as _e
 
 __all__ = ["selection_html"]
-
-
-def _e(text: Any) -> str:
-    return html.escape(str(text), quote=True)
 
 
 def _cell(v: float | None, colour: bool) -> str:
@@ -28,7 +24,7 @@ def selection_html(provenance: Mapping[str, Any]) -> str:
     scores = sel.get("scores") or []
     if not scores:
         return ""
-    colour = "M2" not in str(sel.get("rule", ""))
+    colour = sel.get("judged_by") == "dE00"
     keys = next(([c["theta_l"] for c in s["captures"]] for s in scores if s.get("captures")), [])
     head = "".join(f"<th>without {k:g}°</th>" for k in keys)
     rows = []
@@ -53,7 +49,7 @@ def selection_html(provenance: Mapping[str, Any]) -> str:
         )
         notes += (
             f"<p class=note>ΔE00 between the predictions of {_e(', '.join(spread['models']))} "
-            f"(Eq. SEL.2; above 1 the data do not decide the colour): {cells}</p>"
+            f"(Eq. SEL.2; above {SPREAD_FLAG:g} the data do not decide the colour): {cells}</p>"
         )
         beyond = beyond_reach(spread)
         if beyond:
