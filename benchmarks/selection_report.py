@@ -33,10 +33,12 @@ def score_models(table: Any, models: list[str]) -> dict[str, dict[str, Any]]:
     return {m: cross_validate(table, m, seed=1).to_dict() for m in models}
 
 
-def _chosen(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """The row whose model :func:`gonio.fit.selection.rank` puts first."""
+def _ranked(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One draw's rows in the order :func:`gonio.fit.selection.rank` puts their models, those
+    whose held-out fits failed left out."""
     by_model = {r["model"]: r for r in rows}
-    return by_model[rank([ModelScore.from_dict(r["cv"]) for r in rows])[0].model]
+    ranked = rank([ModelScore.from_dict(r["cv"]) for r in rows])
+    return [by_model[s.model] for s in ranked if not s.error]
 
 
 def selection_report(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -53,7 +55,7 @@ def selection_report(rows: list[dict[str, Any]]) -> dict[str, Any]:
         for mat in materials:
             rs = [r for r in rows if (r["truth"], r["material"]) == (kind, mat)]
             seeds = sorted({r["noise_seed"] for r in rs})
-            picks = [_chosen([r for r in rs if r["noise_seed"] == s]) for s in seeds]
+            picks = [_ranked([r for r in rs if r["noise_seed"] == s])[0] for s in seeds]
             sel = (max(p["dE00_mean"] for p in picks), max(p["dE00_max"] for p in picks))
             worst = {}
             for m in dict.fromkeys(r["model"] for r in rs):
@@ -104,9 +106,7 @@ def spread_report(rows: list[dict[str, Any]]) -> dict[str, Any]:
         for mat in dict.fromkeys(r["material"] for r in rows if r["truth"] == kind):
             rs = [r for r in rows if (r["truth"], r["material"]) == (kind, mat)]
             for seed in sorted({r["noise_seed"] for r in rs}):
-                draw = {r["model"]: r for r in rs if r["noise_seed"] == seed}
-                ranked = rank([ModelScore.from_dict(r["cv"]) for r in draw.values()])
-                top = [draw[s.model] for s in ranked if not s.error][:SPREAD_MODELS]
+                top = _ranked([r for r in rs if r["noise_seed"] == seed])[:SPREAD_MODELS]
                 sp = prediction_spread([_material(r) for r in top], top[0]["geometries"])
                 spread += sp["dE00"]
                 error += top[0]["dE00"]
