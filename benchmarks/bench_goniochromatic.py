@@ -62,7 +62,11 @@ least at the extrapolated geometries (:func:`gonio.color.tables.geometry_coverag
 
 Usage: ``python benchmarks/bench_goniochromatic.py [--materials stated,rgl-effect,a,b]
 [--models x,y] [--truth raw|reciprocal|both] [--noise-seed N | A-B | A,B,...] [--line A]
-[--theta-i 0,20,30,40,45] [--geometries astm-e2539]``
+[--theta-i 0,20,30,40,45] [--geometries astm-e2539] [--select] [--smoothness auto|default|L]``
+
+``--smoothness auto`` fits every colour table at the lambda its own table chooses by
+leave-one-capture-out (Eq. CT.7, :mod:`gonio.fit.table_smoothness`; with ``--select`` the
+selection's folds choose it too); a number fits them all at that lambda.
 """
 
 from __future__ import annotations
@@ -85,6 +89,7 @@ from gonio.directions import half_diff_from_vectors
 from gonio.errors import GonioError
 from gonio.fit import fit
 from gonio.fit.color_table import fit_color_table
+from gonio.fit.table_smoothness import parse_smoothness
 from gonio.material import Material, load_material, reciprocal_material, sample_material
 from gonio.sources.spectral import GoniochromaticSpectrum, channel_weights, read_gcms_csv
 
@@ -146,6 +151,8 @@ class Options:
     line: float | None = None
     geometries: str = "astm-e2194"
     select: bool = False
+    #: the colour tables' lambda: None (each model's default), "auto" (Eq. CT.7) or a number
+    smoothness: float | str | None = None
 
 
 class _SpectrumAsMaterial:
@@ -391,9 +398,10 @@ def fit_all(
     fit_one(table, truth, channels, "abc")  # warm-up: imports and compiled kernels are not fit time
     abc_s = fit_one(table, truth, channels, "abc")["fit_s"] if "abc" not in models else None
     rows = []
-    held_out = score_models(table, models) if opts.select else {}
+    held_out = score_models(table, models, opts.smoothness) if opts.select else {}
     for model in models:
-        row = {"material": name, "truth": kind, **fit_one(table, truth, channels, model, on_line)}
+        one = fit_one(table, truth, channels, model, on_line, opts.smoothness)
+        row = {"material": name, "truth": kind, **one}
         rows.append({**row, "extrapolated": outside, "cv": held_out.get(model)})
         r = rows[-1]
         abc_s = r["fit_s"] if model == "abc" else abc_s
@@ -413,13 +421,16 @@ def fit_one(
     channels: str,
     model: str,
     on_line: MultiAngleColors | None = None,
+    smoothness: float | str | None = None,
 ) -> dict[str, Any]:
     """One model's fit of ``table`` and its colours against ``truth`` at the truth's
-    geometries (and along a line of geometries against ``on_line``)."""
+    geometries (and along a line of geometries against ``on_line``); colour tables at
+    ``smoothness`` (None: the model's default_smoothness; "auto": Eq. CT.7)."""
     t0 = time.perf_counter()
+    lam = None
     if "_table" in model:  # variable projection over the shape (Eq. CT.2)
-        res = fit_color_table(table, model, seed=1)  # the model's default_smoothness
-        fun = res.m2
+        res = fit_color_table(table, model, seed=1, smoothness=smoothness)
+        fun, lam = res.m2, res.extra["smoothness"]
     else:
         res = fit(table, model, "m2", "hybrid", seed=1)
         fun = res.fun
@@ -440,6 +451,7 @@ def fit_one(
         "n_samples": len(table),
         "m2": float(fun),
         "fit_s": seconds,
+        "smoothness": lam,
         **cmp.summary(),
         "dE00": [float(v) for v in cmp.de00],
         "dE00_radius": radius,  # the fit's own 95 % radius (delta method / Eq. CT.5)
@@ -537,12 +549,21 @@ def main() -> None:
     ap.add_argument(
         "--line", type=float, default=None, help="aspecular A (deg): ΔE00 along I as A, I 20..60"
     )
+    ap.add_argument(
+        "--smoothness",
+        default=None,
+        help="the colour tables' lambda: default (each model's), auto (Eq. CT.7) or a number",
+    )
     args = ap.parse_args()
     print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     materials = [m for v in args.materials.split(",") for m in MATERIAL_SETS.get(v, (v,))]
     truths = ["raw", "reciprocal"] if args.truth == "both" else [args.truth]
     opts = Options(
-        tuple(float(v) for v in args.theta_i.split(",")), args.line, args.geometries, args.select
+        tuple(float(v) for v in args.theta_i.split(",")),
+        args.line,
+        args.geometries,
+        args.select,
+        parse_smoothness(args.smoothness),
     )
     floors = {name: reciprocity_floor(name, opts) for name in materials}
     seeds = parse_seeds(args.noise_seed)
@@ -563,6 +584,7 @@ def main() -> None:
         "reciprocity_floor": floors,
         "noise_seeds": seeds,
         "theta_i": opts.theta_i,
+        "smoothness": opts.smoothness,
     }
     write_result("bench_goniochromatic", {**doc, "numpy": np.__version__})
 

@@ -28,9 +28,12 @@ from gonio.material import Material
 from gonio.models import get_model
 
 
-def score_models(table: Any, models: list[str]) -> dict[str, dict[str, Any]]:
-    """Every model's held-out score on ``table`` (the fits of the run: hybrid, M2, seed 1)."""
-    return {m: cross_validate(table, m, seed=1).to_dict() for m in models}
+def score_models(
+    table: Any, models: list[str], smoothness: float | str | None = None
+) -> dict[str, dict[str, Any]]:
+    """Every model's held-out score on ``table`` (the fits of the run: hybrid, M2, seed 1;
+    the colour tables at ``smoothness``, as :func:`gonio.fit.selection.cross_validate`)."""
+    return {m: cross_validate(table, m, seed=1, smoothness=smoothness).to_dict() for m in models}
 
 
 def _ranked(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

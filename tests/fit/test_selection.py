@@ -53,12 +53,12 @@ def test_binning_takes_the_noise_out_of_the_truths_own_score(truth, table) -> No
     fine = sample_material(truth, geometry="in-plane", theta_i=[30.0], noise=0.02, seed=4)
     held = fine.select(np.abs(fine.theta_l - 30.0) <= 0.5)
     per_sample = color_summary(truth, held)["dE00_mean"]
-    binned = selection._held_out(truth, held, 30.0)
+    binned = selection.held_out_score(truth, held, 30.0)
     assert per_sample > 0.3
     assert binned.dE00_mean < 0.6 * per_sample
     clean = sample_material(truth, geometry="in-plane", step=1.0)
     clean_held = clean.select(np.abs(clean.theta_l - 30.0) <= 0.5)
-    assert selection._held_out(truth, clean_held, 30.0).dE00_max < 1e-6
+    assert selection.held_out_score(truth, clean_held, 30.0).dE00_max < 1e-6
     # and it is ΔE00 of the bins' mean colours, computed here a second way
     space = color_space("srgb_linear")
     bins = np.floor(held.theta_r / BIN_DEG)
@@ -117,7 +117,7 @@ def test_uncharacterised_camera_rgb_is_compared_by_held_out_m2(truth) -> None:
     cam = sample_material(truth, geometry="in-plane", step=2.0)
     cam.meta["channels"] = "camera_rgb"  # no characterisation: no colour space
     held = cam.select(np.abs(cam.theta_l - 20.0) <= 0.5)
-    s = selection._held_out(truth, held, 20.0)
+    s = selection.held_out_score(truth, held, 20.0)
     assert s.dE00_mean is None and s.m2 == pytest.approx(0.0, abs=1e-20)
 
 
@@ -154,9 +154,9 @@ def test_a_prediction_without_colour_ranks_last(truth, table) -> None:
             return out
 
     held = table.select(np.abs(table.theta_l - 20.0) <= 0.5)
-    s = selection._held_out(Broken(), held, 20.0)
+    s = selection.held_out_score(Broken(), held, 20.0)
     assert s.dE00_mean is None and s.m2 is None and s.value == float("inf")
-    assert selection._held_out(truth, held, 20.0).value < 1.0
+    assert selection.held_out_score(truth, held, 20.0).value < 1.0
 
 
 def test_the_spread_is_the_largest_pairwise_de00_of_the_predictions(truth) -> None:

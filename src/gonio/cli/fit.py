@@ -95,6 +95,13 @@ def fit_command(
         help="GA/hybrid: more runs when the optimum lies on a bound of a searched parameter.",
     ),
     engine: str = typer.Option("auto", "--engine", help="auto, drjit (LLVM float32), numpy."),
+    smoothness: str | None = typer.Option(
+        None,
+        "--smoothness",
+        help="Colour tables only: lambda of Eq. CT.2 (a number, e.g. 1e-7), 'default' (the "
+        "model's) or 'auto' (chosen by leave-one-capture-out, Eq. CT.7: one fit per capture "
+        "more, each at four lambdas).",
+    ),
     bootstrap: int = typer.Option(
         0,
         "--bootstrap",
@@ -150,6 +157,7 @@ def fit_command(
         data = read_table(table)
     data.meta.setdefault("path", str(table))
     subset = float_list(theta_l, "--theta-l")
+    lam = _smoothness_option(smoothness, model, data)
     from ..fit import GA_DEFAULTS, HYBRID_GENERATIONS
 
     kind = "hybrid" if optimizer.lower().startswith("hybrid") else "ga"
@@ -159,6 +167,10 @@ def fit_command(
         else GA_DEFAULTS[kind][0]
     )
     total = None if optimizer.lower().startswith("nelder") else gens * max(1, restarts or 1)
+    if lam == "auto" and total is not None:  # one base fit per held-out capture, then the fit
+        from ..fit.selection import held_out_captures
+
+        total *= 1 + len(held_out_captures(data))
     with progress_bar(f"fit {model}/{metric}/{optimizer}", total, quiet or json_out) as bar:
 
         def progress(info: dict[str, Any]) -> None:
@@ -186,6 +198,7 @@ def fit_command(
             separable=separable,
             footprint=footprint,
             retry_at_bound=retry_at_bound,
+            smoothness=lam,
         )
     if bootstrap:
         from ..fit.diagnostics import bootstrap_fit
@@ -209,6 +222,9 @@ def fit_command(
         if output is None:
             summary["material"] = result.material.to_dict()
         summary.update(uncertainty_summary(result.material.provenance))
+        table_fit = result.material.provenance.get("table_fit") or {}
+        if "smoothness_choice" in table_fit:
+            summary["smoothness_choice"] = table_fit["smoothness_choice"]
         if "coverage" in result.material.provenance:
             summary["coverage"] = result.material.provenance["coverage"]
         print_json(summary)
@@ -231,9 +247,48 @@ def fit_command(
                 f"(median), {fp['max_rel_bias']:.2%} (max, under the highlight)",
                 highlight=False,
             )
+        print_smoothness(result.material.provenance, say)
         print_intervals(result.material.provenance, say)
         print_coverage(result.material.provenance, say)
     print_warnings(result.material.provenance)
+
+
+def _smoothness_option(text: str | None, model: str, data: Any) -> float | str | None:
+    """``--smoothness`` read and checked before any fit: a colour table's lambda or 'auto'
+    (which needs three captures with valid samples)."""
+    from ..fit.color_table import is_color_table
+    from ..fit.table_smoothness import AUTO, parse_smoothness
+
+    value = parse_smoothness(text)
+    if value is None:
+        return None
+    if not is_color_table(model):
+        raise GonioError(
+            f"--smoothness applies to the colour-table models (abc_table*, ggx_table*), not {model}"
+        )
+    if value == AUTO:
+        from ..fit.selection import held_out_captures
+
+        held_out_captures(data)
+    return value
+
+
+def print_smoothness(provenance: dict[str, Any], say: Any) -> None:
+    """One line per lambda Eq. CT.7 compared, the chosen one marked (nothing without it)."""
+    choice = (provenance.get("table_fit") or {}).get("smoothness_choice")
+    if not choice:
+        return
+    what = "ΔE00" if choice["judged_by"] == "dE00" else "M2"
+    cells = ", ".join(
+        f"{'*' if s['smoothness'] == choice['smoothness'] else ''}{s['smoothness']:g}: "
+        + ("failed" if s["error"] else f"{s['worst']:.3g} / {s['mean']:.3g}")
+        for s in choice["scores"]
+    )
+    say.print(
+        f"  smoothness {choice['smoothness']:g} chosen by held-out capture (Eq. CT.7; worst / "
+        f"mean {what}): {cells}",
+        highlight=False,
+    )
 
 
 def register(app: typer.Typer) -> None:

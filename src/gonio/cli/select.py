@@ -41,6 +41,12 @@ def select_command(
         1, "--seed", help="Random seed of every fit (same seed, same choice)."
     ),
     engine: str = typer.Option("auto", "--engine", help="auto, drjit (LLVM float32), numpy."),
+    smoothness: str = typer.Option(
+        "auto",
+        "--smoothness",
+        help="The colour tables' lambda (Eq. CT.2): 'auto' (each table's own, chosen on the "
+        "same held-out captures, Eq. CT.7), 'default' (each model's) or a number.",
+    ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar, no table."),
     json_out: bool = typer.Option(False, "--json", help="Print the selection as JSON."),
 ) -> None:
@@ -50,6 +56,7 @@ def select_command(
     from ..atomic import check_outputs, table_files
     from ..color.instrument import fit_table
     from ..fit.selection import DEFAULT_CANDIDATES, held_out_captures, select_model
+    from ..fit.table_smoothness import parse_smoothness
     from ..samples import read_table
 
     if output is not None and output.suffix.lower() != ".json":
@@ -58,6 +65,7 @@ def select_command(
         )
     check_outputs(table_files(table), [output])
     check_counts(seed=seed)
+    lam = parse_smoothness(smoothness)
     names = DEFAULT_CANDIDATES if models is None else tuple(models.split(","))
     found = fit_table(table, "abc")  # a multi-angle instrument export (file.csv#SAMPLE)
     data = read_table(table) if found is None else found[0]
@@ -75,6 +83,7 @@ def select_command(
             fit_options={"engine": engine},
             progress=progress,
             geometries=geometries,
+            smoothness=lam,
         )
     result = sel.result
     assert result is not None
@@ -113,6 +122,9 @@ def _print_scores(sel: Any, say: Any) -> None:
     keys = [c.theta_l for c in next(s for s in sel.scores if s.captures).captures]
     tab = Table(title=f"held-out capture, {what} (rule: {sel.rule})", title_justify="left")
     tab.add_column("model")
+    lams = any(s.smoothness is not None for s in sel.scores)
+    if lams:
+        tab.add_column("lambda", justify="right")
     for k in keys:
         tab.add_column(f"without {k:g}°", justify="right")
     tab.add_column("worst", justify="right")
@@ -122,7 +134,8 @@ def _print_scores(sel: Any, say: Any) -> None:
         cells = [fmt.format(c.value) for c in s.captures]
         cells += ["-"] * (len(keys) - len(cells))
         tail = [s.error or "", ""] if s.error else [fmt.format(s.worst), fmt.format(s.mean)]
-        tab.add_row(("* " if rank == 0 else "  ") + s.model, *cells, *tail)
+        lam = [f"{s.smoothness:g}" if s.smoothness is not None else ""] if lams else []
+        tab.add_row(("* " if rank == 0 else "  ") + s.model, *lam, *cells, *tail)
     say.print(tab)
     for n in sel.notes:
         say.print(f"  note: {n}", highlight=False)

@@ -162,6 +162,7 @@ def fit(
     uncertainty: bool = True,
     footprint: bool | None = None,
     retry_at_bound: int = 1,
+    smoothness: float | str | None = None,
 ) -> FitResult:
     """Fit ``model`` to ``table`` (a :class:`SampleTable` or the path of its file) by
     minimising ``metric``; see the module docstring.
@@ -217,7 +218,9 @@ def fit(
     hybrid fit of the base model (with this call's GA options, engine, restarts and
     ``progress``) on the ``theta_l`` subset, then the projection of Eq. CT.2. ``bounds``,
     Nelder-Mead, ``x0``, the footprint correction and ``separable=False`` raise
-    :class:`GonioError` (they would be ignored); the metric must be M2.
+    :class:`GonioError` (they would be ignored); the metric must be M2. ``smoothness``: Eq.
+    CT.2's ``lambda`` (default: the model's), or ``"auto"`` to choose it by leave-one-capture-out
+    (Eq. CT.7, :mod:`gonio.fit.table_smoothness`); other models raise on it.
     """
     from .color_table import is_color_table, table_fit_result
 
@@ -234,9 +237,15 @@ def fit(
             "retry_at_bound": retry_at_bound,
         }
         table, subset = theta_l_subset(table, theta_l)
-        res = table_fit_result(table, model, metric, seed, uncertainty, base, progress)
+        res = table_fit_result(table, model, metric, seed, uncertainty, base, progress, smoothness)
         res.material.provenance["subset_theta_l"] = subset
         return res
+    if smoothness is not None:
+        name = model if isinstance(model, str) else model.name
+        raise GonioError(
+            f"smoothness is the lambda of a colour table (Eq. CT.2); model {name!r} has none "
+            "(the colour tables: gonio models, abc_table* and ggx_table*)"
+        )
     if restarts is None:  # the model's own default (Model.search_restarts), else 1
         restarts = getattr(
             get_model(model) if isinstance(model, str) else model, "search_restarts", 1

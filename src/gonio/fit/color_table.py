@@ -107,7 +107,7 @@ def fit_color_table(
     model: str = "abc_table",
     *,
     seed: int | None = 1,
-    smoothness: float | None = None,
+    smoothness: float | str | None = None,
     uncertainty: bool = True,
     base_options: dict[str, Any] | None = None,
     progress: Any = None,
@@ -115,20 +115,55 @@ def fit_color_table(
     """Fit Eq. CT.1 to ``table``: base-model fit, then variable projection (Eq. CT.2).
 
     ``smoothness`` (``lambda``) defaults to the model's ``default_smoothness``
-    (:data:`SMOOTHNESS` for the coarse tables, 1e-7 for the fine ``*_table2f``).
+    (:data:`SMOOTHNESS` for the coarse tables, 1e-7 for the fine ``*_table2f``); ``"auto"``
+    chooses it from the table by leave-one-capture-out (Eq. CT.7,
+    :func:`gonio.fit.table_smoothness.choose_smoothness`; its scores go to the provenance's
+    ``table_fit.smoothness_choice``).
     ``uncertainty``: put the intervals and ΔE00 radii of Eq. CT.5
     (:mod:`gonio.fit.table_uncertainty`) in the material's provenance. ``base_options``
     (keyword arguments of :func:`gonio.fit.fit`: GA size and stopping, engine, restarts) and
-    ``progress`` go to the base model's fit."""
+    ``progress`` go to the base model's fit (and the folds' base fits with ``"auto"``)."""
     from . import _one_blas_thread
+    from .table_smoothness import resolve_smoothness
 
-    if smoothness is None:
-        m = get_model(model) if isinstance(model, str) else model
-        smoothness = float(getattr(m, "default_smoothness", SMOOTHNESS))
+    m = table_model(model)
+    options = dict(base_options or {})
+    t0 = time.perf_counter()
     with _one_blas_thread():
-        return _fit_color_table(
-            table, model, seed, smoothness, uncertainty, dict(base_options or {}), progress
-        )
+        lam, choice = resolve_smoothness(table, m, smoothness, seed, options, progress)
+        res = project_table(table, m, table_base_fit(table, m, seed, options, progress), lam,
+                            uncertainty)  # fmt: skip
+    if choice is not None:
+        res.material.provenance["table_fit"]["smoothness_choice"] = choice.to_dict()
+    res.time_s = time.perf_counter() - t0  # the base fit's, and the choice's with "auto"
+    return res
+
+
+def table_model(model: Any) -> Any:
+    """The colour-table model named ``model`` (or ``model`` itself); a clear error otherwise."""
+    m = get_model(model) if isinstance(model, str) else model
+    if not hasattr(m, "table_names"):
+        raise GonioError(f"model {m.name!r} is not a colour-table model (abc_table, ggx_table)")
+    return m
+
+
+def table_base_fit(
+    table: SampleTable, m: Any, seed: int | None, base_options: dict[str, Any], progress: Any
+) -> Any:
+    """The base model's hybrid M2 fit that Eq. CT.2's shape search starts from (it does not
+    depend on the smoothness: Eq. CT.7 shares one per fold across its grid)."""
+    from . import fit
+
+    return fit(
+        table,
+        m.base_model.name,
+        "m2",
+        "hybrid",
+        seed=seed,
+        uncertainty=False,
+        progress=progress,
+        **base_options,
+    )
 
 
 def table_uncertainty_record(
@@ -165,31 +200,13 @@ def table_uncertainty_record(
     return record, table_warnings(unc, mat.model)
 
 
-def _fit_color_table(
-    table: SampleTable,
-    model: str,
-    seed: int | None,
-    smoothness: float,
-    uncertainty: bool,
-    base_options: dict[str, Any],
-    progress: Any,
+def project_table(
+    table: SampleTable, m: Any, base: Any, smoothness: float, uncertainty: bool = True
 ) -> ColorTableFit:
-    from . import fit
-
+    """Eq. CT.2 at ``smoothness`` from the base fit ``base`` (:func:`table_base_fit`): the
+    shape polish, the material with its provenance, and (``uncertainty``) Eq. CT.5's record."""
     t0 = time.perf_counter()
-    m = get_model(model)
-    if not hasattr(m, "table_names"):
-        raise GonioError(f"model {model!r} is not a colour-table model (abc_table, ggx_table)")
-    base = fit(
-        table,
-        m.base_model.name,
-        "m2",
-        "hybrid",
-        seed=seed,
-        uncertainty=False,
-        progress=progress,
-        **base_options,
-    )
+    model = m.name
     lin = m.table_names
     scale = np.array([np.maximum(np.asarray(base.params[n], float), 1e-3) for n in lin])
     proj = TableProjection(table, m, scale, smoothness)
@@ -318,11 +335,13 @@ def table_fit_result(
     uncertainty: bool = True,
     base_options: dict[str, Any] | None = None,
     progress: Any = None,
+    smoothness: float | str | None = None,
 ) -> FitResult:
     """:func:`fit_color_table` as the :class:`~gonio.fit.result.FitResult` of :func:`gonio.fit.fit`.
 
     Only the M2 metric (the one CT.2 linearises) is supported. ``base_options`` (GA size and
-    stopping, engine, restarts) and ``progress`` go to the base model's fit.
+    stopping, engine, restarts) and ``progress`` go to the base model's fit; ``smoothness``
+    as in :func:`fit_color_table`.
     """
     name = model if isinstance(model, str) else model.name
     if str(metric).lower() != "m2":
@@ -336,6 +355,7 @@ def table_fit_result(
         uncertainty=uncertainty,
         base_options=base_options,
         progress=progress,
+        smoothness=smoothness,
     )
     m = res.material.model
     return FitResult(

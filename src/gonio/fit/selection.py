@@ -48,6 +48,7 @@ __all__ = [
     "beyond_reach",
     "cross_validate",
     "held_out_captures",
+    "held_out_score",
     "open_geometries",
     "prediction_spread",
     "rank",
@@ -107,6 +108,8 @@ class ModelScore:
     captures: tuple[CaptureScore, ...] = ()
     error: str | None = None
     time_s: float = 0.0
+    #: a colour table's lambda (Eq. CT.2) these captures were fitted with; None: not a table
+    smoothness: float | None = None
 
     @property
     def worst(self) -> float:
@@ -131,6 +134,7 @@ class ModelScore:
             "mean": mean if np.isfinite(mean) else None,
             "error": self.error,
             "time_s": self.time_s,
+            "smoothness": self.smoothness,
             "captures": [asdict(c) for c in self.captures],
         }
 
@@ -138,7 +142,14 @@ class ModelScore:
     def from_dict(cls, d: dict[str, Any]) -> ModelScore:
         """The score :meth:`to_dict` wrote (a material's provenance, a benchmark's JSON)."""
         caps = tuple(CaptureScore(**c) for c in d.get("captures", ()))
-        return cls(str(d["model"]), caps, d.get("error"), float(d.get("time_s", 0.0)))
+        lam = d.get("smoothness")
+        return cls(
+            str(d["model"]),
+            caps,
+            d.get("error"),
+            float(d.get("time_s", 0.0)),
+            None if lam is None else float(lam),
+        )
 
 
 @dataclass
@@ -192,6 +203,22 @@ def _fold_fit(table: SampleTable, model: str, seed: int | None, options: dict[st
     return fit(table, model, "m2", "hybrid", seed=seed, uncertainty=False, **options).material
 
 
+def _table_smoothness(model: str, smoothness: float | str | None) -> float | str | None:
+    """What a candidate is fitted with: a colour table's ``lambda`` (its default for None, or
+    ``"auto"``), None for every other model (they have none)."""
+    from .color_table import SMOOTHNESS, is_color_table
+    from .table_smoothness import parse_smoothness
+
+    if not is_color_table(model):
+        return None
+    value = parse_smoothness(smoothness)
+    if value is None:
+        from ..models import get_model
+
+        return float(getattr(get_model(model), "default_smoothness", SMOOTHNESS))
+    return value
+
+
 def _bin_means(table: SampleTable, values: np.ndarray) -> np.ndarray:
     """``values`` ``(N, 3)`` averaged over bins of :data:`BIN_DEG` of ``theta_r`` (valid rows)."""
     ok = np.asarray(table.mask, dtype=bool)
@@ -202,7 +229,7 @@ def _bin_means(table: SampleTable, values: np.ndarray) -> np.ndarray:
     return sums / count[:, None]
 
 
-def _held_out(material: Any, table: SampleTable, key: float) -> CaptureScore:
+def held_out_score(material: Any, table: SampleTable, key: float) -> CaptureScore:
     """The prediction of one held-out capture against its data, averaged per bin (Eq. SEL.1)."""
     from ..color.colorimetry import color_space, delta_e00
     from ..metrics import score
@@ -226,17 +253,31 @@ def cross_validate(
     seed: int | None = 1,
     fit_options: dict[str, Any] | None = None,
     progress: Callable[[dict[str, Any]], Any] | None = None,
+    smoothness: float | str | None = None,
 ) -> ModelScore:
     """``model`` fitted without each capture in turn, judged on the capture it did not see.
 
     ``fit_options``: keyword arguments of :func:`gonio.fit.fit` (engine, population, ...).
     A fold whose fit raises :class:`GonioError` makes the whole score an ``error`` (it ranks
     last) rather than a partial one. ``progress`` is called after each fold with
-    ``{"model", "theta_l", "done"}``.
+    ``{"model", "theta_l", "done"}``. ``smoothness`` (colour tables only; others ignore it):
+    the tables' ``lambda`` (None: each one's default), or ``"auto"``: the same folds score
+    every ``lambda`` of :data:`~gonio.fit.table_smoothness.SMOOTHNESS_GRID` and the model's
+    score is its best one's (Eq. CT.7; :attr:`ModelScore.smoothness` names it).
     """
     import time
 
+    lam = _table_smoothness(model, smoothness)
+    if lam == "auto":
+        from .table_smoothness import smoothness_scores
+
+        grid = smoothness_scores(
+            table, model, seed=seed, base_options=fit_options, fold_progress=progress
+        )
+        return rank(grid)[0]
     options = dict(fit_options or {})
+    if lam is not None:
+        options["smoothness"] = lam
     t0 = time.perf_counter()
     keys = held_out_captures(table)
     scores = []
@@ -245,11 +286,23 @@ def cross_validate(
         try:
             material = _fold_fit(table.select(~held), model, seed, options)
         except GonioError as exc:
-            return ModelScore(model, tuple(scores), f"without theta_l {key:g}: {exc}")
-        scores.append(_held_out(material, table.select(held), key))
+            why = f"without theta_l {key:g}: {exc}"
+            return ModelScore(model, tuple(scores), why, smoothness=_float_or_none(lam))
+        scores.append(held_out_score(material, table.select(held), key))
         if progress is not None:
             progress({"model": model, "theta_l": key, "done": len(scores)})
-    return ModelScore(model, tuple(scores), None, time.perf_counter() - t0)
+    return ModelScore(
+        model, tuple(scores), None, time.perf_counter() - t0, smoothness=_float_or_none(lam)
+    )
+
+
+def _with_lambda(score: ModelScore, options: dict[str, Any]) -> dict[str, Any]:
+    """``options`` for the fit of ``score``'s model with the lambda it was scored at."""
+    return options if score.smoothness is None else {**options, "smoothness": score.smoothness}
+
+
+def _float_or_none(value: Any) -> float | None:
+    return None if value is None else float(value)
 
 
 def prediction_spread(materials: Sequence[Any], geometries: Any = "astm-e2194") -> dict[str, Any]:
@@ -304,18 +357,22 @@ def select_model(
     fit_options: dict[str, Any] | None = None,
     progress: Callable[[dict[str, Any]], Any] | None = None,
     geometries: Any = "astm-e2194",
+    smoothness: float | str | None = "auto",
 ) -> Selection:
     """Cross-validate every model of ``models`` on ``table`` and fit the winner to all of it.
 
     The winner's material carries the selection in its provenance (``selection``: the rule
     and every model's held-out scores) and Eq. SEL.2's spread at ``geometries`` (a set name or
-    a list, as :func:`gonio.color.geometry.parse_geometries` reads it). Unknown model names,
-    duplicate ones and unknown geometries raise :class:`GonioError` before any fit; so does a
-    table with fewer than three captures.
+    a list, as :func:`gonio.color.geometry.parse_geometries` reads it). ``smoothness``: the
+    colour tables' ``lambda`` (:func:`cross_validate`; ``"auto"``: each table's own by Eq.
+    CT.7 on the same folds, and it is fitted with it). Unknown model names, duplicate ones,
+    unknown geometries and a bad smoothness raise :class:`GonioError` before any fit; so does
+    a table with fewer than three captures.
     """
     from ..color.geometry import parse_geometries
     from ..models import get_model
     from . import fit
+    from .table_smoothness import parse_smoothness
 
     names = [str(m).strip() for m in models]
     if not names or any(not n for n in names):
@@ -325,9 +382,12 @@ def select_model(
     for n in names:
         get_model(n)  # an unknown name fails here, before minutes of fits
     geos = parse_geometries(geometries)
+    parse_smoothness(smoothness)
     held_out_captures(table)
     scores = [
-        cross_validate(table, n, seed=seed, fit_options=fit_options, progress=progress)
+        cross_validate(
+            table, n, seed=seed, fit_options=fit_options, progress=progress, smoothness=smoothness
+        )
         for n in names
     ]
     ranked = rank(scores)
@@ -347,7 +407,7 @@ def select_model(
     )
     sel = Selection(ranked, RULE if colour else RULE_M2, notes=notes)
     options = dict(fit_options or {})
-    sel.result = fit(table, sel.best, "m2", "hybrid", seed=seed, **options)
+    sel.result = fit(table, sel.best, "m2", "hybrid", seed=seed, **_with_lambda(ranked[0], options))
     if colour:
         sel.spread = _top_spread(table, sel, seed, options, geos)
     sel.result.material.provenance["selection"] = sel.to_dict()
@@ -363,18 +423,19 @@ def _top_spread(
     models can agree and all be wrong); None with fewer than two."""
     from . import fit
 
-    top = [s.model for s in sel.scores if not s.error][:SPREAD_MODELS]
+    top = [s for s in sel.scores if not s.error][:SPREAD_MODELS]
     if len(top) < 2:
         return None
     assert sel.result is not None
     mats = [sel.result.material] + [
-        fit(table, m, "m2", "hybrid", seed=seed, uncertainty=False, **options).material
-        for m in top[1:]
-    ]
+        fit(table, s.model, "m2", "hybrid", seed=seed, uncertainty=False,
+            **_with_lambda(s, options)).material
+        for s in top[1:]
+    ]  # fmt: skip
     from ..color.tables import geometry_coverage
 
     return {
-        "models": top,
+        "models": [s.model for s in top],
         **prediction_spread(mats, geos),
         "reach": geometry_coverage(table, geos),
     }

@@ -20,7 +20,7 @@ from . import plots
 from .color_plots import color_figure_html, color_scores_html
 from .entries import FitEntry
 from .page import DASH, Page, esc, figure_png, num
-from .selection import selection_html
+from .selection import selection_html, smoothness_html
 from .uncertainty import uncertainty_html
 
 __all__ = [
@@ -227,6 +227,7 @@ def fit_section(
         "</div>",
         uncertainty_html(e.material.provenance),
         selection_html(e.material.provenance),
+        smoothness_html(e.material.provenance),
     ]
     fig, _ = plots.plot_slices(
         e.table,
