@@ -13,7 +13,8 @@ one projection at the base fit's shape is also timed both ways: the normal equat
 Prints one table and writes ``benchmarks/results/bench_table_fit.json``.
 
 Usage: ``python benchmarks/bench_table_fit.py [--materials a,b] [--models x,y] [--repeat k]
-[--no-bvls]``
+[--no-bvls] [--smoothness auto|default|L]`` (``auto``: the colour tables choose their lambda by
+leave-one-capture-out, Eq. CT.7, whose fits the time includes)
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from gonio.color import compare_colors, material_colors
 from gonio.fit import fit
 from gonio.fit.color_table import fit_color_table, is_color_table
 from gonio.fit.table_projection import TableProjection, stacked_bvls
+from gonio.fit.table_smoothness import parse_smoothness
 from gonio.material import Material
 from gonio.models import get_model
 from record import write_result
@@ -57,11 +59,14 @@ MODELS = (
 )
 
 
-def fit_once(table: Any, model: str) -> tuple[Material, float, float, dict[str, Any]]:
-    """``(material, M2, seconds, extra)`` of one seeded fit with the model's defaults."""
+def fit_once(
+    table: Any, model: str, smoothness: float | str | None = None
+) -> tuple[Material, float, float, dict[str, Any]]:
+    """``(material, M2, seconds, extra)`` of one seeded fit with the model's defaults (colour
+    tables at ``smoothness``: None their default, ``"auto"`` Eq. CT.7's choice)."""
     t0 = time.perf_counter()
     if is_color_table(model):
-        res = fit_color_table(table, model, seed=1)
+        res = fit_color_table(table, model, seed=1, smoothness=smoothness)
         return res.material, res.m2, time.perf_counter() - t0, res.extra
     out = fit(table, model, "m2", "hybrid", seed=1)
     return out.material, out.fun, time.perf_counter() - t0, {}
@@ -86,7 +91,11 @@ def projection_times(table: Any, model: str, base: Material) -> dict[str, float]
 
 
 def run(
-    materials: list[str], models: list[str], repeat: int, bvls: bool = True
+    materials: list[str],
+    models: list[str],
+    repeat: int,
+    bvls: bool = True,
+    smoothness: float | str | None = None,
 ) -> list[dict[str, Any]]:
     rows = []
     for name in materials:
@@ -95,7 +104,7 @@ def run(
         abc_s = min(fit_once(table, "abc")[2] for _ in range(repeat))
         print(f"{name}: {len(table)} samples, ABC {abc_s:.2f} s", flush=True)
         for model in models:
-            runs = [fit_once(table, model) for _ in range(repeat)]
+            runs = [fit_once(table, model, smoothness) for _ in range(repeat)]
             mat, m2, _, extra = runs[0]
             seconds = min(r[2] for r in runs)
             fitted = Material(mat.model, mat.params, channels=channels)
@@ -151,12 +160,19 @@ def main() -> None:
     ap.add_argument(
         "--no-bvls", action="store_true", help="skip the BVLS comparison (4-25 s a fine table)"
     )
+    ap.add_argument(
+        "--smoothness",
+        default=None,
+        help="the colour tables' lambda: default (each model's), auto (Eq. CT.7) or a number",
+    )
     args = ap.parse_args()
     print(f"allocator: {steady_allocator()}")  # no timing pays page faults others do not
     models = args.models.split(",")
-    rows = run(args.materials.split(","), models, max(1, args.repeat), not args.no_bvls)
+    lam = parse_smoothness(args.smoothness)
+    rows = run(args.materials.split(","), models, max(1, args.repeat), not args.no_bvls, lam)
     report(rows)
     meta = {"numpy": np.__version__, "machine": platform.machine(), "python": sys.version}
+    meta["smoothness"] = lam
     write_result("bench_table_fit", {"rows": rows, **meta})
 
 
