@@ -228,6 +228,17 @@ MERGED_CASES: list[Case] = [
     Case("select-unknown-model", ("select", "t.csv", "-m", "abc,bogus"), ("'bogus'",)),
     Case("select-model-twice", ("select", "t.csv", "-m", "abc,abc"), ("named twice",)),
     Case("select-out-is-table", ("select", "t.csv", "-m", "abc", "-o", "t.csv"), ("t.csv",)),
+    Case("select-bad-smoothness", ("select", "t.csv", "-m", "abc", "--smoothness", "x"), ("'x'",)),
+    Case(
+        "fit-smoothness-not-a-table",
+        ("fit", "t.csv", "-m", "abc", "--smoothness", "auto", "-o", "m.json"),
+        ("colour-table models",),
+    ),
+    Case(
+        "fit-smoothness-negative",
+        ("fit", "t.csv", "-m", "abc_table2", "--smoothness", "-1e-7", "-o", "m.json"),
+        ("positive number",),
+    ),
     # ---- outputs into a folder that may not be written
     *[
         Case(f"unwritable-{name}", args, ("ro", UNWRITABLE), readonly=True)

@@ -82,3 +82,13 @@ def test_auto_on_two_captures_is_refused_before_any_fit(table, tmp_path):
     )
     assert res.exit_code == 2 and "at least 3 captures" in res.output
     assert not out.exists()
+
+
+def test_a_fixed_lambda_is_printed_with_the_way_to_choose_it(table, tmp_path):
+    out = tmp_path / "m.json"
+    res = runner.invoke(
+        app, ["fit", str(table), "-m", "abc_table2", "--smoothness", "3e-6", "-o", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    assert "smoothness 3e-06 (Eq. CT.2; --smoothness auto chooses it" in res.output
+    assert load_material(out).provenance["table_fit"]["smoothness"] == 3e-6

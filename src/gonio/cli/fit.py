@@ -274,9 +274,17 @@ def _smoothness_option(text: str | None, model: str, data: Any) -> float | str |
 
 
 def print_smoothness(provenance: dict[str, Any], say: Any) -> None:
-    """One line per lambda Eq. CT.7 compared, the chosen one marked (nothing without it)."""
-    choice = (provenance.get("table_fit") or {}).get("smoothness_choice")
+    """A colour table's lambda: Eq. CT.7's figures per lambda, the chosen one marked, or
+    where the model's default came from (nothing for other models)."""
+    record = provenance.get("table_fit") or {}
+    choice = record.get("smoothness_choice")
     if not choice:
+        if "smoothness" in record:
+            say.print(
+                f"  smoothness {record['smoothness']:g} (Eq. CT.2; --smoothness auto chooses it "
+                "by the captures each fit did not see, Eq. CT.7)",
+                highlight=False,
+            )
         return
     what = "ΔE00" if choice["judged_by"] == "dE00" else "M2"
     cells = ", ".join(
