@@ -368,7 +368,12 @@ def table_fit_result(
         history={},
         time_s=res.time_s,
         success=True,
-        message="base-model fit, then variable projection over the shape (Eq. CT.2)",
+        message="base-model fit, then variable projection over the shape (Eq. CT.2)"
+        + (
+            f", smoothness {res.extra['smoothness']:g} chosen by held-out capture (Eq. CT.7)"
+            if "smoothness_choice" in res.material.provenance["table_fit"]
+            else ""
+        ),
         seed=seed,
         optimizer="varpro",
         metric="m2",
