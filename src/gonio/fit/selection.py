@@ -20,6 +20,10 @@ whole sweep extrapolates further (10° from the 30° sweep) than any E2194 geome
 the held-out figure is an upper bound of the model's colour error, not a prediction of it
 (``benchmarks/bench_goniochromatic.py --select`` compares the chosen model with the best one).
 
+A colour table's smoothness (Eq. CT.2's ``lambda``) is by default chosen on the same folds
+(Eq. CT.7, :mod:`gonio.fit.table_smoothness`): its score is the best of four ``lambda``, an
+optimistic figure beside the other models' single one (the folds are not nested).
+
 Eq. SEL.2 (:func:`prediction_spread`): the winner and the next best models (three in all,
 :data:`SPREAD_MODELS`), each fitted to the whole table, predict the multi-angle colours; the
 largest ΔE00 between two of them, per geometry, says where the data do not decide the colour.
@@ -206,17 +210,13 @@ def _fold_fit(table: SampleTable, model: str, seed: int | None, options: dict[st
 def _table_smoothness(model: str, smoothness: float | str | None) -> float | str | None:
     """What a candidate is fitted with: a colour table's ``lambda`` (its default for None, or
     ``"auto"``), None for every other model (they have none)."""
-    from .color_table import SMOOTHNESS, is_color_table
-    from .table_smoothness import parse_smoothness
+    from .color_table import is_color_table
+    from .table_smoothness import default_smoothness, parse_smoothness
 
     if not is_color_table(model):
         return None
     value = parse_smoothness(smoothness)
-    if value is None:
-        from ..models import get_model
-
-        return float(getattr(get_model(model), "default_smoothness", SMOOTHNESS))
-    return value
+    return default_smoothness(model) if value is None else value
 
 
 def _bin_means(table: SampleTable, values: np.ndarray) -> np.ndarray:

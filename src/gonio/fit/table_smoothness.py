@@ -38,6 +38,7 @@ __all__ = [
     "SMOOTHNESS_GRID",
     "SmoothnessChoice",
     "choose_smoothness",
+    "default_smoothness",
     "parse_smoothness",
     "resolve_smoothness",
     "smoothness_scores",
@@ -184,15 +185,20 @@ def resolve_smoothness(
     CT.7's choice (``"auto"``, returned with it)."""
     value = parse_smoothness(smoothness)
     if value is None:
-        from .color_table import SMOOTHNESS
-
-        return float(getattr(model, "default_smoothness", SMOOTHNESS)), None
+        return default_smoothness(model), None
     if value == AUTO:
         choice = choose_smoothness(
             table, model, seed=seed, base_options=base_options, progress=progress
         )
         return choice.smoothness, choice
     return float(value), None
+
+
+def default_smoothness(model: Any) -> float:
+    """A colour-table model's own ``lambda`` (its ``default_smoothness``; name or model)."""
+    from .color_table import SMOOTHNESS, table_model
+
+    return float(getattr(table_model(model), "default_smoothness", SMOOTHNESS))
 
 
 def _check_grid(grid: tuple[float, ...]) -> tuple[float, ...]:
