@@ -37,6 +37,8 @@ def test_fit_auto_prints_and_records_the_choice_and_the_report_shows_it(table, t
     assert choice["smoothness"] == best["smoothness"]
     assert f"smoothness {choice['smoothness']:g} chosen by held-out capture (Eq. CT.7" in res.output
     assert f"*{choice['smoothness']:g}: " in res.output
+    # the bar names the table's estimator and counts the folds' GA generations to the end
+    assert "fit abc_table2c/m2/varpro" in res.output and "done, cost" in res.output
     rep = runner.invoke(app, ["report", str(out), str(table), "-o", str(tmp_path / "r")])
     assert rep.exit_code == 0, rep.output
     page = (tmp_path / "r" / "index.html").read_text(encoding="utf-8")

@@ -159,8 +159,10 @@ def fit_command(
     subset = float_list(theta_l, "--theta-l")
     lam = _smoothness_option(smoothness, model, data)
     from ..fit import GA_DEFAULTS, HYBRID_GENERATIONS
+    from ..fit.color_table import is_color_table
 
-    kind = "hybrid" if optimizer.lower().startswith("hybrid") else "ga"
+    table_model = is_color_table(model)  # its base model's hybrid fit, then Eq. CT.2
+    kind = "hybrid" if table_model or optimizer.lower().startswith("hybrid") else "ga"
     gens = max_generations or (
         HYBRID_GENERATIONS.get(model, GA_DEFAULTS[kind][0])
         if kind == "hybrid"
@@ -171,11 +173,12 @@ def fit_command(
         from ..fit.selection import held_out_captures
 
         total *= 1 + len(held_out_captures(data))
-    with progress_bar(f"fit {model}/{metric}/{optimizer}", total, quiet or json_out) as bar:
+    label = f"fit {model}/{metric}/{'varpro' if table_model else optimizer}"
+    with progress_bar(label, total, quiet or json_out) as bar:
 
         def progress(info: dict[str, Any]) -> None:
-            bar.update(
-                advance=1 if info["phase"] == "ga" else 0,
+            bar.update(  # a generation of the GA, exact or linearised (the hybrids' M2 phase)
+                advance=1 if str(info["phase"]).startswith("ga") else 0,
                 status=f"{info['phase']} best {info['best']:.6g} stall {info['stall']}",
             )
 
@@ -200,6 +203,8 @@ def fit_command(
             retry_at_bound=retry_at_bound,
             smoothness=lam,
         )
+        if total is not None:  # the GA stops at its stall limit, before its generation cap
+            bar.update(completed=total, status=f"done, cost {result.fun:.6g}")
     if bootstrap:
         from ..fit.diagnostics import bootstrap_fit
 
