@@ -27,11 +27,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from ..errors import GonioError
 from ..samples import SampleTable
-from .selection import RULE, RULE_M2, ModelScore, held_out_captures, held_out_score, rank
+from .selection import RULE, RULE_M2, ModelScore, capture_folds, held_out_score, rank
 
 __all__ = [
     "AUTO",
@@ -127,9 +125,7 @@ def _grid_scores(
 
     t0 = time.perf_counter()
     caps: list[list[Any]] = [[] for _ in lams]
-    for done, key in enumerate(held_out_captures(table), start=1):
-        held = np.abs(table.theta_l - key) <= 0.5
-        fold, target = table.select(~held), table.select(held)
+    for done, (key, fold, target) in enumerate(capture_folds(table), start=1):
         try:
             base = table_base_fit(fold, m, seed, options, progress)
             for k, lam in enumerate(lams):
