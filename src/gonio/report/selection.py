@@ -19,6 +19,11 @@ def _cell(v: float | None, colour: bool) -> str:
     return f'<td class="n">{v:.2f}</td>' if colour else f'<td class="n">{v:.3g}</td>'
 
 
+def _capture_keys(scores: list[Any]) -> list[float]:
+    """The held-out captures' keys (deg), from the first recorded score that has them."""
+    return next(([c["theta_l"] for c in s["captures"]] for s in scores if s.get("captures")), [])
+
+
 def _score_cells(score: Mapping[str, Any], keys: list[float], colour: bool) -> str:
     """A recorded score's held-out captures (in ``keys`` order), then its worst and mean (or
     its error across both)."""
@@ -37,7 +42,7 @@ def selection_html(provenance: Mapping[str, Any]) -> str:
     if not scores:
         return ""
     colour = sel.get("judged_by") == "dE00"
-    keys = next(([c["theta_l"] for c in s["captures"]] for s in scores if s.get("captures")), [])
+    keys = _capture_keys(scores)
     head = "".join(f"<th>without {k:g}°</th>" for k in keys)
     lams = any(s.get("smoothness") is not None for s in scores)
     rows = []
@@ -82,7 +87,7 @@ def smoothness_html(provenance: Mapping[str, Any]) -> str:
     if not scores:
         return ""
     colour = choice.get("judged_by") == "dE00"
-    keys = next(([c["theta_l"] for c in s["captures"]] for s in scores if s.get("captures")), [])
+    keys = _capture_keys(scores)
     rows = []
     for s in scores:
         cells = _score_cells(s, keys, colour)
