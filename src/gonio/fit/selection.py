@@ -34,7 +34,7 @@ one ``seed``, so a seed gives the same selection, bit for bit.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -50,6 +50,7 @@ __all__ = [
     "ModelScore",
     "Selection",
     "beyond_reach",
+    "capture_folds",
     "cross_validate",
     "held_out_captures",
     "held_out_score",
@@ -201,6 +202,14 @@ def held_out_captures(table: SampleTable) -> list[float]:
     return values
 
 
+def capture_folds(table: SampleTable) -> Iterator[tuple[float, SampleTable, SampleTable]]:
+    """Per capture to hold out (:func:`held_out_captures`, which raises before the first):
+    ``(key, the table without it, its rows)``."""
+    for key in held_out_captures(table):
+        held = np.abs(table.theta_l - key) <= 0.5
+        yield key, table.select(~held), table.select(held)
+
+
 def _fold_fit(table: SampleTable, model: str, seed: int | None, options: dict[str, Any]) -> Any:
     from . import fit
 
@@ -276,33 +285,26 @@ def cross_validate(
         )
         return rank(grid)[0]
     options = dict(fit_options or {})
-    if lam is not None:
-        options["smoothness"] = lam
+    lam_used = None if lam is None else float(lam)
+    if lam_used is not None:
+        options["smoothness"] = lam_used
     t0 = time.perf_counter()
-    keys = held_out_captures(table)
     scores = []
-    for key in keys:
-        held = np.abs(table.theta_l - key) <= 0.5
+    for key, fold, target in capture_folds(table):
         try:
-            material = _fold_fit(table.select(~held), model, seed, options)
+            material = _fold_fit(fold, model, seed, options)
         except GonioError as exc:
             why = f"without theta_l {key:g}: {exc}"
-            return ModelScore(model, tuple(scores), why, smoothness=_float_or_none(lam))
-        scores.append(held_out_score(material, table.select(held), key))
+            return ModelScore(model, tuple(scores), why, smoothness=lam_used)
+        scores.append(held_out_score(material, target, key))
         if progress is not None:
             progress({"model": model, "theta_l": key, "done": len(scores)})
-    return ModelScore(
-        model, tuple(scores), None, time.perf_counter() - t0, smoothness=_float_or_none(lam)
-    )
+    return ModelScore(model, tuple(scores), None, time.perf_counter() - t0, smoothness=lam_used)
 
 
 def _with_lambda(score: ModelScore, options: dict[str, Any]) -> dict[str, Any]:
     """``options`` for the fit of ``score``'s model with the lambda it was scored at."""
     return options if score.smoothness is None else {**options, "smoothness": score.smoothness}
-
-
-def _float_or_none(value: Any) -> float | None:
-    return None if value is None else float(value)
 
 
 def prediction_spread(materials: Sequence[Any], geometries: Any = "astm-e2194") -> dict[str, Any]:
