@@ -95,6 +95,7 @@ from gonio.sources.spectral import GoniochromaticSpectrum, channel_weights, read
 
 sys.path.insert(0, str(Path(__file__).parent))
 from allocator import steady_allocator
+from draws import least_worst, meets_target, worst_by_model
 from record import write_result
 from seeds import parse_seeds
 from selection_report import score_models, selection_report, spread_report
@@ -293,12 +294,9 @@ def worst_over_seeds(rows: list[dict[str, Any]]) -> None:
         met: list[str] = []
         materials = list(dict.fromkeys(r["material"] for r in rows))
         for mat in materials:
-            cells = {}
-            for m in models:
-                rs = [r for r in rows if (r["material"], r["truth"], r["model"]) == (mat, kind, m)]
-                cells[m] = (max(r["dE00_mean"] for r in rs), max(r["dE00_max"] for r in rs))
-            best = min(cells, key=lambda m: (cells[m][1], cells[m][0]))
-            met += [mat] if cells[best][0] <= 1.0 and cells[best][1] <= 2.0 else []
+            cells = worst_by_model([r for r in rows if (r["material"], r["truth"]) == (mat, kind)])
+            best = least_worst(cells)
+            met += [mat] if meets_target(cells[best]) else []
             print(
                 f"{mat:18s}"
                 + "".join(

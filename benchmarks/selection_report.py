@@ -23,6 +23,9 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).parent))  # run as a script, or loaded by a test
+
+from draws import least_worst, meets_target, worst_by_model
 from gonio.fit.selection import SPREAD_MODELS, ModelScore, cross_validate, prediction_spread, rank
 from gonio.material import Material
 from gonio.models import get_model
@@ -60,11 +63,8 @@ def selection_report(rows: list[dict[str, Any]]) -> dict[str, Any]:
             seeds = sorted({r["noise_seed"] for r in rs})
             picks = [_ranked([r for r in rs if r["noise_seed"] == s])[0] for s in seeds]
             sel = (max(p["dE00_mean"] for p in picks), max(p["dE00_max"] for p in picks))
-            worst = {}
-            for m in dict.fromkeys(r["model"] for r in rs):
-                mr = [r for r in rs if r["model"] == m]
-                worst[m] = (max(r["dE00_mean"] for r in mr), max(r["dE00_max"] for r in mr))
-            oracle = min(worst, key=lambda m: (worst[m][1], worst[m][0]))
+            worst = worst_by_model(rs)
+            oracle = least_worst(worst)
             spent = [sum(r["cv"]["time_s"] for r in rs if r["noise_seed"] == s) for s in seeds]
             names = sorted({p["model"] for p in picks})
             pick = f"{','.join(names)} ({sum(p['model'] == oracle for p in picks)}/{len(picks)})"
@@ -74,8 +74,8 @@ def selection_report(rows: list[dict[str, Any]]) -> dict[str, Any]:
                 f"{mat:20s}{pick:>34s}{sel[0]:7.2f}{sel[1]:7.2f}"
                 f"{oracle:>14s}{worst[oracle][0]:7.2f}{worst[oracle][1]:7.2f}{abc_cell:>14s}"
             )
-            met["selected"] += sel[0] <= 1.0 and sel[1] <= 2.0
-            met["oracle"] += worst[oracle][0] <= 1.0 and worst[oracle][1] <= 2.0
+            met["selected"] += meets_target(sel)
+            met["oracle"] += meets_target(worst[oracle])
             out.setdefault(kind, {})[mat] = {
                 "picks": [p["model"] for p in picks],
                 "selected_worst": sel,
