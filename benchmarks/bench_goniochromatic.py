@@ -398,7 +398,7 @@ def fit_all(
     rows = []
     held_out = score_models(table, models, opts.smoothness) if opts.select else {}
     for model in models:
-        one = fit_one(table, truth, channels, model, on_line, opts.smoothness)
+        one = fit_one(table, truth, channels, model, on_line, _lambda(opts, held_out.get(model)))
         row = {"material": name, "truth": kind, **one}
         rows.append({**row, "extrapolated": outside, "cv": held_out.get(model)})
         r = rows[-1]
@@ -411,6 +411,15 @@ def fit_all(
             flush=True,
         )
     return rows
+
+
+def _lambda(opts: Options, held_out: dict[str, Any] | None) -> float | str | None:
+    """The smoothness to fit a table at: with ``--select --smoothness auto`` the one the
+    selection's folds chose (Eq. CT.7 on the same folds and seed: choosing again repeats
+    them, the run's largest cost); otherwise ``--smoothness`` as given."""
+    if opts.smoothness == "auto" and held_out and not held_out["error"]:
+        return held_out["smoothness"] if held_out["smoothness"] is not None else "auto"
+    return opts.smoothness
 
 
 def fit_one(
